@@ -1,0 +1,210 @@
+//! Throughput and memory figures of the physics layer on the reference
+//! scene. Returns plain reports; the CLI prints them as JSON. Timing uses
+//! the wall clock here only, never inside the simulation.
+use std::sync::Barrier;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::physics::WorldParams;
+use crate::robot::Panda;
+use crate::scene::{ReferenceScene, SceneError};
+
+/// Options of `beltgrasp bench physics`.
+#[derive(Debug, Clone)]
+pub struct PhysicsBenchOptions {
+    /// Independent worlds stepped in parallel, one per thread (default 1).
+    pub threads: usize,
+    /// Timed runs; the median is reported (default 5).
+    pub runs: usize,
+    /// Steps per timed run (default 5000).
+    pub steps_per_run: usize,
+    /// Untimed steps before the first run (default 1000).
+    pub warmup_steps: usize,
+    /// Send the arm and finger motor commands before every step (default
+    /// true); false sends them once before timing.
+    pub control_every_step: bool,
+    pub params: WorldParams,
+}
+
+impl Default for PhysicsBenchOptions {
+    fn default() -> Self {
+        PhysicsBenchOptions {
+            threads: 1,
+            runs: 5,
+            steps_per_run: 5000,
+            warmup_steps: 1000,
+            control_every_step: true,
+            params: WorldParams::default(),
+        }
+    }
+}
+
+/// `{"bench":"physics",...}`.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhysicsBenchReport {
+    pub bench: &'static str,
+    pub scene: &'static str,
+    /// Total steps per second over all threads (median run).
+    pub steps_per_s: f64,
+    /// Wall time of one step of one world, median run (us).
+    pub us_per_step: f64,
+    pub threads: usize,
+    /// Per-run us per step (thread 0's runs; with several threads, each
+    /// entry is the slowest thread of that run).
+    pub runs_us: Vec<f64>,
+    pub steps_per_run: usize,
+    pub warmup_steps: usize,
+    pub control_every_step: bool,
+    /// Contact points in the scene at the end (a check that contacts exist).
+    pub contacts_at_end: usize,
+    pub precision: &'static str,
+    pub git_rev: &'static str,
+}
+
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(|a, b| a.partial_cmp(b).expect("finite timings"));
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+/// Steps the reference scene in `threads` independent worlds.
+pub fn physics(panda: &Panda, opts: &PhysicsBenchOptions) -> Result<PhysicsBenchReport, SceneError> {
+    let threads = opts.threads.max(1);
+    let runs = opts.runs.max(1);
+    let barrier = Barrier::new(threads);
+    let results: Vec<Result<(Vec<f64>, usize), SceneError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                let barrier = &barrier;
+                s.spawn(move || -> Result<(Vec<f64>, usize), SceneError> {
+                    let (mut world, scene) = ReferenceScene::new_world(panda, &opts.params)?;
+                    scene.hold_ready(&mut world)?;
+                    for _ in 0..opts.warmup_steps {
+                        if opts.control_every_step {
+                            scene.hold_ready(&mut world)?;
+                        }
+                        world.step()?;
+                    }
+                    let mut per_run = Vec::with_capacity(runs);
+                    for _ in 0..runs {
+                        barrier.wait();
+                        let start = Instant::now();
+                        for _ in 0..opts.steps_per_run {
+                            if opts.control_every_step {
+                                scene.hold_ready(&mut world)?;
+                            }
+                            world.step()?;
+                        }
+                        per_run.push(start.elapsed().as_secs_f64() * 1e6 / opts.steps_per_run as f64);
+                    }
+                    let mut contacts = Vec::new();
+                    world.contacts(&mut contacts)?;
+                    Ok((per_run, contacts.len()))
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("bench thread panicked")).collect()
+    });
+    let mut per_thread = Vec::with_capacity(threads);
+    for r in results {
+        per_thread.push(r?);
+    }
+    // Each run ends when its slowest thread ends.
+    let mut runs_us: Vec<f64> =
+        (0..runs).map(|k| per_thread.iter().map(|(r, _)| r[k]).fold(0.0, f64::max)).collect();
+    let reported = runs_us.clone();
+    let us = median(&mut runs_us);
+    Ok(PhysicsBenchReport {
+        bench: "physics",
+        scene: "reference",
+        steps_per_s: threads as f64 * 1e6 / us,
+        us_per_step: us,
+        threads,
+        runs_us: reported,
+        steps_per_run: opts.steps_per_run,
+        warmup_steps: opts.warmup_steps,
+        control_every_step: opts.control_every_step,
+        contacts_at_end: per_thread[0].1,
+        precision: "double",
+        git_rev: env!("BELTGRASP_GIT_REV"),
+    })
+}
+
+/// `{"bench":"memory",...}`: resident memory around many world lifetimes and
+/// a long run with contacts.
+#[derive(Debug, Clone, Serialize)]
+pub struct MemoryBenchReport {
+    pub bench: &'static str,
+    pub worlds_created: usize,
+    pub steps: usize,
+    /// Resident set size (KiB) after the first world and its first 1000 steps.
+    pub rss_start_kib: u64,
+    /// After creating and dropping `worlds_created` reference worlds.
+    pub rss_after_worlds_kib: u64,
+    /// After a quarter and after all of `steps` steps in one world.
+    pub rss_quarter_steps_kib: u64,
+    pub rss_after_steps_kib: u64,
+    pub contacts_during_steps: usize,
+    pub git_rev: &'static str,
+}
+
+/// Resident set size of this process in KiB (Linux `/proc/self/status`).
+pub fn rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        })
+        .unwrap_or(0)
+}
+
+/// Creates and drops `worlds` reference worlds, then steps one for `steps`.
+pub fn memory(panda: &Panda, params: &WorldParams, worlds: usize, steps: usize) -> Result<MemoryBenchReport, SceneError> {
+    {
+        // Warm allocator pools and Bullet's per-thread profiler nodes first.
+        let (mut world, scene) = ReferenceScene::new_world(panda, params)?;
+        for _ in 0..1000 {
+            scene.hold_ready(&mut world)?;
+            world.step()?;
+        }
+    }
+    let rss_start_kib = rss_kib();
+    for _ in 0..worlds {
+        let (world, _scene) = ReferenceScene::new_world(panda, params)?;
+        drop(world);
+    }
+    let rss_after_worlds_kib = rss_kib();
+    let (mut world, scene) = ReferenceScene::new_world(panda, params)?;
+    let mut contacts = Vec::new();
+    let mut contacts_during_steps = 0;
+    let mut rss_quarter_steps_kib = rss_kib();
+    for k in 0..steps {
+        scene.hold_ready(&mut world)?;
+        world.step()?;
+        if k == steps / 4 {
+            rss_quarter_steps_kib = rss_kib();
+        }
+        if k % 1000 == 0 {
+            world.contacts(&mut contacts)?;
+            contacts_during_steps = contacts_during_steps.max(contacts.len());
+        }
+    }
+    Ok(MemoryBenchReport {
+        bench: "memory",
+        worlds_created: worlds,
+        steps,
+        rss_start_kib,
+        rss_after_worlds_kib,
+        rss_quarter_steps_kib,
+        rss_after_steps_kib: rss_kib(),
+        contacts_during_steps,
+        git_rev: env!("BELTGRASP_GIT_REV"),
+    })
+}

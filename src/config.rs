@@ -1,0 +1,119 @@
+//! The run configuration: typed, with defaults embedded from
+//! configs/default.toml, overridable by `--config FILE`. Every error names
+//! the file and the field.
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::physics::WorldParams;
+
+/// The default configuration, embedded in the binary.
+pub const DEFAULT_TOML: &str = include_str!("../configs/default.toml");
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("invalid config {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("invalid config {path}: field {field}: {reason}")]
+    Field { path: PathBuf, field: String, reason: String },
+}
+
+/// Where the project's assets are.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AssetsConfig {
+    /// Panda URDF; relative paths are taken from the assets folder
+    /// (default "franka_panda/panda.urdf").
+    pub panda_urdf: PathBuf,
+}
+
+impl Default for AssetsConfig {
+    fn default() -> Self {
+        AssetsConfig { panda_urdf: PathBuf::from("franka_panda/panda.urdf") }
+    }
+}
+
+impl AssetsConfig {
+    /// The Panda URDF path, resolved against the assets folder.
+    pub fn panda_urdf_path(&self) -> PathBuf {
+        if self.panda_urdf.is_absolute() {
+            self.panda_urdf.clone()
+        } else {
+            crate::robot::panda::assets_dir().join(&self.panda_urdf)
+        }
+    }
+}
+
+/// The whole configuration.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Engine settings (PyBullet 3.2.7's by default).
+    pub physics: WorldParams,
+    pub assets: AssetsConfig,
+}
+
+impl Config {
+    /// The embedded default.
+    pub fn embedded() -> Config {
+        Config::parse(Path::new("<embedded configs/default.toml>"), DEFAULT_TOML).expect("embedded config is valid")
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        Config::parse(path, &text)
+    }
+
+    /// Parses and validates TOML text; `path` names it in errors.
+    pub fn parse(path: &Path, text: &str) -> Result<Config, ConfigError> {
+        let config: Config = toml::from_str(text)
+            .map_err(|e| ConfigError::Parse { path: path.to_path_buf(), message: e.to_string().trim_end().to_string() })?;
+        config.physics.validate().map_err(|e| ConfigError::Field {
+            path: path.to_path_buf(),
+            field: match &e {
+                crate::physics::PhysicsError::Invalid { field, .. } => format!("physics.{field}"),
+                _ => "physics".to_string(),
+            },
+            reason: e.to_string(),
+        })?;
+        Ok(config)
+    }
+
+    /// The resolved configuration as TOML, to be saved next to outputs.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("config serializes")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_config_is_pybullet_defaults() {
+        let c = Config::embedded();
+        assert_eq!(c.physics, WorldParams::default());
+        assert_eq!(c.physics.solver_iterations, 50);
+        assert!((c.physics.dt_s - 1.0 / 240.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let p = Path::new("my.toml");
+        let err = Config::parse(p, "[physics]\ndt_s = -1.0\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml") && err.contains("physics.dt_s"), "{err}");
+        let err = Config::parse(p, "[physics]\nsolver_iters = 3\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml") && err.contains("solver_iters"), "{err}");
+        let err = Config::parse(p, "[physics\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml"), "{err}");
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let c = Config::embedded();
+        assert_eq!(Config::parse(Path::new("x"), &c.to_toml()).unwrap(), c);
+    }
+}

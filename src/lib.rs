@@ -1,0 +1,16 @@
+//! beltgrasp: a simulator and trainer for vision-based robotic grasping of
+//! objects moving on a conveyor (Franka Panda, Bullet physics, PPO).
+//!
+//! Layers, from the bottom: [`physics`] (safe Bullet), [`robot`] (URDF,
+//! Panda, kinematics), [`scene`] (the reference cell), [`bench`].
+//! See ARCHITECTURE.md for the map.
+#![deny(unsafe_code)]
+
+#[allow(unsafe_code)]
+pub mod physics;
+
+pub mod bench;
+pub mod cli;
+pub mod config;
+pub mod robot;
+pub mod scene;

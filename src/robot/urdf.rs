@@ -1,0 +1,684 @@
+//! URDF import following PyBullet 3.2.7's rules (URDF2Bullet.cpp and
+//! BulletUrdfImporter.cpp): links in depth-first pre-order, inertia computed
+//! from the collision shape (the file's `<inertia>` is ignored), mesh
+//! collisions as one convex hull per OBJ group, URDF cylinders as 64-point
+//! hulls, PyBullet's `<contact>` extension, default joint motors.
+//!
+//! Parsing is urdf-rs; the few things urdf-rs cannot tell (whether
+//! `<inertial>` or `<limit>` was present, PyBullet's `<contact>` block) are
+//! read from the same text with roxmltree. This module never steps a world.
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+use super::error::RobotError;
+use crate::physics::{
+    JointKind, LinkDesc, Material, MultiBodyDesc, MultiBodyHandle, ShapeDesc, ShapeHandle, World,
+};
+
+/// URDF joint types that beltgrasp imports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointType {
+    Revolute,
+    /// Revolute without limits.
+    Continuous,
+    Prismatic,
+    Fixed,
+}
+
+/// Geometry of a collision or visual element, with resolved mesh paths.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Geometry {
+    Box { size_m: Vector3<f64> },
+    Cylinder { radius_m: f64, length_m: f64 },
+    Capsule { radius_m: f64, length_m: f64 },
+    Sphere { radius_m: f64 },
+    Mesh { path: PathBuf, scale: Vector3<f64> },
+}
+
+/// A visual element, kept for the renderer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VisualModel {
+    /// Pose in the URDF link frame.
+    pub origin: Isometry3<f64>,
+    pub geometry: Geometry,
+    /// RGBA from the material (white when none, as PyBullet).
+    pub rgba: [f64; 4],
+    /// Texture file of the material, if any.
+    pub texture: Option<PathBuf>,
+}
+
+/// A collision element.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollisionModel {
+    /// Pose in the URDF link frame.
+    pub origin: Isometry3<f64>,
+    pub geometry: Geometry,
+    /// For meshes: the points of one convex hull per OBJ group, read once at
+    /// load so that spawning into many worlds does not touch the disk.
+    pub hull_points: Option<Arc<Vec<Vec<Point3<f64>>>>>,
+}
+
+/// One link of the model, in Bullet order (index 0 = the root).
+#[derive(Debug, Clone)]
+pub struct LinkModel {
+    pub name: String,
+    /// Mass in kg (1 when `<inertial>` is missing, as PyBullet).
+    pub mass_kg: f64,
+    /// Inertial (COM) frame in the URDF link frame, from `<inertial><origin>`.
+    pub inertial: Isometry3<f64>,
+    pub collisions: Vec<CollisionModel>,
+    pub visuals: Vec<VisualModel>,
+    /// Contact material: PyBullet's `<contact>` block or its defaults.
+    pub material: Material,
+}
+
+/// One joint; joint `j` moves link `j + 1`.
+#[derive(Debug, Clone)]
+pub struct JointModel {
+    pub name: String,
+    pub kind: JointType,
+    /// Index of the parent link in [`RobotModel::links`].
+    pub parent: usize,
+    /// Index of the child link (always this joint's index + 1).
+    pub child: usize,
+    /// Joint frame in the parent's URDF link frame.
+    pub origin: Isometry3<f64>,
+    /// Axis in the joint frame (not normalised, as PyBullet).
+    pub axis: Vector3<f64>,
+    /// Limits (rad or m). `lower > upper` means unlimited (PyBullet: 0, -1 when absent).
+    pub lower: f64,
+    pub upper: f64,
+    /// Effort limit (N or N m) and velocity limit from `<limit>`.
+    pub effort: f64,
+    pub velocity: f64,
+    pub damping: f64,
+    pub friction: f64,
+}
+
+impl JointModel {
+    /// True when the joint has one degree of freedom.
+    pub fn is_movable(&self) -> bool {
+        self.kind != JointType::Fixed
+    }
+
+    /// True when `lower <= upper`, i.e. Bullet gets a limit constraint.
+    pub fn has_limits(&self) -> bool {
+        self.kind != JointType::Continuous && self.lower <= self.upper
+    }
+}
+
+/// A parsed robot, ready to be added to any number of worlds.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    pub name: String,
+    /// Links in Bullet order: the root first, then depth-first pre-order with
+    /// children in the order their joints are declared.
+    pub links: Vec<LinkModel>,
+    /// `joints[j]` joins `links[joints[j].parent]` to `links[j + 1]`.
+    pub joints: Vec<JointModel>,
+    /// The file the model came from.
+    pub source: PathBuf,
+}
+
+/// How to add a model to a world (PyBullet's loadURDF arguments).
+#[derive(Debug, Clone, Copy)]
+pub struct SpawnOptions {
+    /// Pose of the root's URDF link frame in the world.
+    pub base_pose: Isometry3<f64>,
+    /// Fix the base (base mass becomes 0).
+    pub fixed_base: bool,
+    /// URDF_USE_SELF_COLLISION.
+    pub self_collision: bool,
+}
+
+/// A model added to a world: its handle and what is needed to read link frames.
+#[derive(Debug, Clone)]
+pub struct SpawnedRobot {
+    pub handle: MultiBodyHandle,
+    /// Inertial frame of each link (index 0 = base), to turn Bullet's COM
+    /// frames into URDF link frames: `link = com * inertial^-1`.
+    pub inertials: Vec<Isometry3<f64>>,
+    /// Mass and inertia diagonal Bullet uses for each link (index 0 = base).
+    pub masses_kg: Vec<f64>,
+    pub inertias_kgm2: Vec<Vector3<f64>>,
+}
+
+/// Pose from URDF xyz + rpy (fixed-axis roll, pitch, yaw: R = Rz Ry Rx).
+pub fn urdf_pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
+    urdf_pose(p.xyz.0, p.rpy.0)
+}
+
+/// What urdf-rs does not keep: presence of `<inertial>` and `<limit>`, and
+/// PyBullet's `<contact>` block.
+#[derive(Default)]
+struct Extras {
+    link_has_inertial: Vec<(String, bool)>,
+    link_contact: Vec<(String, Material)>,
+    joint_has_limit: Vec<(String, bool)>,
+}
+
+fn parse_extras(path: &Path, text: &str) -> Result<Extras, RobotError> {
+    let doc = roxmltree::Document::parse(text)
+        .map_err(|e| RobotError::Parse { path: path.to_path_buf(), reason: e.to_string() })?;
+    let root = doc.root_element();
+    if root.tag_name().name() != "robot" {
+        return Err(RobotError::Parse {
+            path: path.to_path_buf(),
+            reason: format!("root element is <{}>, expected <robot>", root.tag_name().name()),
+        });
+    }
+    let mut extras = Extras::default();
+    let value_of = |node: roxmltree::Node, tag: &str| -> Option<Result<f64, RobotError>> {
+        node.children().find(|c| c.has_tag_name(tag)).map(|c| {
+            let v = c.attribute("value").unwrap_or("");
+            v.trim().parse::<f64>().map_err(|_| RobotError::Value {
+                path: path.to_path_buf(),
+                element: format!("<contact><{tag}>"),
+                reason: format!("value {v:?} is not a number"),
+            })
+        })
+    };
+    for link in root.children().filter(|n| n.has_tag_name("link")) {
+        let name = link.attribute("name").unwrap_or("").to_string();
+        extras.link_has_inertial.push((name.clone(), link.children().any(|c| c.has_tag_name("inertial"))));
+        let mut m = Material::default();
+        if let Some(contact) = link.children().find(|c| c.has_tag_name("contact")) {
+            if let Some(v) = value_of(contact, "lateral_friction") {
+                m.lateral_friction = v?;
+            }
+            if let Some(v) = value_of(contact, "rolling_friction") {
+                m.rolling_friction = v?;
+            }
+            if let Some(v) = value_of(contact, "spinning_friction") {
+                m.spinning_friction = v?;
+            }
+            if let Some(v) = value_of(contact, "restitution") {
+                m.restitution = v?;
+            }
+            let stiffness = value_of(contact, "stiffness").transpose()?;
+            let damping = value_of(contact, "damping").transpose()?;
+            if stiffness.is_some() || damping.is_some() {
+                // URDF2Bullet: a missing one of the pair defaults to k 1e4, d 1.
+                m.contact_stiffness = Some(stiffness.unwrap_or(1e4));
+                m.contact_damping = damping.unwrap_or(1.0);
+            }
+            m.friction_anchor = contact.children().any(|c| c.has_tag_name("friction_anchor"));
+        }
+        extras.link_contact.push((name, m));
+    }
+    for joint in root.children().filter(|n| n.has_tag_name("joint")) {
+        let name = joint.attribute("name").unwrap_or("").to_string();
+        extras.joint_has_limit.push((name, joint.children().any(|c| c.has_tag_name("limit"))));
+    }
+    Ok(extras)
+}
+
+/// Resolves a mesh file name the way PyBullet finds it: `package://` dropped,
+/// then relative to the URDF's folder (also with the package name dropped).
+fn resolve_mesh(urdf: &Path, filename: &str) -> Result<PathBuf, RobotError> {
+    let dir = urdf.parent().unwrap_or(Path::new("."));
+    let stripped = filename.strip_prefix("package://").unwrap_or(filename);
+    let stripped = stripped.strip_prefix("file://").unwrap_or(stripped);
+    let direct = dir.join(stripped);
+    if direct.is_file() {
+        return Ok(direct);
+    }
+    if let Some((_, rest)) = stripped.split_once('/') {
+        let without_package = dir.join(rest);
+        if without_package.is_file() {
+            return Ok(without_package);
+        }
+    }
+    Err(RobotError::MeshNotFound { urdf: urdf.to_path_buf(), mesh: filename.to_string(), resolved: direct })
+}
+
+fn geometry_of(urdf: &Path, link: &str, g: &urdf_rs::Geometry) -> Result<Geometry, RobotError> {
+    let bad = |what: &str, v: f64| RobotError::Value {
+        path: urdf.to_path_buf(),
+        element: format!("link {link} geometry"),
+        reason: format!("{what} must be positive and finite, got {v}"),
+    };
+    let positive = |what: &str, v: f64| if v > 0.0 && v.is_finite() { Ok(v) } else { Err(bad(what, v)) };
+    Ok(match g {
+        urdf_rs::Geometry::Box { size } => {
+            for v in size.0 {
+                positive("box size", v)?;
+            }
+            Geometry::Box { size_m: Vector3::from(size.0) }
+        }
+        urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
+            radius_m: positive("cylinder radius", *radius)?,
+            length_m: positive("cylinder length", *length)?,
+        },
+        urdf_rs::Geometry::Capsule { radius, length } => Geometry::Capsule {
+            radius_m: positive("capsule radius", *radius)?,
+            length_m: positive("capsule length", *length)?,
+        },
+        urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere { radius_m: positive("sphere radius", *radius)? },
+        urdf_rs::Geometry::Mesh { filename, scale } => Geometry::Mesh {
+            path: resolve_mesh(urdf, filename)?,
+            scale: scale.as_ref().map(|s| Vector3::from(s.0)).unwrap_or(Vector3::repeat(1.0)),
+        },
+    })
+}
+
+impl RobotModel {
+    /// Reads and checks a URDF file. Meshes are located now (a missing mesh
+    /// is an error here) but loaded only when the model is added to a world.
+    pub fn load(path: impl AsRef<Path>) -> Result<RobotModel, RobotError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| RobotError::Read { path: path.to_path_buf(), source })?;
+        RobotModel::from_str(path, &text)
+    }
+
+    /// Parses URDF text; `path` names it in errors and anchors mesh paths.
+    pub fn from_str(path: &Path, text: &str) -> Result<RobotModel, RobotError> {
+        let extras = parse_extras(path, text)?;
+        let robot = urdf_rs::read_from_string(text)
+            .map_err(|e| RobotError::Parse { path: path.to_path_buf(), reason: e.to_string() })?;
+        let structure = |reason: String| RobotError::Structure { path: path.to_path_buf(), reason };
+        if robot.links.is_empty() {
+            return Err(structure("no <link>".into()));
+        }
+        let link_index = |name: &str| robot.links.iter().position(|l| l.name == name);
+        for (i, l) in robot.links.iter().enumerate() {
+            if robot.links[..i].iter().any(|o| o.name == l.name) {
+                return Err(structure(format!("link name {} is used twice", l.name)));
+            }
+        }
+        // Parent of every link, and children in joint declaration order.
+        let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); robot.links.len()];
+        for (j, joint) in robot.joints.iter().enumerate() {
+            let p = link_index(&joint.parent.link)
+                .ok_or_else(|| structure(format!("joint {} names unknown parent link {}", joint.name, joint.parent.link)))?;
+            let c = link_index(&joint.child.link)
+                .ok_or_else(|| structure(format!("joint {} names unknown child link {}", joint.name, joint.child.link)))?;
+            if parent_joint[c].is_some() {
+                return Err(structure(format!("link {} is the child of two joints", joint.child.link)));
+            }
+            parent_joint[c] = Some(j);
+            children[p].push(j);
+        }
+        let roots: Vec<usize> = (0..robot.links.len()).filter(|&i| parent_joint[i].is_none()).collect();
+        if roots.len() != 1 {
+            let names: Vec<&str> = roots.iter().map(|&i| robot.links[i].name.as_str()).collect();
+            return Err(structure(format!("expected exactly one root link, found {names:?}")));
+        }
+        // Depth-first pre-order from the root.
+        let mut order: Vec<usize> = Vec::with_capacity(robot.links.len());
+        let mut stack = vec![roots[0]];
+        while let Some(l) = stack.pop() {
+            order.push(l);
+            for &j in children[l].iter().rev() {
+                stack.push(link_index(&robot.joints[j].child.link).expect("checked above"));
+            }
+        }
+        if order.len() != robot.links.len() {
+            return Err(structure("the links do not form one tree (a loop or a detached link)".into()));
+        }
+        let position_in_order = |urdf_index: usize| order.iter().position(|&o| o == urdf_index).expect("all ordered");
+
+        let mut links = Vec::with_capacity(order.len());
+        for &li in &order {
+            let l = &robot.links[li];
+            let has_inertial = extras.link_has_inertial.iter().any(|(n, h)| n == &l.name && *h);
+            let (mass_kg, inertial) = if has_inertial {
+                (l.inertial.mass.value, pose_of(&l.inertial.origin))
+            } else {
+                (1.0, Isometry3::identity())
+            };
+            if !(mass_kg >= 0.0 && mass_kg.is_finite()) {
+                return Err(RobotError::Value {
+                    path: path.to_path_buf(),
+                    element: format!("link {} <mass>", l.name),
+                    reason: format!("mass must be >= 0, got {mass_kg}"),
+                });
+            }
+            let collisions = l
+                .collision
+                .iter()
+                .map(|c| {
+                    let geometry = geometry_of(path, &l.name, &c.geometry)?;
+                    let hull_points = match &geometry {
+                        Geometry::Mesh { path: mesh, scale } => Some(Arc::new(mesh_hulls(mesh, scale)?)),
+                        _ => None,
+                    };
+                    Ok(CollisionModel { origin: pose_of(&c.origin), geometry, hull_points })
+                })
+                .collect::<Result<Vec<_>, RobotError>>()?;
+            let visuals = l
+                .visual
+                .iter()
+                .map(|v| {
+                    let named = v.material.as_ref().and_then(|m| robot.materials.iter().find(|g| g.name == m.name));
+                    let color = v.material.as_ref().and_then(|m| m.color.clone()).or_else(|| named.and_then(|g| g.color.clone()));
+                    let texture = v.material.as_ref().and_then(|m| m.texture.clone()).or_else(|| named.and_then(|g| g.texture.clone()));
+                    Ok(VisualModel {
+                        origin: pose_of(&v.origin),
+                        geometry: geometry_of(path, &l.name, &v.geometry)?,
+                        rgba: color.map(|c| c.rgba.0).unwrap_or([1.0; 4]),
+                        texture: texture
+                            .filter(|t| !t.filename.is_empty())
+                            .map(|t| path.parent().unwrap_or(Path::new(".")).join(t.filename)),
+                    })
+                })
+                .collect::<Result<Vec<_>, RobotError>>()?;
+            let material = extras.link_contact.iter().find(|(n, _)| n == &l.name).map(|(_, m)| *m).unwrap_or_default();
+            links.push(LinkModel { name: l.name.clone(), mass_kg, inertial, collisions, visuals, material });
+        }
+
+        let mut joints = Vec::with_capacity(order.len() - 1);
+        for (k, &li) in order.iter().enumerate().skip(1) {
+            let j = parent_joint[li].expect("non-root links have a parent joint");
+            let joint = &robot.joints[j];
+            let kind = match joint.joint_type {
+                urdf_rs::JointType::Revolute => JointType::Revolute,
+                urdf_rs::JointType::Continuous => JointType::Continuous,
+                urdf_rs::JointType::Prismatic => JointType::Prismatic,
+                // PyBullet turns floating joints into fixed ones.
+                urdf_rs::JointType::Fixed | urdf_rs::JointType::Floating => JointType::Fixed,
+                ref other => {
+                    return Err(RobotError::Unsupported {
+                        path: path.to_path_buf(),
+                        link: robot.links[li].name.clone(),
+                        what: format!("joint type {other:?} of joint {}", joint.name),
+                    })
+                }
+            };
+            let has_limit = extras.joint_has_limit.iter().any(|(n, h)| n == &joint.name && *h);
+            let (lower, upper, effort, velocity) = if has_limit {
+                (joint.limit.lower, joint.limit.upper, joint.limit.effort, joint.limit.velocity)
+            } else {
+                (0.0, -1.0, 0.0, 0.0)
+            };
+            let axis = Vector3::from(joint.axis.xyz.0);
+            if kind != JointType::Fixed && !(axis.norm() > 1e-9) {
+                return Err(RobotError::Value {
+                    path: path.to_path_buf(),
+                    element: format!("joint {} <axis>", joint.name),
+                    reason: "axis has zero length".into(),
+                });
+            }
+            let (damping, friction) = joint.dynamics.as_ref().map(|d| (d.damping, d.friction)).unwrap_or((0.0, 0.0));
+            joints.push(JointModel {
+                name: joint.name.clone(),
+                kind,
+                parent: position_in_order(link_index(&joint.parent.link).expect("checked")),
+                child: k,
+                origin: pose_of(&joint.origin),
+                axis,
+                lower,
+                upper,
+                effort,
+                velocity,
+                damping,
+                friction,
+            });
+        }
+        Ok(RobotModel { name: robot.name, links, joints, source: path.to_path_buf() })
+    }
+
+    /// Index of the joint with this name.
+    pub fn joint_index(&self, name: &str) -> Result<usize, RobotError> {
+        self.joints.iter().position(|j| j.name == name).ok_or_else(|| RobotError::UnknownName {
+            robot: self.name.clone(),
+            kind: "joint",
+            name: name.to_string(),
+        })
+    }
+
+    /// Index of the link with this name (0 = root).
+    pub fn link_index(&self, name: &str) -> Result<usize, RobotError> {
+        self.links.iter().position(|l| l.name == name).ok_or_else(|| RobotError::UnknownName {
+            robot: self.name.clone(),
+            kind: "link",
+            name: name.to_string(),
+        })
+    }
+
+    /// Adds the model to a world as one multibody, the way loadURDF does.
+    pub fn spawn(&self, world: &mut World, opts: &SpawnOptions) -> Result<SpawnedRobot, RobotError> {
+        let mut shapes = Vec::with_capacity(self.links.len());
+        let mut masses = Vec::with_capacity(self.links.len());
+        let mut inertias = Vec::with_capacity(self.links.len());
+        for (i, link) in self.links.iter().enumerate() {
+            let shape = link_shape(world, link)?;
+            let mass = if i == 0 && opts.fixed_base { 0.0 } else { link.mass_kg };
+            let inertia = if mass != 0.0 { world.shape_local_inertia(shape, mass)? } else { Vector3::zeros() };
+            shapes.push(shape);
+            masses.push(mass);
+            inertias.push(inertia);
+        }
+        let mut links = Vec::with_capacity(self.joints.len());
+        for (j, joint) in self.joints.iter().enumerate() {
+            let child = j + 1;
+            let parent_inertial = &self.links[joint.parent].inertial;
+            let child_inertial = &self.links[child].inertial;
+            let offset_in_a = parent_inertial.inverse() * joint.origin;
+            let offset_in_b = child_inertial.inverse();
+            let rot = offset_in_b.rotation * offset_in_a.rotation.inverse();
+            links.push(LinkDesc {
+                joint: match joint.kind {
+                    JointType::Revolute | JointType::Continuous => JointKind::Revolute,
+                    JointType::Prismatic => JointKind::Prismatic,
+                    JointType::Fixed => JointKind::Fixed,
+                },
+                parent: joint.parent as i32 - 1,
+                mass_kg: masses[child],
+                inertia_kgm2: inertias[child],
+                rot_parent_to_this: rot,
+                axis: offset_in_b.rotation * joint.axis,
+                parent_com_to_pivot_m: offset_in_a.translation.vector,
+                pivot_to_com_m: -offset_in_b.translation.vector,
+                disable_parent_collision: true,
+                joint_damping: joint.damping,
+                joint_friction: joint.friction,
+                lower: if joint.has_limits() { joint.lower } else { 0.0 },
+                upper: if joint.has_limits() { joint.upper } else { -1.0 },
+                max_force: joint.effort,
+                max_velocity: joint.velocity,
+                collider: Some((shapes[child], self.links[child].material)),
+            });
+        }
+        let desc = MultiBodyDesc {
+            fixed_base: masses[0] == 0.0,
+            base_mass_kg: masses[0],
+            base_inertia_kgm2: inertias[0],
+            base_com_pose: opts.base_pose * self.links[0].inertial,
+            base_collider: Some((shapes[0], self.links[0].material)),
+            links,
+            self_collision: opts.self_collision,
+        };
+        let handle = world.add_multibody(&desc)?;
+        Ok(SpawnedRobot {
+            handle,
+            inertials: self.links.iter().map(|l| l.inertial).collect(),
+            masses_kg: masses,
+            inertias_kgm2: inertias,
+        })
+    }
+}
+
+/// PyBullet's hull of a URDF cylinder: 32 points on each cap.
+fn cylinder_hull_points(radius: f64, length: f64) -> Vec<Point3<f64>> {
+    let half = 0.5 * length;
+    (0..32)
+        .flat_map(|i| {
+            // The angle fraction is computed in f32 in BulletUrdfImporter.
+            let a = std::f64::consts::TAU * f64::from(i as f32 / 32.0f32);
+            let (x, y) = (radius * a.sin(), radius * a.cos());
+            [Point3::new(x, y, half), Point3::new(x, y, -half)]
+        })
+        .collect()
+}
+
+/// One convex hull per OBJ group, points in face order (f32 as tinyobj reads them).
+fn obj_hull_point_sets(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Point3<f64>>>, RobotError> {
+    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+    let (models, _) = tobj::load_obj(path, &opts)
+        .map_err(|e| RobotError::Mesh { path: path.to_path_buf(), reason: e.to_string() })?;
+    let sets: Vec<Vec<Point3<f64>>> = models
+        .iter()
+        .map(|m| {
+            m.mesh
+                .indices
+                .iter()
+                .map(|&i| {
+                    let p = &m.mesh.positions[3 * i as usize..3 * i as usize + 3];
+                    Point3::new(f64::from(p[0]) * scale.x, f64::from(p[1]) * scale.y, f64::from(p[2]) * scale.z)
+                })
+                .collect::<Vec<_>>()
+        })
+        .filter(|s| !s.is_empty())
+        .collect();
+    if sets.is_empty() {
+        return Err(RobotError::Mesh { path: path.to_path_buf(), reason: "no faces".into() });
+    }
+    Ok(sets)
+}
+
+/// Hull point sets of an OBJ collision mesh, checked.
+fn mesh_hulls(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Point3<f64>>>, RobotError> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if ext != "obj" {
+        return Err(RobotError::Mesh { path: path.to_path_buf(), reason: format!("only OBJ collision meshes are supported, not .{ext}") });
+    }
+    let sets = obj_hull_point_sets(path, scale)?;
+    for set in &sets {
+        if set.len() < 4 {
+            return Err(RobotError::Mesh { path: path.to_path_buf(), reason: "a group has fewer than 4 points".into() });
+        }
+        if set.iter().any(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite())) {
+            return Err(RobotError::Mesh { path: path.to_path_buf(), reason: "a vertex is not finite".into() });
+        }
+    }
+    Ok(sets)
+}
+
+/// The collision shape of one element, as BulletUrdfImporter builds it.
+fn element_shape(world: &mut World, element: &CollisionModel) -> Result<ShapeHandle, RobotError> {
+    Ok(match &element.geometry {
+        Geometry::Box { size_m } => world.add_shape(&ShapeDesc::Box { half_extents_m: size_m * 0.5 })?,
+        Geometry::Sphere { radius_m } => world.add_shape(&ShapeDesc::Sphere { radius_m: *radius_m })?,
+        Geometry::Capsule { radius_m, length_m } => {
+            world.add_shape(&ShapeDesc::CapsuleZ { radius_m: *radius_m, height_m: *length_m })?
+        }
+        Geometry::Cylinder { radius_m, length_m } => {
+            world.add_shape(&ShapeDesc::ConvexHull { points_m: cylinder_hull_points(*radius_m, *length_m) })?
+        }
+        Geometry::Mesh { path, scale } => {
+            let sets = match &element.hull_points {
+                Some(sets) => sets.clone(),
+                None => Arc::new(mesh_hulls(path, scale)?),
+            };
+            let mut hulls = Vec::with_capacity(sets.len());
+            for points in sets.iter() {
+                hulls.push((world.add_shape(&ShapeDesc::ConvexHull { points_m: points.clone() })?, Isometry3::identity()));
+            }
+            world.add_compound(&hulls)?
+        }
+    })
+}
+
+/// The link's collider: a compound of its elements at inertial^-1 * origin,
+/// or the single element itself when it sits at the identity (URDF2Bullet).
+fn link_shape(world: &mut World, link: &LinkModel) -> Result<ShapeHandle, RobotError> {
+    let inv = link.inertial.inverse();
+    let mut children = Vec::with_capacity(link.collisions.len());
+    for c in &link.collisions {
+        children.push((element_shape(world, c)?, inv * c.origin));
+    }
+    if children.len() == 1 && is_identity(&children[0].1) {
+        return Ok(children[0].0);
+    }
+    Ok(world.add_compound(&children)?)
+}
+
+fn is_identity(p: &Isometry3<f64>) -> bool {
+    p.translation.vector == Vector3::zeros() && p.rotation == UnitQuaternion::identity()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TWO_LINK: &str = r#"<robot name="two">
+      <link name="base"><inertial><origin xyz="0 0 0.1"/><mass value="2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+        <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision></link>
+      <link name="arm"><contact><lateral_friction value="0.9"/><stiffness value="100"/></contact>
+        <collision><origin xyz="0 0 0.25"/><geometry><cylinder radius="0.05" length="0.5"/></geometry></collision></link>
+      <link name="tip"><inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/><origin xyz="0 0 0.2"/><axis xyz="0 1 0"/>
+        <limit lower="-1" upper="1" effort="10" velocity="2"/></joint>
+      <joint name="j2" type="fixed"><parent link="arm"/><child link="tip"/><origin xyz="0 0 0.5"/></joint>
+    </robot>"#;
+
+    #[test]
+    fn links_follow_pybullet_defaults_for_missing_elements() {
+        let m = RobotModel::from_str(Path::new("two.urdf"), TWO_LINK).unwrap();
+        assert_eq!(m.links.len(), 3);
+        assert_eq!(m.links[1].name, "arm");
+        // No <inertial>: mass 1 at the link frame (UrdfParser default).
+        assert_eq!(m.links[1].mass_kg, 1.0);
+        assert_eq!(m.links[0].mass_kg, 2.0);
+        assert!((m.links[0].inertial.translation.vector.z - 0.1).abs() < 1e-15);
+        // <contact>: friction set, missing damping defaults to 1.
+        assert_eq!(m.links[1].material.lateral_friction, 0.9);
+        assert_eq!(m.links[1].material.contact_stiffness, Some(100.0));
+        assert_eq!(m.links[1].material.contact_damping, 1.0);
+        assert_eq!(m.links[2].material, Material::default());
+        // Fixed joint without <limit>: PyBullet's 0 / -1.
+        assert!(!m.joints[1].has_limits());
+        assert!(m.joints[0].has_limits());
+        assert_eq!(m.joints[0].effort, 10.0);
+    }
+
+    #[test]
+    fn urdf_cylinder_is_a_64_point_hull() {
+        let pts = cylinder_hull_points(0.05, 0.5);
+        assert_eq!(pts.len(), 64);
+        assert!(pts.iter().all(|p| ((p.x * p.x + p.y * p.y).sqrt() - 0.05).abs() < 1e-12));
+        assert_eq!(pts[0], Point3::new(0.0, 0.05, 0.25));
+    }
+
+    #[test]
+    fn malformed_and_unknown_structures_are_typed_errors() {
+        let p = Path::new("bad.urdf");
+        assert!(matches!(RobotModel::from_str(p, "<robot name='x'><link"), Err(RobotError::Parse { .. })));
+        assert!(matches!(RobotModel::from_str(p, "<notarobot/>"), Err(RobotError::Parse { .. })));
+        let orphan = r#"<robot name="x"><link name="a"/><link name="b"/></robot>"#;
+        assert!(matches!(RobotModel::from_str(p, orphan), Err(RobotError::Structure { .. })));
+        let bad_parent = r#"<robot name="x"><link name="a"/><link name="b"/>
+            <joint name="j" type="fixed"><parent link="zz"/><child link="b"/></joint></robot>"#;
+        let err = RobotModel::from_str(p, bad_parent).unwrap_err().to_string();
+        assert!(err.contains("zz") && err.contains("bad.urdf"), "{err}");
+        let missing_mesh = r#"<robot name="x"><link name="a"><collision><geometry><mesh filename="package://nope.obj"/></geometry></collision></link></robot>"#;
+        assert!(matches!(RobotModel::from_str(p, missing_mesh), Err(RobotError::MeshNotFound { .. })));
+        let negative = r#"<robot name="x"><link name="a"><collision><geometry><sphere radius="-1"/></geometry></collision></link></robot>"#;
+        assert!(matches!(RobotModel::from_str(p, negative), Err(RobotError::Value { .. })));
+    }
+
+    #[test]
+    fn spawned_model_gets_inertia_from_its_shapes() {
+        let m = RobotModel::from_str(Path::new("two.urdf"), TWO_LINK).unwrap();
+        let mut world = World::with_defaults().unwrap();
+        let opts = SpawnOptions { base_pose: Isometry3::identity(), fixed_base: true, self_collision: false };
+        let r = m.spawn(&mut world, &opts).unwrap();
+        assert_eq!(world.num_links(r.handle).unwrap(), 2);
+        assert_eq!(r.masses_kg[0], 0.0);
+        // Link "arm": the file has no inertia; Bullet's box formula on the hull's AABB.
+        assert!(r.inertias_kgm2[1].x > 0.0 && r.inertias_kgm2[1].x < 1.0);
+        assert_eq!(r.inertias_kgm2[2], Vector3::zeros());
+    }
+}

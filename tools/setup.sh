@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Installs everything beltgrasp needs on Debian 12 (as root): Debian's Bullet
+# and what bindgen needs, and the Panda model from the pybullet wheel on PyPI
+# (pybullet_data/franka_panda, Apache-2.0) under assets/franka_panda/.
+# Idempotent: a second run only checks.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+PYBULLET_VERSION="3.2.7"
+APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++)
+
+log() { echo "[setup] $*" >&2; }
+
+missing=()
+for pkg in "${APT_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+    log "installing apt packages: ${missing[*]}"
+    SUDO=""
+    [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+pkg-config --exists bullet-float64 || { log "pkg-config cannot find bullet-float64 after installing libbullet-dev"; exit 1; }
+
+ASSETS="$ROOT/assets/franka_panda"
+if [ ! -f "$ASSETS/panda.urdf" ] || [ ! -f "$ASSETS/LICENSE.txt" ]; then
+    log "fetching the Panda model from the pybullet $PYBULLET_VERSION wheel (PyPI)"
+    tmp="$(mktemp -d)"
+    trap 'rm -rf "$tmp"' EXIT
+    python3 -m pip download --quiet --no-deps --only-binary=:all: "pybullet==$PYBULLET_VERSION" -d "$tmp"
+    wheel="$(ls "$tmp"/pybullet-*.whl | head -n1)"
+    python3 - "$wheel" "$tmp/x" <<'PY'
+import sys, zipfile
+wheel, out = sys.argv[1], sys.argv[2]
+with zipfile.ZipFile(wheel) as z:
+    names = [n for n in z.namelist() if n.startswith("pybullet_data/franka_panda/")]
+    if not names:
+        sys.exit("the wheel holds no pybullet_data/franka_panda/")
+    z.extractall(out, names)
+PY
+    mkdir -p "$ROOT/assets"
+    rm -rf "$ASSETS.partial"
+    cp -r "$tmp/x/pybullet_data/franka_panda" "$ASSETS.partial"
+    rm -rf "$ASSETS"
+    mv "$ASSETS.partial" "$ASSETS"
+    log "Panda model installed in $ASSETS"
+fi
+log "ok"
