@@ -124,12 +124,10 @@ extern "C" int bs_body_set_pose(bs_world* w, int body, const double p[7]) {
         btTransform t = bs::pose(p);
         b->setWorldTransform(t);
         if (!b->isKinematicObject()) {
-            // PyBullet resetBasePositionAndOrientation: pose and zero velocity.
-            b->setInterpolationWorldTransform(t);
+            // PyBullet resetBasePositionAndOrientation: pose, zero velocity,
+            // AABB; the interpolation transform is left alone.
             b->setLinearVelocity(btVector3(0, 0, 0));
             b->setAngularVelocity(btVector3(0, 0, 0));
-            b->setInterpolationLinearVelocity(btVector3(0, 0, 0));
-            b->setInterpolationAngularVelocity(btVector3(0, 0, 0));
         }
         w->world->updateSingleAabb(b);
     })

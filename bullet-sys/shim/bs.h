@@ -144,9 +144,11 @@ typedef struct bs_link_desc {
 int bs_mb_create(bs_world* w, int num_links, double base_mass, const double base_inertia[3],
                  int fixed_base, int* out_mb);
 int bs_mb_setup_link(bs_world* w, int mb, int link, const bs_link_desc* desc);
-/** Collider for a link (-1: base): shape, world pose at creation, material. */
+/** Collider for a link (-1: base): shape, material, collision filter
+ * (group < 0: PyBullet's defaults) and the world pose it is inserted into the
+ * broadphase at (PyBullet: the URDF link frame at q = 0; NULL: identity). */
 int bs_mb_add_collider(bs_world* w, int mb, int link, int shape, const bs_material* m,
-                       int group, int mask);
+                       int group, int mask, const double initial_pose[7]);
 /** Finalizes: self-collision flag, base COM pose, forward kinematics, adds the
  * multibody, its joint limits (max impulse 100) and PyBullet's default motors
  * (maxImpulse 1, kd 1, target velocity 0). */
@@ -156,8 +158,11 @@ int bs_mb_num_links(const bs_world* w, int mb, int* out_n);
 int bs_mb_joint_positions(const bs_world* w, int mb, double* out_q, int n);
 int bs_mb_joint_velocities(const bs_world* w, int mb, double* out_qd, int n);
 /** resetJointState for every link with one dof (n = number of links; values
- * of fixed links ignored). Velocities may be NULL (zero). */
+ * of fixed links ignored). Velocities may be NULL (zero). Then forward
+ * kinematics, collider transforms and broadphase AABBs, as PyBullet. */
 int bs_mb_reset_joints(bs_world* w, int mb, const double* q, const double* qd, int n);
+/** resetJointState of one link (PyBullet's per-joint call, same refresh). */
+int bs_mb_reset_joint(bs_world* w, int mb, int link, double q, double qd);
 /** World pose of each link's centre-of-mass frame from the last forward
  * kinematics, index 0 = base, then links: out has 7*(n+1) doubles. */
 int bs_mb_link_com_poses(const bs_world* w, int mb, double* out_poses, int num_links_plus_base);

@@ -104,6 +104,7 @@ btCollisionShape* shape_at(const bs_world* w, int shape);
 btRigidBody* body_at(const bs_world* w, int body);
 MultiBodySlot* mb_at(const bs_world* w, int mb);
 void apply_material(btCollisionObject* co, const bs_material* m);
+void refresh_after_reset(bs_world* w, btMultiBody* body);
 // Resolves a collision object from (kind, body, link).
 btCollisionObject* object_at(const bs_world* w, int kind, int body, int link);
 // Reads (kind, body, link) back from a collision object.

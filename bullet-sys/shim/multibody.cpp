@@ -25,6 +25,18 @@ static bool supports_motor(const btMultiBody* mb, int link) {
            l.m_dofCount == 1;
 }
 
+// PhysicsServerCommandProcessor::processInitPoseCommand, after the joints:
+// forward kinematics, collider transforms, then each collider's AABB.
+void refresh_after_reset(bs_world* w, btMultiBody* body) {
+    w->scratch_q.resize(body->getNumLinks() + 1);
+    w->scratch_m.resize(body->getNumLinks() + 1);
+    body->forwardKinematics(w->scratch_q, w->scratch_m);
+    body->updateCollisionObjectWorldTransforms(w->scratch_q, w->scratch_m);
+    if (body->getBaseCollider()) w->world->updateSingleAabb(body->getBaseCollider());
+    for (int i = 0; i < body->getNumLinks(); i++)
+        if (body->getLink(i).m_collider) w->world->updateSingleAabb(body->getLink(i).m_collider);
+}
+
 static btQuaternion quat(const double* q) {
     btQuaternion r = btQuaternion(btScalar(q[0]), btScalar(q[1]), btScalar(q[2]), btScalar(q[3]));
     if (r.length2() < btScalar(1e-12)) throw invalid_arg("quaternion has zero length");
@@ -98,7 +110,7 @@ extern "C" int bs_mb_setup_link(bs_world* w, int mb, int link, const bs_link_des
 }
 
 extern "C" int bs_mb_add_collider(bs_world* w, int mb, int link, int shape, const bs_material* m, int group,
-                                  int mask) {
+                                  int mask, const double initial_pose[7]) {
     BS_GUARD({
         bs::MultiBodySlot* s = bs::mb_at(w, mb);
         if (s->finalized) throw bs::invalid_arg("multibody is already finalized");
@@ -109,9 +121,10 @@ extern "C" int bs_mb_add_collider(bs_world* w, int mb, int link, int shape, cons
             throw bs::invalid_arg("link " + std::to_string(link) + " already has a collider");
         auto col = std::make_unique<btMultiBodyLinkCollider>(body, link);
         col->setCollisionShape(sh);
-        btTransform id;
-        id.setIdentity();
-        col->setWorldTransform(id);
+        btTransform start;
+        start.setIdentity();
+        if (initial_pose) start = bs::pose(initial_pose);
+        col->setWorldTransform(start);
         bool is_static_base = link < 0 && body->hasFixedBase();
         if (group < 0) {
             group = is_static_base ? int(btBroadphaseProxy::StaticFilter) : int(btBroadphaseProxy::DefaultFilter);
@@ -242,10 +255,20 @@ extern "C" int bs_mb_reset_joints(bs_world* w, int mb, const double* q, const do
             body->setJointVelMultiDof(l, &zero);
             body->setJointVelMultiDof(l, &vel);
         }
-        w->scratch_q.resize(body->getNumLinks() + 1);
-        w->scratch_m.resize(body->getNumLinks() + 1);
-        body->forwardKinematics(w->scratch_q, w->scratch_m);
-        body->updateCollisionObjectWorldTransforms(w->scratch_q, w->scratch_m);
+        bs::refresh_after_reset(w, body);
+    })
+}
+
+extern "C" int bs_mb_reset_joint(bs_world* w, int mb, int link, double q, double qd) {
+    BS_GUARD({
+        btMultiBody* body = bs::mb_at(w, mb)->body.get();
+        if (link < 0 || link >= body->getNumLinks() || body->getLink(link).m_dofCount != 1)
+            throw bs::not_found("link " + std::to_string(link) + " has no one-dof joint");
+        if (!std::isfinite(q) || !std::isfinite(qd)) throw bs::invalid_arg("joint state is not finite");
+        body->setJointPos(link, btScalar(q));
+        body->setJointVel(link, btScalar(0));
+        body->setJointVel(link, btScalar(qd));
+        bs::refresh_after_reset(w, body);
     })
 }
 

@@ -51,6 +51,10 @@ pub struct LinkDesc {
     pub max_velocity: f64,
     /// Collision shape and material; `None`: no collider.
     pub collider: Option<(ShapeHandle, Material)>,
+    /// World pose the collider is first inserted at (PyBullet: the URDF link
+    /// frame at q = 0). It only shapes the broadphase tree, and so the order
+    /// in which contacts are solved.
+    pub collider_initial_pose: Isometry3<f64>,
 }
 
 /// A whole multibody.
@@ -62,6 +66,8 @@ pub struct MultiBodyDesc {
     /// World pose of the base's COM frame.
     pub base_com_pose: Isometry3<f64>,
     pub base_collider: Option<(ShapeHandle, Material)>,
+    /// See [`LinkDesc::collider_initial_pose`].
+    pub base_collider_initial_pose: Isometry3<f64>,
     pub links: Vec<LinkDesc>,
     /// Collisions between links of this body (PyBullet: off unless asked).
     pub self_collision: bool,
@@ -145,14 +151,15 @@ impl World {
             // SAFETY: world live; raw is a local plain struct.
             check("bs_mb_setup_link", unsafe { sys::bs_mb_setup_link(self.ptr(), mb.0, i as i32, &raw) })?;
         }
-        let colliders = std::iter::once((-1, &desc.base_collider))
-            .chain(desc.links.iter().enumerate().map(|(i, l)| (i as i32, &l.collider)));
-        for (link, collider) in colliders {
+        let colliders = std::iter::once((-1, &desc.base_collider, &desc.base_collider_initial_pose))
+            .chain(desc.links.iter().enumerate().map(|(i, l)| (i as i32, &l.collider, &l.collider_initial_pose)));
+        for (link, collider, start) in colliders {
             if let Some((shape, material)) = collider {
                 let m = material.to_raw();
-                // SAFETY: world live; m is local; handles checked by the shim.
+                let start = pose_to_raw(start);
+                // SAFETY: world live; m and start are locals; handles checked by the shim.
                 check("bs_mb_add_collider", unsafe {
-                    sys::bs_mb_add_collider(self.ptr(), mb.0, link, shape.0, &m, -1, -1)
+                    sys::bs_mb_add_collider(self.ptr(), mb.0, link, shape.0, &m, -1, -1, start.as_ptr())
                 })?;
             }
         }
@@ -206,6 +213,12 @@ impl World {
         check("bs_mb_reset_joints", unsafe {
             sys::bs_mb_reset_joints(self.ptr(), mb.0, q.as_ptr(), qd_ptr, q.len() as i32)
         })
+    }
+
+    /// PyBullet's `resetJointState` of one link (zero velocity unless given).
+    pub fn reset_joint(&mut self, mb: MultiBodyHandle, link: i32, q: f64, qd: f64) -> Result<()> {
+        // SAFETY: world live and exclusively borrowed.
+        check("bs_mb_reset_joint", unsafe { sys::bs_mb_reset_joint(self.ptr(), mb.0, link, q, qd) })
     }
 
     /// World poses of the base and every link's COM frame, from the last

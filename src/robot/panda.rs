@@ -87,7 +87,7 @@ impl Panda {
     pub fn spawn(&self, world: &mut World, base_pose: Isometry3<f64>) -> Result<PandaInstance, RobotError> {
         let opts = SpawnOptions { base_pose, fixed_base: true, self_collision: false };
         let spawned = self.model.spawn(world, &opts)?;
-        let mut inst = PandaInstance {
+        let inst = PandaInstance {
             spawned,
             base_pose,
             arm_links: self.arm.map(|j| j as i32),
@@ -96,7 +96,13 @@ impl Panda {
             finger_effort: self.finger_effort,
             q_scratch: vec![0.0; self.model.joints.len()],
         };
-        inst.reset(world, &READY_Q, FINGERS_OPEN_M)?;
+        // Joint by joint, as a PyBullet script does with resetJointState.
+        for (k, &l) in inst.arm_links.iter().enumerate() {
+            world.reset_joint(inst.spawned.handle, l, READY_Q[k], 0.0)?;
+        }
+        for &l in &inst.finger_links {
+            world.reset_joint(inst.spawned.handle, l, FINGERS_OPEN_M, 0.0)?;
+        }
         Ok(inst)
     }
 

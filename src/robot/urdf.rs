@@ -460,6 +460,8 @@ impl RobotModel {
             masses.push(mass);
             inertias.push(inertia);
         }
+        // URDF2Bullet inserts each collider at the link frame for q = 0.
+        let zero_frames = super::kinematics::link_frames(self, &opts.base_pose, &vec![0.0; self.joints.len()]);
         let mut links = Vec::with_capacity(self.joints.len());
         for (j, joint) in self.joints.iter().enumerate() {
             let child = j + 1;
@@ -489,6 +491,7 @@ impl RobotModel {
                 max_force: joint.effort,
                 max_velocity: joint.velocity,
                 collider: Some((shapes[child], self.links[child].material)),
+                collider_initial_pose: zero_frames[child],
             });
         }
         let desc = MultiBodyDesc {
@@ -497,6 +500,7 @@ impl RobotModel {
             base_inertia_kgm2: inertias[0],
             base_com_pose: opts.base_pose * self.links[0].inertial,
             base_collider: Some((shapes[0], self.links[0].material)),
+            base_collider_initial_pose: zero_frames[0],
             links,
             self_collision: opts.self_collision,
         };
@@ -523,7 +527,9 @@ fn cylinder_hull_points(radius: f64, length: f64) -> Vec<Point3<f64>> {
         .collect()
 }
 
-/// One convex hull per OBJ group, points in face order (f32 as tinyobj reads them).
+/// One convex hull per OBJ group, points in face order. Bullet's tinyobj reads
+/// a coordinate as `(float)atof(token)`: correctly rounded to f64, then to
+/// f32; parsing as f64 and casting reproduces that double rounding exactly.
 fn obj_hull_point_sets(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Point3<f64>>>, RobotError> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
     let (models, _) = tobj::load_obj(path, &opts)
@@ -536,7 +542,8 @@ fn obj_hull_point_sets(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Poin
                 .iter()
                 .map(|&i| {
                     let p = &m.mesh.positions[3 * i as usize..3 * i as usize + 3];
-                    Point3::new(f64::from(p[0]) * scale.x, f64::from(p[1]) * scale.y, f64::from(p[2]) * scale.z)
+                    let f = |v: f64| f64::from(v as f32);
+                    Point3::new(f(p[0]) * scale.x, f(p[1]) * scale.y, f(p[2]) * scale.z)
                 })
                 .collect::<Vec<_>>()
         })
