@@ -78,6 +78,28 @@ impl WorldParams {
         if self.gravity_mps2.iter().any(|g| !g.is_finite()) {
             return Err(PhysicsError::invalid("gravity_mps2", "must be finite"));
         }
+        for (field, v) in [
+            ("erp", self.erp),
+            ("contact_erp", self.contact_erp),
+            ("friction_erp", self.friction_erp),
+            ("warmstarting_factor", self.warmstarting_factor),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(PhysicsError::invalid(field, format!("{v} is not in [0, 1]")));
+            }
+        }
+        for (field, v) in [
+            ("linear_slop_m", self.linear_slop_m),
+            ("residual_threshold", self.residual_threshold),
+            ("restitution_velocity_threshold_mps", self.restitution_velocity_threshold_mps),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(PhysicsError::invalid(field, format!("{v} must be >= 0")));
+            }
+        }
+        if !self.split_impulse_penetration_threshold_m.is_finite() {
+            return Err(PhysicsError::invalid("split_impulse_penetration_threshold_m", "must be finite"));
+        }
         if !(self.contact_breaking_threshold_m > 0.0) {
             return Err(PhysicsError::invalid("contact_breaking_threshold_m", "must be > 0"));
         }

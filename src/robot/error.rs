@@ -6,8 +6,8 @@ use crate::physics::PhysicsError;
 #[derive(Debug, thiserror::Error)]
 pub enum RobotError {
     /// The URDF file could not be read.
-    #[error("cannot read URDF {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    #[error("cannot read URDF {path}: {error}")]
+    Read { path: PathBuf, error: std::io::Error },
     /// The URDF is not well-formed or not a URDF.
     #[error("malformed URDF {path}: {reason}")]
     Parse { path: PathBuf, reason: String },

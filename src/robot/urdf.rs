@@ -277,7 +277,7 @@ impl RobotModel {
     pub fn load(path: impl AsRef<Path>) -> Result<RobotModel, RobotError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path)
-            .map_err(|source| RobotError::Read { path: path.to_path_buf(), source })?;
+            .map_err(|error| RobotError::Read { path: path.to_path_buf(), error })?;
         RobotModel::from_str(path, &text)
     }
 

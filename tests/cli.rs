@@ -1,0 +1,81 @@
+//! The `beltgrasp` binary: JSON output of the benches, and one clear error
+//! naming the file and the field, with a non-zero exit, on bad input.
+use std::process::Command;
+
+fn beltgrasp(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args).output().expect("run beltgrasp");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("beltgrasp-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn bench_physics_prints_one_json_line_with_its_figures() {
+    let (code, out, err) = beltgrasp(&["bench", "physics", "--json", "--runs", "1", "--steps", "200", "--warmup", "10"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out.lines().count(), 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["bench"], "physics");
+    assert_eq!(v["threads"], 1);
+    assert!(v["steps_per_s"].as_f64().unwrap() > 0.0);
+    assert!(v["us_per_step"].as_f64().unwrap() > 0.0);
+    // The can stands on the belt: the scene has contacts.
+    assert!(v["contacts_at_end"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn bench_physics_runs_several_worlds_in_parallel() {
+    let (code, out, err) = beltgrasp(&["bench", "physics", "--json", "--threads", "2", "--runs", "1", "--steps", "100", "--warmup", "10"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["threads"], 2);
+}
+
+#[test]
+fn a_nonsensical_config_value_names_the_file_and_field() {
+    let p = temp_file("negative_dt.toml", "[physics]\ndt_s = -0.01\n");
+    let (code, _, err) = beltgrasp(&["--config", p.to_str().unwrap(), "bench", "physics", "--json"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("negative_dt.toml") && err.contains("physics.dt_s"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one clear sentence: {err}");
+}
+
+#[test]
+fn an_unknown_config_field_is_rejected() {
+    let p = temp_file("typo.toml", "[physics]\nsolver_iteration = 10\n");
+    let (code, _, err) = beltgrasp(&["--config", p.to_str().unwrap(), "config"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("typo.toml") && err.contains("solver_iteration"), "{err}");
+}
+
+#[test]
+fn a_missing_config_file_is_an_error_not_a_panic() {
+    let (code, _, err) = beltgrasp(&["--config", "/nonexistent/beltgrasp.toml", "config"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("/nonexistent/beltgrasp.toml") && !err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_missing_robot_asset_names_the_path() {
+    let p = temp_file("no_panda.toml", "[assets]\npanda_urdf = \"/nonexistent/panda.urdf\"\n");
+    let (code, _, err) = beltgrasp(&["--config", p.to_str().unwrap(), "bench", "physics", "--json"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("/nonexistent/panda.urdf") && !err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn config_prints_the_resolved_configuration() {
+    let (code, out, err) = beltgrasp(&["config"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("solver_iterations = 50"), "{out}");
+}
