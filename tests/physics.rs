@@ -268,3 +268,48 @@ fn missing_or_malformed_robot_files_are_typed_errors_naming_the_file() {
     std::fs::remove_dir_all(&dir).ok();
     assert!(Path::new("/nonexistent").metadata().is_err());
 }
+
+/// Three boxes on a chain, each overlapping its parent and its grandparent.
+const OVERLAPPING_CHAIN: &str = r#"<robot name="chain">
+  <link name="l0"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+    <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision></link>
+  <link name="l1"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+    <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision></link>
+  <link name="l2"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+    <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision></link>
+  <joint name="j1" type="revolute"><parent link="l0"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.05"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+</robot>"#;
+
+fn self_contacts(self_collision: bool) -> Vec<(i32, i32)> {
+    let model = RobotModel::from_str(Path::new("chain.urdf"), OVERLAPPING_CHAIN).unwrap();
+    let mut world = World::with_defaults().unwrap();
+    world.set_gravity(Vector3::zeros()).unwrap();
+    let opts = beltgrasp::robot::SpawnOptions { base_pose: Isometry3::identity(), fixed_base: true, self_collision };
+    let r = model.spawn(&mut world, &opts).unwrap();
+    world.step().unwrap();
+    let mut contacts = Vec::new();
+    world.contacts(&mut contacts).unwrap();
+    let mut pairs: Vec<(i32, i32)> = contacts
+        .iter()
+        .filter_map(|c| match (c.a, c.b) {
+            (ColliderRef::Link(a, la), ColliderRef::Link(b, lb)) if a == r.handle && b == r.handle => {
+                Some((la.min(lb), la.max(lb)))
+            }
+            _ => None,
+        })
+        .collect();
+    pairs.sort();
+    pairs.dedup();
+    pairs
+}
+
+#[test]
+fn links_of_one_robot_never_collide_unless_self_collision_is_asked() {
+    // PyBullet's default (no URDF_USE_SELF_COLLISION): no pair at all.
+    assert!(self_contacts(false).is_empty());
+    // With self-collision, parent-child pairs stay excluded: only base (-1) vs link 1.
+    assert_eq!(self_contacts(true), vec![(-1, 1)]);
+}
