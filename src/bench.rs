@@ -142,7 +142,7 @@ pub struct MemoryBenchReport {
     pub bench: &'static str,
     pub worlds_created: usize,
     pub steps: usize,
-    /// Resident set size (KiB) after the first world and its first 1000 steps.
+    /// Resident set size (KiB) after `WARMUP_WORLDS` worlds were created and dropped.
     pub rss_start_kib: u64,
     /// After creating and dropping `worlds_created` reference worlds.
     pub rss_after_worlds_kib: u64,
@@ -165,12 +165,16 @@ pub fn rss_kib() -> u64 {
         .unwrap_or(0)
 }
 
+/// Worlds created and dropped before the first measurement.
+pub const WARMUP_WORLDS: usize = 100;
+
 /// Creates and drops `worlds` reference worlds, then steps one for `steps`.
 pub fn memory(panda: &Panda, params: &WorldParams, worlds: usize, steps: usize) -> Result<MemoryBenchReport, SceneError> {
-    {
-        // Warm allocator pools and Bullet's per-thread profiler nodes first.
+    // Warm allocator pools and Bullet's per-thread profiler nodes first: the
+    // first worlds raise the allocator's high-water mark once.
+    for _ in 0..WARMUP_WORLDS {
         let (mut world, scene) = ReferenceScene::new_world(panda, params)?;
-        for _ in 0..1000 {
+        for _ in 0..100 {
             scene.hold_ready(&mut world)?;
             world.step()?;
         }
