@@ -8,6 +8,9 @@ use clap::{Args, Parser, Subcommand};
 use crate::bench::{self, PhysicsBenchOptions};
 use crate::config::Config;
 use crate::robot::Panda;
+use crate::scene::{Cell, ObjectKind, Range};
+use crate::task::trials::{run_plan, TrialPlan, PAPER_SPEED_BINS};
+use crate::task::run_scripted_cycle;
 
 #[derive(Debug, Parser)]
 #[command(name = "beltgrasp", version, about = "Vision-based grasping of moving objects on a conveyor: simulator and trainer")]
@@ -29,6 +32,53 @@ pub enum Command {
     Bench(BenchCommand),
     /// Print the resolved configuration as TOML.
     Config,
+    /// One scripted pick-and-place cycle on the moving belt, phase by phase.
+    Demo(DemoArgs),
+    /// Success tables of the scripted cycle.
+    #[command(subcommand)]
+    Eval(EvalCommand),
+}
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Object kind: can, carton, apple, prism or cylinder (default: the config's).
+    #[arg(long)]
+    pub object: Option<String>,
+    /// Belt speed in m/s (default: sampled from the config's range).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Print the report as JSON after the phases.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum EvalCommand {
+    /// The scripted approach + grasp-lift-place over objects and the speed
+    /// bins of PAPER.md Table 4.
+    Scripted(ScriptedArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ScriptedArgs {
+    /// Objects (comma-separated; default can,carton,apple,prism).
+    #[arg(long, default_value = "can,carton,apple,prism")]
+    pub objects: String,
+    /// Trials per object and speed bin.
+    #[arg(long, default_value_t = 100)]
+    pub trials: usize,
+    /// Speed bins: "paper" (Table 4's eight) or one fixed speed in m/s.
+    #[arg(long, default_value = "paper")]
+    pub speeds: String,
+    /// Carton yaw range in degrees, "min,max" (PAPER.md study: 0,20).
+    #[arg(long, default_value = "0,20")]
+    pub carton_yaw: String,
+    /// Worker threads (default: available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print one JSON line instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -120,10 +170,131 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             let report = bench::physics(&panda, &opts)?;
             print_json(&report, a.json)
         }
+        Command::Demo(a) => demo(&config, cli.seed, &a),
+        Command::Eval(EvalCommand::Scripted(a)) => eval_scripted(&config, cli.seed, &a),
         Command::Bench(BenchCommand::Memory(a)) => {
             let panda = load_panda(&config)?;
             let report = bench::memory(&panda, &config.physics, a.worlds, a.steps)?;
             print_json(&report, a.json)
         }
     }
+}
+
+fn parse_object(name: &str) -> anyhow::Result<ObjectKind> {
+    ObjectKind::from_name(name.trim()).ok_or_else(|| {
+        anyhow::anyhow!("unknown object {name:?}: expected one of can, carton, apple, prism, cylinder")
+    })
+}
+
+fn demo(config: &Config, seed: u64, a: &DemoArgs) -> anyhow::Result<()> {
+    use rand::SeedableRng;
+    let mut scene = config.scene.clone();
+    if let Some(name) = &a.object {
+        scene.objects = vec![parse_object(name)?];
+    }
+    if let Some(v) = a.speed {
+        scene.speed_mps = Range::fixed(v);
+    }
+    scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
+    let panda = load_panda(config)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let episode = scene.sample(&mut rng);
+    let mut cell = Cell::new(&panda, &config.physics)?;
+    cell.reset(&episode)?;
+    println!(
+        "episode: {} at {:.3} m/s, spawned {:.3} m along / {:.3} m across the belt, yaw {:.1} deg (seed {seed})",
+        episode.object.kind,
+        episode.speed_mps,
+        episode.along_m,
+        episode.lateral_m,
+        episode.yaw_rad.to_degrees()
+    );
+    let wall = std::time::Instant::now();
+    let mut last: Option<(crate::task::Phase, f64)> = None;
+    let report = run_scripted_cycle(&panda, &mut cell, &config.pick_place, |ev| {
+        if let Some((phase, start)) = last {
+            println!("  {:<8} {:6.3} s -> {:6.3} s  ({:.3} s)", phase.name(), start, ev.time_s, ev.time_s - start);
+        }
+        last = Some((ev.phase, ev.time_s));
+    })?;
+    if let Some((phase, start)) = last {
+        let end = report.phases[0].time_s + report.duration_s;
+        println!("  {:<8} {:6.3} s -> {:6.3} s  ({:.3} s)", phase.name(), start, end, end - start);
+    }
+    println!(
+        "simulated {:.2} s in {:.2} s of wall time; reached the zone: {}",
+        report.duration_s,
+        wall.elapsed().as_secs_f64(),
+        report.reached_s.map(|t| format!("at {t:.3} s")).unwrap_or_else(|| "no".into())
+    );
+    if let Some(reason) = &report.miss_reason {
+        println!("reason: {}", serde_json::to_string(reason)?);
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    }
+    println!("{}", report.outcome.name());
+    Ok(())
+}
+
+fn eval_scripted(config: &Config, seed: u64, a: &ScriptedArgs) -> anyhow::Result<()> {
+    let objects = a.objects.split(',').map(parse_object).collect::<anyhow::Result<Vec<_>>>()?;
+    let speed_bins = if a.speeds == "paper" {
+        PAPER_SPEED_BINS.to_vec()
+    } else {
+        let v: f64 = a.speeds.parse().map_err(|_| anyhow::anyhow!("--speeds: expected \"paper\" or a speed in m/s, got {:?}", a.speeds))?;
+        if !(0.0..=crate::scene::config::MAX_SPEED_MPS).contains(&v) {
+            anyhow::bail!("--speeds: {v} m/s is outside [0, {}]", crate::scene::config::MAX_SPEED_MPS);
+        }
+        vec![(v, v)]
+    };
+    let yaw: Vec<f64> = a.carton_yaw.split(',').map(|v| v.trim().parse::<f64>()).collect::<Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("--carton-yaw: expected \"min,max\" in degrees, got {:?}", a.carton_yaw))?;
+    if yaw.len() != 2 || yaw[0] > yaw[1] {
+        anyhow::bail!("--carton-yaw: expected \"min,max\" with min <= max, got {:?}", a.carton_yaw);
+    }
+    if a.trials == 0 {
+        anyhow::bail!("--trials must be at least 1");
+    }
+    let panda = load_panda(config)?;
+    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let plan = TrialPlan {
+        objects,
+        speed_bins,
+        trials_per_cell: a.trials,
+        seed,
+        threads,
+        scene: config.scene.clone(),
+        carton_yaw_deg: Range::new(yaw[0], yaw[1]),
+        params: config.pick_place,
+        physics: config.physics.clone(),
+    };
+    let total = (plan.objects.len() * plan.speed_bins.len() * plan.trials_per_cell) as u64;
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} trials  {elapsed} (eta {eta})").expect("template"));
+    if a.json {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let wall = std::time::Instant::now();
+    let table = run_plan(&panda, &plan, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    if a.json {
+        let out = serde_json::json!({
+            "eval": "scripted", "seed": seed, "threads": threads, "trials_per_cell": plan.trials_per_cell,
+            "wall_s": wall.elapsed().as_secs_f64(), "cells": table,
+        });
+        println!("{out}");
+        return Ok(());
+    }
+    println!("scripted approach + grasp-lift-place, {} trials per cell, seed {seed}", plan.trials_per_cell);
+    println!("{:<8} {:>11} {:>8} {:>7} {:>8} {:>7} {:>8} {:>9}", "object", "speed m/s", "success", "placed", "dropped", "missed", "reached", "paper(RL)");
+    for c in &table {
+        println!(
+            "{:<8} {:>5.2}-{:<5.2} {:>7.1}% {:>7} {:>8} {:>7} {:>8} {:>9}",
+            c.object.name(), c.speed_min_mps, c.speed_max_mps, c.success_pct, c.placed, c.dropped, c.missed, c.reached,
+            c.paper_pct.map(|p| format!("{p:.0}%")).unwrap_or_else(|| "-".into())
+        );
+    }
+    println!("wall time {:.1} s on {threads} threads", wall.elapsed().as_secs_f64());
+    Ok(())
 }

@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::physics::WorldParams;
+use crate::scene::SceneConfig;
+use crate::task::PickPlaceParams;
 
 /// The default configuration, embedded in the binary.
 pub const DEFAULT_TOML: &str = include_str!("../configs/default.toml");
@@ -53,6 +55,10 @@ pub struct Config {
     /// Engine settings (PyBullet 3.2.7's by default).
     pub physics: WorldParams,
     pub assets: AssetsConfig,
+    /// The conveyor cell's randomization.
+    pub scene: SceneConfig,
+    /// The scripted grasp-lift-place cycle.
+    pub pick_place: PickPlaceParams,
 }
 
 impl Config {
@@ -78,6 +84,11 @@ impl Config {
                 _ => "physics".to_string(),
             },
             reason: e.to_string(),
+        })?;
+        config.scene.validate().map_err(|e| ConfigError::Field {
+            path: path.to_path_buf(),
+            field: format!("scene.{}", e.field),
+            reason: e.reason,
         })?;
         Ok(config)
     }

@@ -14,3 +14,4 @@ pub mod cli;
 pub mod config;
 pub mod robot;
 pub mod scene;
+pub mod task;

@@ -133,6 +133,21 @@ extern "C" int bs_body_set_pose(bs_world* w, int body, const double p[7]) {
     })
 }
 
+extern "C" int bs_body_teleport(bs_world* w, int body, const double p[7]) {
+    BS_GUARD({
+        BS_CHECK_PTR(p, "pose");
+        btRigidBody* b = bs::body_at(w, body);
+        btTransform t = bs::pose(p);
+        b->setWorldTransform(t);
+        b->setInterpolationWorldTransform(t);
+        b->setLinearVelocity(btVector3(0, 0, 0));
+        b->setAngularVelocity(btVector3(0, 0, 0));
+        b->setInterpolationLinearVelocity(btVector3(0, 0, 0));
+        b->setInterpolationAngularVelocity(btVector3(0, 0, 0));
+        w->world->updateSingleAabb(b);
+    })
+}
+
 extern "C" int bs_body_velocity(const bs_world* w, int body, double out[6]) {
     BS_GUARD({
         BS_CHECK_PTR(out, "out");

@@ -70,6 +70,8 @@ int bs_shape_plane(bs_world* w, const double normal[3], double constant, int* ou
 /** Empty btCompoundShape; children are added with bs_shape_compound_add. */
 int bs_shape_compound(bs_world* w, int* out_shape);
 int bs_shape_compound_add(bs_world* w, int compound, int child, const double local_pose[7]);
+/** Frees a shape that no body, collider or compound uses any more. */
+int bs_shape_remove(bs_world* w, int shape);
 int bs_shape_set_margin(bs_world* w, int shape, double margin);
 int bs_shape_margin(const bs_world* w, int shape, double* out_margin);
 /** Local inertia diagonal of the shape for a mass (Bullet's calculateLocalInertia). */
@@ -111,6 +113,9 @@ int bs_body_create(bs_world* w, const bs_rigid_desc* desc, int* out_body);
 int bs_body_remove(bs_world* w, int body);
 int bs_body_pose(const bs_world* w, int body, double out_pose[7]);
 int bs_body_set_pose(bs_world* w, int body, const double pose[7]);
+/** Moves a body without any velocity: pose, interpolation pose, zero
+ * velocities (a kinematic body jumps instead of sweeping). */
+int bs_body_teleport(bs_world* w, int body, const double pose[7]);
 /** Linear and angular velocity (world frame) into out[6]. */
 int bs_body_velocity(const bs_world* w, int body, double out_vel[6]);
 int bs_body_set_velocity(bs_world* w, int body, const double vel[6]);

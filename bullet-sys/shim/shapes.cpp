@@ -122,6 +122,27 @@ extern "C" int bs_shape_compound_add(bs_world* w, int compound, int child, const
     })
 }
 
+extern "C" int bs_shape_remove(bs_world* w, int shape) {
+    BS_GUARD({
+        btCollisionShape* s = bs::shape_at(w, shape);
+        for (auto& b : w->bodies)
+            if (b && b->getCollisionShape() == s) throw bs::invalid_arg("shape " + std::to_string(shape) + " is used by a body");
+        for (auto& m : w->multibodies)
+            if (m)
+                for (auto& c : m->colliders)
+                    if (c->getCollisionShape() == s)
+                        throw bs::invalid_arg("shape " + std::to_string(shape) + " is used by a multibody");
+        for (auto& other : w->shapes) {
+            if (!other || other->getShapeType() != COMPOUND_SHAPE_PROXYTYPE) continue;
+            auto* c = static_cast<btCompoundShape*>(other.get());
+            for (int i = 0; i < c->getNumChildShapes(); i++)
+                if (c->getChildShape(i) == s)
+                    throw bs::invalid_arg("shape " + std::to_string(shape) + " is a child of a compound");
+        }
+        w->shapes[size_t(shape)].reset();
+    })
+}
+
 extern "C" int bs_shape_set_margin(bs_world* w, int shape, double margin) {
     BS_GUARD({
         if (!(margin >= 0.0)) throw bs::invalid_arg("margin must be >= 0");

@@ -13,6 +13,15 @@ use super::{PhysicsError, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct BodyHandle(pub(crate) i32);
 
+impl BodyHandle {
+    /// A handle that names no body of any world, for tests of code that
+    /// only compares handles.
+    #[doc(hidden)]
+    pub fn for_tests(index: i32) -> BodyHandle {
+        BodyHandle(index)
+    }
+}
+
 /// How a rigid body moves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BodyKind {
@@ -159,6 +168,14 @@ impl World {
         let raw = pose_to_raw(pose);
         // SAFETY: world live; raw is a local [f64; 7].
         check("bs_body_set_pose", unsafe { sys::bs_body_set_pose(self.ptr(), body.0, raw.as_ptr()) })
+    }
+
+    /// Moves a body to `pose` with zero velocity; a kinematic body jumps there
+    /// instead of sweeping (its next step's velocity starts from this pose).
+    pub fn teleport_body(&mut self, body: BodyHandle, pose: &Isometry3<f64>) -> Result<()> {
+        let raw = pose_to_raw(pose);
+        // SAFETY: world live; raw is a local [f64; 7].
+        check("bs_body_teleport", unsafe { sys::bs_body_teleport(self.ptr(), body.0, raw.as_ptr()) })
     }
 
     /// Linear (m/s) and angular (rad/s) velocity in the world frame.

@@ -13,6 +13,15 @@ use super::{PhysicsError, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct MultiBodyHandle(pub(crate) i32);
 
+impl MultiBodyHandle {
+    /// A handle that names no multibody of any world, for tests of code that
+    /// only compares handles.
+    #[doc(hidden)]
+    pub fn for_tests(index: i32) -> MultiBodyHandle {
+        MultiBodyHandle(index)
+    }
+}
+
 /// The joint joining a link to its parent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointKind {

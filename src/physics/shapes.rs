@@ -76,6 +76,12 @@ impl World {
         Ok(ShapeHandle(out))
     }
 
+    /// Frees a shape no body, collider or compound uses any more.
+    pub fn remove_shape(&mut self, shape: ShapeHandle) -> Result<()> {
+        // SAFETY: world live; the shim checks the handle and that nothing uses it.
+        check("bs_shape_remove", unsafe { sys::bs_shape_remove(self.ptr(), shape.0) })
+    }
+
     /// Sets a shape's collision margin in m.
     pub fn set_shape_margin(&mut self, shape: ShapeHandle, margin_m: f64) -> Result<()> {
         if !(margin_m >= 0.0) {

@@ -2,6 +2,7 @@
 //! kinematics (forward, Jacobian, damped-least-squares IK) in nalgebra.
 //! This module owns no world; it adds models to the worlds it is given.
 
+pub mod collision;
 mod error;
 pub mod kinematics;
 pub mod panda;

@@ -194,6 +194,24 @@ impl PandaInstance {
         Ok(())
     }
 
+    /// POSITION_CONTROL of the arm towards `targets` moving at `target_qd`
+    /// (rad/s), so a moving target is followed without lag.
+    pub fn command_arm_tracking(&self, world: &mut World, targets: &[f64; 7], target_qd: &[f64; 7]) -> Result<(), RobotError> {
+        world.motor_control(
+            self.spawned.handle,
+            &MotorCommand {
+                mode: ControlMode::Position,
+                links: &self.arm_links,
+                target_q: Some(targets),
+                target_qd: Some(target_qd),
+                kp: Some(&[DEFAULT_KP; 7]),
+                kd: Some(&[DEFAULT_KD; 7]),
+                max_force: &self.arm_effort,
+            },
+        )?;
+        Ok(())
+    }
+
     /// POSITION_CONTROL of both fingers to `opening_m` each, with a force limit (N).
     pub fn command_fingers(&self, world: &mut World, opening_m: f64, max_force_n: f64) -> Result<(), RobotError> {
         world.motor_control(

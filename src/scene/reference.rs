@@ -7,9 +7,10 @@
 //! tools/record_golden.py: plane, Panda, belt, can.
 use nalgebra::{Isometry3, Vector3};
 
-use crate::physics::{BodyHandle, BodyKind, PhysicsError, RigidBodyDesc, ShapeDesc, World, WorldParams};
+use super::SceneError;
+use crate::physics::{BodyHandle, BodyKind, RigidBodyDesc, ShapeDesc, World, WorldParams};
 use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
-use crate::robot::{Panda, PandaInstance, RobotError};
+use crate::robot::{Panda, PandaInstance};
 
 /// Belt half extents (m): 0.40 wide (x), 2.0 long (y), 0.10 tall (z).
 pub const BELT_HALF_EXTENTS_M: [f64; 3] = [0.2, 1.0, 0.05];
@@ -19,14 +20,6 @@ pub const BELT_CENTER_M: [f64; 3] = [0.5, 0.0, 0.05];
 pub const CAN_RADIUS_M: f64 = 0.0225;
 pub const CAN_HEIGHT_M: f64 = 0.107;
 pub const CAN_MASS_KG: f64 = 0.3;
-
-#[derive(Debug, thiserror::Error)]
-pub enum SceneError {
-    #[error(transparent)]
-    Physics(#[from] PhysicsError),
-    #[error(transparent)]
-    Robot(#[from] RobotError),
-}
 
 /// Handles of the reference scene's bodies.
 #[derive(Debug, Clone)]

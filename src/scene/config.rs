@@ -1,0 +1,268 @@
+//! The scene's randomization config (`[scene]` in TOML) and the seeded
+//! sampling of one episode from it. Everything random goes through one
+//! `ChaCha8Rng` passed in explicitly.
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::objects::{ObjectKind, ObjectSpec};
+
+/// A closed interval `[min, max]`; `min == max` is a fixed value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Range {
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Range {
+    pub const fn fixed(v: f64) -> Range {
+        Range { min: v, max: v }
+    }
+
+    pub const fn new(min: f64, max: f64) -> Range {
+        Range { min, max }
+    }
+
+    /// A uniform sample (the fixed value without touching the RNG).
+    pub fn sample(&self, rng: &mut ChaCha8Rng) -> f64 {
+        if self.min == self.max {
+            self.min
+        } else {
+            rng.random_range(self.min..=self.max)
+        }
+    }
+
+    fn check(&self, field: &str, lo: f64, hi: f64) -> Result<(), SceneConfigError> {
+        let bad = |reason: String| Err(SceneConfigError { field: field.to_string(), reason });
+        if !self.min.is_finite() || !self.max.is_finite() {
+            return bad("bounds must be finite".into());
+        }
+        if self.min > self.max {
+            return bad(format!("min {} exceeds max {}", self.min, self.max));
+        }
+        if self.min < lo || self.max > hi {
+            return bad(format!("[{}, {}] is outside the allowed [{lo}, {hi}]", self.min, self.max));
+        }
+        Ok(())
+    }
+}
+
+/// Which axis a vibration shakes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+/// What a vibration moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VibrationMode {
+    /// Only what the camera and the perception see (PAPER.md Table 5:
+    /// "sinusoidal position error"); the body rides the belt undisturbed.
+    Observation,
+    /// The belt surface itself shakes on the axis, and friction and contact
+    /// carry the object with it (or let it slip): a physical disturbance.
+    Body,
+}
+
+/// A 2 Hz (by default) sinusoid of some amplitude on one axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vibration {
+    pub axis: Axis,
+    /// Amplitude in m (PAPER.md: 0.01 and 0.02).
+    pub amplitude_m: f64,
+    /// Frequency in Hz (default 2).
+    #[serde(default = "default_vibration_hz")]
+    pub frequency_hz: f64,
+    #[serde(default = "default_vibration_mode")]
+    pub mode: VibrationMode,
+}
+
+fn default_vibration_hz() -> f64 {
+    2.0
+}
+
+fn default_vibration_mode() -> VibrationMode {
+    VibrationMode::Observation
+}
+
+/// An invalid scene setting.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("scene.{field}: {reason}")]
+pub struct SceneConfigError {
+    pub field: String,
+    pub reason: String,
+}
+
+/// Randomization of the conveyor cell. Defaults: PAPER.md Stage 1 (can,
+/// 0.05 m/s), spawned 0.30 m upstream of the robot's y, on the belt centre.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SceneConfig {
+    /// Belt speed in m/s (default fixed 0.05; PAPER.md range 0.03-0.22).
+    pub speed_mps: Range,
+    /// Object kinds drawn uniformly (default ["can"]).
+    pub objects: Vec<ObjectKind>,
+    /// Spawn position along the belt, m in the belt frame (default -0.30: upstream).
+    pub spawn_along_m: Range,
+    /// Lateral offset from the belt centre line, m (default 0).
+    pub spawn_lateral_m: Range,
+    /// Yaw on the belt in degrees (default 0-360; PAPER.md carton study 0-20).
+    pub yaw_deg: Range,
+    /// Carton length (x) and width (y) in m (PAPER.md Stage 2: 0.05-0.06, 0.03-0.045).
+    pub carton_length_m: Range,
+    pub carton_width_m: Range,
+    /// Localization-study cylinders: radius and height in m (0.02-0.03, 0.08-0.12).
+    pub cylinder_radius_m: Range,
+    pub cylinder_height_m: Range,
+    /// Randomize object colours around their nominal ones (default true).
+    pub randomize_colors: bool,
+    /// Optional vibration (PAPER.md Table 5).
+    pub vibration: Option<Vibration>,
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        SceneConfig {
+            speed_mps: Range::fixed(0.05),
+            objects: vec![ObjectKind::Can],
+            spawn_along_m: Range::fixed(-0.30),
+            spawn_lateral_m: Range::fixed(0.0),
+            yaw_deg: Range::new(0.0, 360.0),
+            carton_length_m: Range::new(0.05, 0.06),
+            carton_width_m: Range::new(0.03, 0.045),
+            cylinder_radius_m: Range::new(0.02, 0.03),
+            cylinder_height_m: Range::new(0.08, 0.12),
+            randomize_colors: true,
+            vibration: None,
+        }
+    }
+}
+
+/// Largest belt speed accepted (m/s): far above the paper's 0.22, below absurd.
+pub const MAX_SPEED_MPS: f64 = 1.0;
+
+impl SceneConfig {
+    /// Checks every field; the error names the field.
+    pub fn validate(&self) -> Result<(), SceneConfigError> {
+        self.speed_mps.check("speed_mps", 0.0, MAX_SPEED_MPS)?;
+        if self.objects.is_empty() {
+            return Err(SceneConfigError { field: "objects".into(), reason: "needs at least one object kind".into() });
+        }
+        self.spawn_along_m.check("spawn_along_m", -0.9, 0.9)?;
+        self.spawn_lateral_m.check("spawn_lateral_m", -0.15, 0.15)?;
+        self.yaw_deg.check("yaw_deg", -360.0, 720.0)?;
+        self.carton_length_m.check("carton_length_m", 0.02, 0.075)?;
+        self.carton_width_m.check("carton_width_m", 0.02, 0.075)?;
+        self.cylinder_radius_m.check("cylinder_radius_m", 0.01, 0.037)?;
+        self.cylinder_height_m.check("cylinder_height_m", 0.03, 0.2)?;
+        if let Some(v) = &self.vibration {
+            let field = |f: &str| format!("vibration.{f}");
+            if !(v.amplitude_m >= 0.0 && v.amplitude_m <= 0.1) {
+                return Err(SceneConfigError { field: field("amplitude_m"), reason: format!("{} m is not in [0, 0.1]", v.amplitude_m) });
+            }
+            if !(v.frequency_hz > 0.0 && v.frequency_hz <= 30.0) {
+                return Err(SceneConfigError { field: field("frequency_hz"), reason: format!("{} Hz is not in (0, 30]", v.frequency_hz) });
+            }
+        }
+        Ok(())
+    }
+
+    /// Samples one episode. The draw order is fixed (speed, kind, pose,
+    /// sizes, colours, vibration phase) so a seed always gives the same episode.
+    pub fn sample(&self, rng: &mut ChaCha8Rng) -> EpisodeSpec {
+        let speed_mps = self.speed_mps.sample(rng);
+        let kind = self.objects[rng.random_range(0..self.objects.len())];
+        let along_m = self.spawn_along_m.sample(rng);
+        let lateral_m = self.spawn_lateral_m.sample(rng);
+        let yaw_rad = self.yaw_deg.sample(rng).to_radians();
+        let mut object = match kind {
+            ObjectKind::Carton => {
+                let l = self.carton_length_m.sample(rng);
+                let w = self.carton_width_m.sample(rng);
+                ObjectSpec::carton(l, w)
+            }
+            ObjectKind::Cylinder => {
+                let r = self.cylinder_radius_m.sample(rng);
+                let h = self.cylinder_height_m.sample(rng);
+                ObjectSpec::cylinder(r, h)
+            }
+            other => ObjectSpec::nominal(other),
+        };
+        if self.randomize_colors {
+            for c in object.appearance.base_rgba.iter_mut().take(3) {
+                *c = (*c + rng.random_range(-0.12f32..=0.12f32)).clamp(0.0, 1.0);
+            }
+        }
+        let vibration_phase_rad = rng.random_range(0.0..std::f64::consts::TAU);
+        EpisodeSpec { speed_mps, object, along_m, lateral_m, yaw_rad, vibration: self.vibration, vibration_phase_rad }
+    }
+}
+
+/// One sampled episode: everything the cell needs to set itself up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSpec {
+    pub speed_mps: f64,
+    pub object: ObjectSpec,
+    /// Spawn position in the belt frame (m).
+    pub along_m: f64,
+    pub lateral_m: f64,
+    /// Yaw about z in the belt frame (rad).
+    pub yaw_rad: f64,
+    pub vibration: Option<Vibration>,
+    pub vibration_phase_rad: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn same_seed_same_episode() {
+        let cfg = SceneConfig {
+            speed_mps: Range::new(0.03, 0.22),
+            objects: vec![ObjectKind::Can, ObjectKind::Carton],
+            ..SceneConfig::default()
+        };
+        let a: Vec<EpisodeSpec> = {
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
+            (0..20).map(|_| cfg.sample(&mut rng)).collect()
+        };
+        let b: Vec<EpisodeSpec> = {
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
+            (0..20).map(|_| cfg.sample(&mut rng)).collect()
+        };
+        assert_eq!(a, b);
+        assert!(a.iter().all(|e| (0.03..=0.22).contains(&e.speed_mps)));
+        assert!(a.iter().any(|e| e.object.kind == ObjectKind::Carton) && a.iter().any(|e| e.object.kind == ObjectKind::Can));
+        for e in a.iter().filter(|e| e.object.kind == ObjectKind::Carton) {
+            let w = e.object.grip_width_m();
+            assert!((0.03..=0.045).contains(&w));
+        }
+    }
+
+    #[test]
+    fn nonsense_values_name_their_field() {
+        let bad = |cfg: SceneConfig| cfg.validate().unwrap_err().field;
+        assert_eq!(bad(SceneConfig { speed_mps: Range::fixed(-0.1), ..Default::default() }), "speed_mps");
+        assert_eq!(bad(SceneConfig { speed_mps: Range::new(0.2, 0.1), ..Default::default() }), "speed_mps");
+        assert_eq!(bad(SceneConfig { speed_mps: Range::fixed(50.0), ..Default::default() }), "speed_mps");
+        assert_eq!(bad(SceneConfig { objects: vec![], ..Default::default() }), "objects");
+        assert_eq!(bad(SceneConfig { carton_width_m: Range::new(0.05, 0.04), ..Default::default() }), "carton_width_m");
+        let vib = Vibration { axis: Axis::Z, amplitude_m: -1.0, frequency_hz: 2.0, mode: VibrationMode::Body };
+        assert_eq!(bad(SceneConfig { vibration: Some(vib), ..Default::default() }), "vibration.amplitude_m");
+        assert!(SceneConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn unknown_object_in_toml_is_rejected_by_name() {
+        let err = toml::from_str::<SceneConfig>("objects = [\"banana\"]").unwrap_err().to_string();
+        assert!(err.contains("banana"), "{err}");
+    }
+}
