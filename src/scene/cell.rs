@@ -40,6 +40,9 @@ pub struct ObjectState {
     pub yaw_rad: f64,
     /// Top of the object (m, world z).
     pub top_z_m: f64,
+    /// Centre of its footprint at the centre of mass's height (world): where a
+    /// grasp should close (see `ObjectSpec::grasp_center_local`).
+    pub grasp_center: Point3<f64>,
 }
 
 /// The whole cell in one world.
@@ -152,7 +155,8 @@ impl Cell {
         let (_, _, yaw) = pose.rotation.euler_angles();
         let up = pose.rotation * Vector3::z();
         let top = pose.translation.z + (obj.spec.shape.height_m() - obj.spec.shape.bottom_offset_m()) * up.z.abs();
-        Ok(Some(ObjectState { position: Point3::from(pose.translation.vector), velocity_mps: v, yaw_rad: yaw, top_z_m: top }))
+        let grasp_center = pose * Point3::from(obj.spec.grasp_center_local());
+        Ok(Some(ObjectState { position: Point3::from(pose.translation.vector), velocity_mps: v, yaw_rad: yaw, top_z_m: top, grasp_center }))
     }
 
     /// The object's position as the camera sees it: the true position plus

@@ -283,6 +283,23 @@ impl ObjectSpec {
         }
     }
 
+    /// Centre of the object's footprint in its body frame (m): where the
+    /// fingers should close so both touch at once. The centre of mass for
+    /// symmetric shapes; for the prism, halfway between base face and apex.
+    pub fn grasp_center_local(&self) -> Vector3<f64> {
+        match &self.shape {
+            ObjectShape::Hull { points_m } => {
+                let (lo, hi) = points_m.iter().fold(
+                    (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+                    |(lo, hi), p| (lo.inf(&Vector3::from(*p)), hi.sup(&Vector3::from(*p))),
+                );
+                let c = (lo + hi) / 2.0;
+                Vector3::new(c.x, c.y, 0.0)
+            }
+            _ => Vector3::zeros(),
+        }
+    }
+
     /// True when the object looks the same at any yaw (the gripper's yaw
     /// need not follow it).
     pub fn is_rotationally_symmetric(&self) -> bool {

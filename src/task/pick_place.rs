@@ -254,11 +254,11 @@ impl PickPlace {
         self.phase
     }
 
-    /// The grasp point of the object: its centre in xy, a little below its
+    /// The grasp point of the object: its footprint's centre in xy, a little below its
     /// top in z, never closer to the belt than `min_clearance_m`.
     pub fn grasp_point(&self, s: &ObjectState) -> Point3<f64> {
         let z = (s.top_z_m - self.params.grasp_below_top_m).max(BELT_TOP_Z_M + self.params.min_clearance_m);
-        Point3::new(s.position.x, s.position.y, z)
+        Point3::new(s.grasp_center.x, s.grasp_center.y, z)
     }
 
     fn set_phase(&mut self, phase: Phase, t: f64) {
