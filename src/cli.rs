@@ -45,7 +45,7 @@ pub struct DemoArgs {
     #[arg(long)]
     pub object: Option<String>,
     /// Belt speed in m/s (default: sampled from the config's range).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub speed: Option<f64>,
     /// Print the report as JSON after the phases.
     #[arg(long)]

@@ -79,3 +79,43 @@ fn config_prints_the_resolved_configuration() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("solver_iterations = 50"), "{out}");
 }
+
+#[test]
+fn demo_runs_one_cycle_and_names_the_outcome_last() {
+    let (code, out, err) = beltgrasp(&["demo", "--object", "can", "--speed", "0.05", "--seed", "1"]);
+    assert_eq!(code, 0, "{err}");
+    let last = out.trim().lines().last().unwrap();
+    assert!(["placed", "dropped", "missed"].contains(&last), "{out}");
+    assert!(out.contains("grasp") && out.contains("lift"), "phases are printed: {out}");
+}
+
+#[test]
+fn demo_rejects_a_negative_speed_and_an_unknown_object() {
+    let (code, _, err) = beltgrasp(&["demo", "--speed", "-0.1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("speed_mps"), "{err}");
+    let (code, _, err) = beltgrasp(&["demo", "--object", "banana"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("banana"), "{err}");
+}
+
+#[test]
+fn a_scene_range_whose_low_end_exceeds_its_high_end_names_the_field() {
+    let p = temp_file("bad_range.toml", "[scene]\nspeed_mps = { min = 0.2, max = 0.1 }\n");
+    let (code, _, err) = beltgrasp(&["--config", p.to_str().unwrap(), "demo"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("bad_range.toml") && err.contains("scene.speed_mps") && err.contains("exceeds"), "{err}");
+    let p = temp_file("bad_object.toml", "[scene]\nobjects = [\"banana\"]\n");
+    let (code, _, err) = beltgrasp(&["--config", p.to_str().unwrap(), "demo"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("bad_object.toml") && err.contains("banana"), "{err}");
+}
+
+#[test]
+fn eval_scripted_prints_a_json_table() {
+    let (code, out, err) = beltgrasp(&["eval", "scripted", "--objects", "can", "--trials", "2", "--speeds", "0.05", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["cells"][0]["trials"], 2);
+    assert_eq!(v["cells"][0]["object"], "can");
+}
