@@ -12,6 +12,7 @@ pub mod physics;
 pub mod bench;
 pub mod cli;
 pub mod config;
+pub mod env;
 pub mod robot;
 pub mod scene;
 pub mod task;

@@ -208,6 +208,14 @@ pub fn nearest_symmetric_yaw(target: f64, current: f64) -> f64 {
     y
 }
 
+/// The grasp point of an object: its footprint's centre in xy, a little
+/// below its top in z, never closer to the belt than `min_clearance_m`. This
+/// is the task's target point (PAPER.md: "the target").
+pub fn grasp_point(s: &ObjectState, p: &PickPlaceParams) -> Point3<f64> {
+    let z = (s.top_z_m - p.grasp_below_top_m).max(BELT_TOP_Z_M + p.min_clearance_m);
+    Point3::new(s.grasp_center.x, s.grasp_center.y, z)
+}
+
 fn smoothstep(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
@@ -254,11 +262,9 @@ impl PickPlace {
         self.phase
     }
 
-    /// The grasp point of the object: its footprint's centre in xy, a little below its
-    /// top in z, never closer to the belt than `min_clearance_m`.
+    /// The grasp point of the object (see [`grasp_point`]).
     pub fn grasp_point(&self, s: &ObjectState) -> Point3<f64> {
-        let z = (s.top_z_m - self.params.grasp_below_top_m).max(BELT_TOP_Z_M + self.params.min_clearance_m);
-        Point3::new(s.grasp_center.x, s.grasp_center.y, z)
+        grasp_point(s, &self.params)
     }
 
     fn set_phase(&mut self, phase: Phase, t: f64) {

@@ -1,0 +1,144 @@
+//! The environment's typed config (`[env]` in TOML): control rate, action
+//! scale, episode length, the Eq. 14 reward terms (each switchable for the
+//! ablations) and the perception model.
+use serde::{Deserialize, Serialize};
+
+/// Reward of PAPER.md Eq. 14. Each term can be switched off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RewardConfig {
+    /// +`success_bonus` when the gripper is within the zone with no collision (3000).
+    pub success: bool,
+    pub success_bonus: f64,
+    /// +`distance_scale` * (last distance - distance) every step (1000 per m).
+    pub distance: bool,
+    pub distance_scale: f64,
+    /// +`time_bonus` * steps left, on success (0.5).
+    pub time_bonus: bool,
+    pub time_bonus_per_step: f64,
+    /// -`align_penalty` * |gripper yaw - object yaw| in degrees, for cartons (0.01).
+    pub align: bool,
+    pub align_penalty_per_deg: f64,
+    /// -`collision_penalty` on any collision, which ends the episode (100).
+    pub collision: bool,
+    pub collision_penalty: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            success: true,
+            success_bonus: 3000.0,
+            distance: true,
+            distance_scale: 1000.0,
+            time_bonus: true,
+            time_bonus_per_step: 0.5,
+            align: true,
+            align_penalty_per_deg: 0.01,
+            collision: true,
+            collision_penalty: 100.0,
+        }
+    }
+}
+
+/// What the policy is told about the object.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PerceptionConfig {
+    /// Constant error added to the observed position, m per axis (default 0).
+    pub bias_m: [f64; 3],
+    /// Standard deviation of the Gaussian error per camera frame, m per axis (default 0).
+    pub noise_std_m: [f64; 3],
+    /// Standard deviation of the yaw error per frame (deg, default 0).
+    pub yaw_noise_deg: f64,
+    /// Camera rate (Hz): the observation is held between frames (default 20).
+    pub rate_hz: f64,
+    /// Chance per frame that an occlusion starts (default 0).
+    pub dropout_prob: f64,
+    /// Length of an occlusion (s), during which the last seen value is held (default 0.25).
+    pub dropout_s: f64,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        PerceptionConfig { bias_m: [0.0; 3], noise_std_m: [0.0; 3], yaw_noise_deg: 0.0, rate_hz: 20.0, dropout_prob: 0.0, dropout_s: 0.25 }
+    }
+}
+
+/// The environment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Physics steps of 1/240 s per action (default 4: 60 Hz control).
+    pub substeps: u32,
+    /// Joint increment at action 1.0, rad (default 0.03: 1.8 rad/s at 60 Hz).
+    pub action_scale_rad: f64,
+    /// Actions per episode before truncation (default 200: 3.3 s at 60 Hz).
+    pub max_steps: u32,
+    /// Pre-grasp zone radius (m, PAPER.md 0.03).
+    pub zone_m: f64,
+    pub reward: RewardConfig,
+    pub perception: PerceptionConfig,
+    /// Run the scripted grasp-lift-place after a success and report its
+    /// outcome in `info` (slow: seconds of simulated time; on in eval).
+    pub pick_place_on_success: bool,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            substeps: 4,
+            action_scale_rad: 0.03,
+            max_steps: 200,
+            zone_m: 0.03,
+            reward: RewardConfig::default(),
+            perception: PerceptionConfig::default(),
+            pick_place_on_success: false,
+        }
+    }
+}
+
+/// A field of `[env]` that makes no sense.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("env.{field}: {reason}")]
+pub struct EnvConfigError {
+    pub field: String,
+    pub reason: String,
+}
+
+impl EnvConfig {
+    pub fn validate(&self) -> Result<(), EnvConfigError> {
+        let bad = |field: &str, reason: String| Err(EnvConfigError { field: field.into(), reason });
+        if self.substeps == 0 || self.substeps > 240 {
+            return bad("substeps", format!("{} is not in 1..=240", self.substeps));
+        }
+        if !(self.action_scale_rad > 0.0 && self.action_scale_rad <= 0.5) {
+            return bad("action_scale_rad", format!("{} is not in (0, 0.5]", self.action_scale_rad));
+        }
+        if self.max_steps == 0 || self.max_steps > 100_000 {
+            return bad("max_steps", format!("{} is not in 1..=100000", self.max_steps));
+        }
+        if !(self.zone_m > 0.0 && self.zone_m <= 0.2) {
+            return bad("zone_m", format!("{} is not in (0, 0.2]", self.zone_m));
+        }
+        let p = &self.perception;
+        if !(p.rate_hz > 0.0 && p.rate_hz <= 1000.0) {
+            return bad("perception.rate_hz", format!("{} is not in (0, 1000]", p.rate_hz));
+        }
+        if !(0.0..=1.0).contains(&p.dropout_prob) {
+            return bad("perception.dropout_prob", format!("{} is not in [0, 1]", p.dropout_prob));
+        }
+        if !(p.dropout_s >= 0.0) || p.noise_std_m.iter().any(|s| !(*s >= 0.0)) || !(p.yaw_noise_deg >= 0.0) {
+            return bad("perception", "durations and standard deviations must be >= 0".into());
+        }
+        if p.bias_m.iter().any(|b| !b.is_finite()) {
+            return bad("perception.bias_m", "must be finite".into());
+        }
+        Ok(())
+    }
+
+    /// Control period (s).
+    pub fn control_dt_s(&self, physics_dt_s: f64) -> f64 {
+        self.substeps as f64 * physics_dt_s
+    }
+}

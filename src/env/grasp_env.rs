@@ -1,0 +1,340 @@
+//! The grasping environment with Gymnasium semantics: `reset(seed) -> (obs,
+//! info)`, `step(action) -> Step { obs, reward, terminated, truncated, info }`.
+//!
+//! Observation (PAPER.md, 15 floats, in this order): 7 arm joint angles
+//! (rad), gripper (grasp-target) xyz (m, robot frame), object class id,
+//! object grasp-point xyz as perceived (m), object yaw as perceived (rad).
+//! Action: 7 values in [-1, 1]; joint targets = measured angles + action *
+//! `action_scale_rad`, under POSITION_CONTROL with the URDF efforts, held for
+//! `substeps` physics steps of 1/240 s (default 4: 60 Hz control, 0.03 rad).
+//! Reward: PAPER.md Eq. 14, every term switchable (`RewardConfig`).
+use std::sync::Arc;
+
+use nalgebra::Point3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use super::config::EnvConfig;
+use super::perception::{self, Percept, Perception};
+use crate::physics::{Contact, WorldParams};
+use crate::robot::collision::{classify, Collision};
+use crate::robot::panda::READY_Q;
+use crate::robot::Panda;
+use crate::scene::{Cell, ObjectKind, ObjectState, SceneConfig, SceneError};
+use crate::task::pick_place::{grasp_point, gripper_yaw, MissReason};
+use crate::task::{Outcome, PickPlace, PickPlaceParams};
+
+/// Observation and action sizes.
+pub const OBS_DIM: usize = 15;
+pub const ACT_DIM: usize = 7;
+
+/// A box space: per-component bounds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxSpace {
+    pub low: Vec<f32>,
+    pub high: Vec<f32>,
+}
+
+impl BoxSpace {
+    pub fn contains(&self, x: &[f32]) -> bool {
+        x.len() == self.low.len() && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
+    }
+}
+
+/// Errors of the environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("action has {got} values, expected {ACT_DIM}")]
+    ActionSize { got: usize },
+    #[error("action component {index} is not a number")]
+    ActionNotFinite { index: usize },
+    #[error("step() after the episode ended: call reset()")]
+    StepAfterDone,
+}
+
+impl From<crate::robot::RobotError> for EnvError {
+    fn from(e: crate::robot::RobotError) -> Self {
+        EnvError::Scene(SceneError::Robot(e))
+    }
+}
+
+/// Typed `info` of every step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepInfo {
+    /// The gripper reached the zone with no collision (this step ends the episode).
+    pub success: bool,
+    pub collision: Option<Collision>,
+    /// Gripper to the object's true grasp point (m).
+    pub distance_m: f64,
+    /// |gripper yaw - object yaw| modulo 180 deg, in [0, 90] (deg).
+    pub yaw_error_deg: f64,
+    pub speed_mps: f64,
+    pub object: ObjectKind,
+    /// Some action component was outside [-1, 1] and was clipped.
+    pub action_clipped: bool,
+    /// Actions taken in this episode.
+    pub steps: u32,
+    /// Simulated time since reset (s).
+    pub time_s: f64,
+    /// With `pick_place_on_success`: the scripted cycle's outcome after a success.
+    pub pick_place: Option<Outcome>,
+    /// With `pick_place_on_success`: the grasp held the object through the lift.
+    pub lifted: Option<bool>,
+    /// The object left the belt run (the episode is truncated).
+    pub object_lost: bool,
+}
+
+/// What `reset` returns besides the observation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResetInfo {
+    pub seed: u64,
+    pub speed_mps: f64,
+    pub object: ObjectKind,
+}
+
+/// One transition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    pub obs: [f32; OBS_DIM],
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub info: StepInfo,
+}
+
+/// The environment: one cell (one Bullet world) and its episode state.
+pub struct GraspEnv {
+    panda: Arc<Panda>,
+    cfg: EnvConfig,
+    scene: SceneConfig,
+    pick: PickPlaceParams,
+    cell: Cell,
+    perception: Box<dyn Perception>,
+    rng: ChaCha8Rng,
+    steps: u32,
+    last_distance_m: f64,
+    done: bool,
+    contacts: Vec<Contact>,
+    joint_low: [f64; 7],
+    joint_high: [f64; 7],
+}
+
+/// Gripper yaw error modulo the gripper's 180-degree symmetry, in degrees.
+pub fn yaw_error_deg(gripper_yaw: f64, object_yaw: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    let d = (gripper_yaw - object_yaw).rem_euclid(pi);
+    d.min(pi - d).to_degrees()
+}
+
+impl GraspEnv {
+    /// A new environment; call `reset` before `step`.
+    pub fn new(panda: Arc<Panda>, physics: &WorldParams, scene: SceneConfig, cfg: EnvConfig, pick: PickPlaceParams) -> Result<GraspEnv, EnvError> {
+        let cell = Cell::new(&panda, physics)?;
+        let perception = perception::from_config(&cfg.perception);
+        let joint_low = panda.arm.map(|j| panda.model.joints[j].lower);
+        let joint_high = panda.arm.map(|j| panda.model.joints[j].upper);
+        Ok(GraspEnv {
+            panda,
+            cfg,
+            scene,
+            pick,
+            cell,
+            perception,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            steps: 0,
+            last_distance_m: 0.0,
+            done: true,
+            contacts: Vec::with_capacity(64),
+            joint_low,
+            joint_high,
+        })
+    }
+
+    /// The observation space: joint limits, a generous workspace box, class
+    /// ids 0-4, yaw in [-pi, pi].
+    pub fn observation_space(&self) -> BoxSpace {
+        let mut low = vec![0.0f32; OBS_DIM];
+        let mut high = vec![0.0f32; OBS_DIM];
+        for k in 0..7 {
+            low[k] = self.joint_low[k] as f32 - 0.05;
+            high[k] = self.joint_high[k] as f32 + 0.05;
+        }
+        for k in [7, 8, 11, 12] {
+            low[k] = -1.5;
+            high[k] = 1.5;
+        }
+        for k in [9, 13] {
+            low[k] = -0.5;
+            high[k] = 1.5;
+        }
+        low[10] = 0.0;
+        high[10] = 4.0;
+        low[14] = -std::f32::consts::PI;
+        high[14] = std::f32::consts::PI;
+        BoxSpace { low, high }
+    }
+
+    /// The action space: [-1, 1]^7.
+    pub fn action_space(&self) -> BoxSpace {
+        BoxSpace { low: vec![-1.0; ACT_DIM], high: vec![1.0; ACT_DIM] }
+    }
+
+    /// The config this environment runs.
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+
+    /// The cell, for inspection (rendering, debugging).
+    pub fn cell(&self) -> &Cell {
+        &self.cell
+    }
+
+    /// Starts an episode drawn from the scene config with `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<([f32; OBS_DIM], ResetInfo), EnvError> {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        let episode = self.scene.sample(&mut self.rng);
+        self.cell.reset(&episode)?;
+        self.perception.reset();
+        self.steps = 0;
+        self.done = false;
+        let state = self.cell.object_state()?.ok_or(SceneError::NoObject)?;
+        let q = self.cell.panda.arm_q(&self.cell.world)?;
+        self.last_distance_m = (self.gripper(&q).0 - grasp_point(&state, &self.pick)).norm();
+        let obs = self.observe(&q, &state)?;
+        Ok((obs, ResetInfo { seed, speed_mps: episode.speed_mps, object: episode.object.kind }))
+    }
+
+    /// Gripper point and yaw from the measured arm angles.
+    fn gripper(&self, q: &[f64; 7]) -> (Point3<f64>, f64) {
+        let g = self.panda.grasp_pose(&self.cell.panda.base_pose, q);
+        (Point3::from(g.translation.vector), gripper_yaw(&g.rotation))
+    }
+
+    fn observe(&mut self, q: &[f64; 7], state: &ObjectState) -> Result<[f32; OBS_DIM], EnvError> {
+        let (g, _) = self.gripper(q);
+        let mut truth = Percept { position: grasp_point(state, &self.pick), yaw_rad: state.yaw_rad };
+        if let Some(seen) = self.cell.observed_object_position()? {
+            // Observation-mode vibration moves what the camera sees.
+            truth.position += seen - state.position;
+        }
+        let p = self.perception.observe(self.cell.time_s(), &truth, &mut self.rng);
+        let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
+        let mut obs = [0.0f32; OBS_DIM];
+        for k in 0..7 {
+            obs[k] = q[k] as f32;
+        }
+        obs[7] = g.x as f32;
+        obs[8] = g.y as f32;
+        obs[9] = g.z as f32;
+        obs[10] = f32::from(kind.class_id());
+        obs[11] = p.position.x as f32;
+        obs[12] = p.position.y as f32;
+        obs[13] = p.position.z as f32;
+        let yaw = (p.yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        obs[14] = yaw as f32;
+        Ok(obs)
+    }
+
+    /// One action: clip, set joint targets, step the physics, score.
+    pub fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        if self.done {
+            return Err(EnvError::StepAfterDone);
+        }
+        if action.len() != ACT_DIM {
+            return Err(EnvError::ActionSize { got: action.len() });
+        }
+        if let Some(index) = action.iter().position(|a| !a.is_finite()) {
+            return Err(EnvError::ActionNotFinite { index });
+        }
+        let action_clipped = action.iter().any(|a| a.abs() > 1.0);
+        let q = self.cell.panda.arm_q(&self.cell.world)?;
+        let targets: [f64; 7] = std::array::from_fn(|k| {
+            let a = f64::from(action[k].clamp(-1.0, 1.0));
+            (q[k] + a * self.cfg.action_scale_rad).clamp(self.joint_low[k], self.joint_high[k])
+        });
+        let allowed = self.last_distance_m < self.cfg.zone_m;
+        let mut collision = None;
+        for _ in 0..self.cfg.substeps {
+            self.cell.panda.command_arm(&mut self.cell.world, &targets)?;
+            self.cell.panda.command_fingers(&mut self.cell.world, crate::robot::panda::FINGERS_OPEN_M, self.cell.panda.finger_effort[0])?;
+            self.cell.step()?;
+            self.cell.contacts(&mut self.contacts)?;
+            if let Some(c) = classify(&self.contacts, |r| self.cell.role_of(r), allowed) {
+                collision = Some(c);
+                break;
+            }
+        }
+        self.steps += 1;
+        let state = self.cell.object_state()?.ok_or(SceneError::NoObject)?;
+        let q = self.cell.panda.arm_q(&self.cell.world)?;
+        let (g, g_yaw) = self.gripper(&q);
+        let target = grasp_point(&state, &self.pick);
+        let distance_m = (g - target).norm();
+        let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
+        let yaw_err = if kind == ObjectKind::Carton || kind == ObjectKind::Prism { yaw_error_deg(g_yaw, state.yaw_rad) } else { 0.0 };
+        let success = collision.is_none() && distance_m < self.cfg.zone_m;
+        let object_lost = !success && collision.is_none() && self.cell.object_lost()?;
+
+        // REWARD (PAPER.md Eq. 14)
+        let r = &self.cfg.reward;
+        let mut reward = 0.0;
+        if r.distance {
+            reward += r.distance_scale * (self.last_distance_m - distance_m);
+        }
+        if r.align && kind == ObjectKind::Carton {
+            reward -= r.align_penalty_per_deg * yaw_err;
+        }
+        if success {
+            if r.success {
+                reward += r.success_bonus;
+            }
+            if r.time_bonus {
+                reward += r.time_bonus_per_step * f64::from(self.cfg.max_steps.saturating_sub(self.steps));
+            }
+        }
+        if collision.is_some() && r.collision {
+            reward -= r.collision_penalty;
+        }
+        self.last_distance_m = distance_m;
+
+        let mut info = StepInfo {
+            success,
+            collision,
+            distance_m,
+            yaw_error_deg: yaw_err,
+            speed_mps: self.cell.conveyor.speed_mps(),
+            object: kind,
+            action_clipped,
+            steps: self.steps,
+            time_s: self.cell.time_s(),
+            pick_place: None,
+            lifted: None,
+            object_lost,
+        };
+        if success && self.cfg.pick_place_on_success {
+            let mut pp = PickPlace::from_zone(self.pick, &self.panda, &mut self.cell)?;
+            let report = loop {
+                if let Some(r) = pp.control(&self.panda, &mut self.cell)? {
+                    break r;
+                }
+                self.cell.step()?;
+            };
+            info.pick_place = Some(report.outcome);
+            let not_lifted = matches!(report.miss_reason, Some(MissReason::NotLifted) | Some(MissReason::Collision(_)));
+            info.lifted = Some(!not_lifted);
+        }
+        let terminated = success || collision.is_some();
+        let truncated = !terminated && (self.steps >= self.cfg.max_steps || object_lost);
+        self.done = terminated || truncated;
+        let obs = self.observe(&q, &state)?;
+        Ok(Step { obs, reward, terminated, truncated, info })
+    }
+
+    /// Puts the arm back at the ready pose without a new episode (for tests).
+    pub fn ready_pose() -> [f64; 7] {
+        READY_Q
+    }
+}

@@ -1,0 +1,188 @@
+//! The environment's contract, in the spirit of Gymnasium's check_env, and
+//! the vectorized environment's determinism.
+use std::sync::Arc;
+
+use beltgrasp::env::{EnvConfig, EnvError, GraspEnv, VecEnv, ACT_DIM, OBS_DIM};
+use beltgrasp::physics::WorldParams;
+use beltgrasp::robot::kinematics::IkParams;
+use beltgrasp::robot::Panda;
+use beltgrasp::scene::{ObjectKind, Range, SceneConfig};
+use beltgrasp::task::pick_place::down_with_yaw;
+use beltgrasp::task::{Outcome, PickPlaceParams};
+use nalgebra::{Isometry3, Point3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn panda() -> Arc<Panda> {
+    Arc::new(Panda::load_default().expect("Panda assets missing: run tools/setup.sh"))
+}
+
+fn env_with(panda: &Arc<Panda>, cfg: EnvConfig, scene: SceneConfig) -> GraspEnv {
+    GraspEnv::new(panda.clone(), &WorldParams::default(), scene, cfg, PickPlaceParams::default()).unwrap()
+}
+
+fn random_action(rng: &mut ChaCha8Rng, spread: f32) -> [f32; ACT_DIM] {
+    std::array::from_fn(|_| rng.random_range(-spread..=spread))
+}
+
+#[test]
+fn same_seed_gives_the_same_observations_and_rewards() {
+    let panda = panda();
+    let run = || {
+        let mut env = env_with(&panda, EnvConfig::default(), SceneConfig::default());
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (obs0, _) = env.reset(42).unwrap();
+        let mut trace = vec![obs0.to_vec()];
+        for _ in 0..100 {
+            let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
+            trace.push(s.obs.to_vec());
+            trace.push(vec![s.reward as f32]);
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+        trace
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn observations_stay_in_the_space_and_nothing_is_nan_over_10000_random_steps() {
+    let panda = panda();
+    let scene = SceneConfig {
+        objects: vec![ObjectKind::Can, ObjectKind::Carton, ObjectKind::Apple, ObjectKind::Prism],
+        speed_mps: Range::new(0.03, 0.22),
+        ..SceneConfig::default()
+    };
+    let mut env = env_with(&panda, EnvConfig::default(), scene);
+    let space = env.observation_space();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let (mut obs, _) = env.reset(0).unwrap();
+    let mut episodes = 1;
+    for _ in 0..10_000 {
+        assert!(space.contains(&obs), "observation out of space: {obs:?}");
+        let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
+        assert!(s.reward.is_finite());
+        assert!(s.obs.iter().all(|v| v.is_finite()));
+        obs = s.obs;
+        if s.terminated || s.truncated {
+            obs = env.reset(episodes).unwrap().0;
+            episodes += 1;
+        }
+    }
+    assert!(episodes > 10);
+}
+
+#[test]
+fn out_of_range_actions_are_clipped_and_flagged_and_bad_ones_refused() {
+    let panda = panda();
+    let mut a = env_with(&panda, EnvConfig::default(), SceneConfig::default());
+    let mut b = env_with(&panda, EnvConfig::default(), SceneConfig::default());
+    a.reset(1).unwrap();
+    b.reset(1).unwrap();
+    let big = a.step(&[5.0, -3.0, 1.0, 0.5, -7.0, 2.0, 0.0]).unwrap();
+    let clipped = b.step(&[1.0, -1.0, 1.0, 0.5, -1.0, 1.0, 0.0]).unwrap();
+    assert!(big.info.action_clipped);
+    assert!(!clipped.info.action_clipped);
+    assert_eq!(big.obs, clipped.obs, "clipping gives the same transition");
+    assert!(matches!(a.step(&[0.0; 3]), Err(EnvError::ActionSize { got: 3 })));
+    assert!(matches!(a.step(&[0.0, f32::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]), Err(EnvError::ActionNotFinite { index: 1 })));
+}
+
+/// Actions that follow IK to the object's target point: a scripted policy.
+fn scripted_action(panda: &Panda, obs: &[f32; OBS_DIM], scale: f64) -> [f32; ACT_DIM] {
+    let q: [f64; 7] = std::array::from_fn(|k| f64::from(obs[k]));
+    let target = Point3::new(f64::from(obs[11]), f64::from(obs[12]), f64::from(obs[13]));
+    let sol = panda.solve_grasp_ik(&Isometry3::identity(), &q, target, Some(down_with_yaw(0.0)), &IkParams::default());
+    std::array::from_fn(|k| (((sol.q[panda.arm[k]] - q[k]) / scale) as f32).clamp(-1.0, 1.0))
+}
+
+#[test]
+fn a_scripted_policy_reaches_the_zone_and_the_grasp_then_places_the_can() {
+    let panda = panda();
+    let cfg = EnvConfig { pick_place_on_success: true, ..EnvConfig::default() };
+    let mut env = env_with(&panda, cfg.clone(), SceneConfig::default());
+    let (mut obs, info) = env.reset(7).unwrap();
+    assert_eq!(info.object, ObjectKind::Can);
+    let mut total = 0.0;
+    loop {
+        let s = env.step(&scripted_action(&panda, &obs, cfg.action_scale_rad)).unwrap();
+        total += s.reward;
+        obs = s.obs;
+        if s.terminated || s.truncated {
+            assert!(s.info.success, "{:?}", s.info);
+            assert!(s.terminated && !s.truncated);
+            assert!(s.info.distance_m < 0.03);
+            assert_eq!(s.info.lifted, Some(true));
+            assert_eq!(s.info.pick_place, Some(Outcome::Placed));
+            // Success bonus, time bonus for the steps left, distance closed.
+            assert!(s.reward > 3000.0, "{}", s.reward);
+            break;
+        }
+    }
+    assert!(total > 3000.0);
+    // After termination: step() refuses, reset() starts again.
+    assert!(matches!(env.step(&[0.0; ACT_DIM]), Err(EnvError::StepAfterDone)));
+    assert!(env.reset(8).is_ok());
+}
+
+#[test]
+fn driving_into_the_belt_is_a_penalised_terminal_collision() {
+    let panda = panda();
+    let mut env = env_with(&panda, EnvConfig::default(), SceneConfig::default());
+    let (mut obs, _) = env.reset(9).unwrap();
+    // IK towards a point 5 cm inside the belt, beside the can.
+    for _ in 0..200 {
+        let mut o = obs;
+        o[11] = 0.45;
+        o[12] = 0.1;
+        o[13] = 0.05;
+        let s = env.step(&scripted_action(&panda, &o, 0.03)).unwrap();
+        obs = s.obs;
+        if s.terminated {
+            let c = s.info.collision.expect("a collision ended it");
+            assert_eq!(c.kind, beltgrasp::robot::collision::CollisionKind::Belt);
+            assert!(!s.info.success);
+            assert!(s.reward < -50.0, "{}", s.reward);
+            return;
+        }
+        assert!(!s.truncated, "no collision before the time limit; obs {obs:?}");
+    }
+    panic!("no collision");
+}
+
+#[test]
+fn the_time_limit_truncates() {
+    let panda = panda();
+    let cfg = EnvConfig { max_steps: 25, ..EnvConfig::default() };
+    let mut env = env_with(&panda, cfg, SceneConfig::default());
+    env.reset(10).unwrap();
+    for k in 1..=25 {
+        let s = env.step(&[0.0; ACT_DIM]).unwrap();
+        assert_eq!(s.truncated, k == 25);
+        assert!(!s.terminated);
+    }
+}
+
+#[test]
+fn vec_env_is_deterministic_for_a_seed_and_n_whatever_the_threads() {
+    let panda = panda();
+    let run = |threads: usize| {
+        let mut v = VecEnv::new(panda.clone(), &WorldParams::default(), &SceneConfig::default(), &EnvConfig { max_steps: 30, ..EnvConfig::default() }, &PickPlaceParams::default(), 4, threads, 11).unwrap();
+        v.reset().unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut trace = Vec::new();
+        for _ in 0..80 {
+            let actions: Vec<f32> = (0..4 * ACT_DIM).map(|_| rng.random_range(-1.0..=1.0)).collect();
+            v.step(&actions).unwrap();
+            trace.extend_from_slice(&v.obs);
+            trace.extend_from_slice(&v.rewards);
+        }
+        (trace, v.episode_counts().to_vec())
+    };
+    let (a, ea) = run(1);
+    let (b, eb) = run(2);
+    assert_eq!(ea, eb);
+    assert!(ea.iter().all(|e| *e >= 3), "episodes auto-reset: {ea:?}");
+    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+}
