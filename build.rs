@@ -1,4 +1,6 @@
-//! Records the build's git revision for benchmark and report metadata.
+//! Records the build's git revision for benchmark and report metadata, and
+//! gives the binary an RPATH to the libtorch that torch-sys linked (the pip
+//! torch wheel), so it runs without LD_LIBRARY_PATH.
 use std::process::Command;
 
 fn main() {
@@ -12,4 +14,12 @@ fn main() {
     println!("cargo:rustc-env=BELTGRASP_GIT_REV={rev}");
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=build.rs");
+    if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
+        // Keep libtorch_cuda linked when present so a GPU can be seen; the
+        // binary still runs without one.
+        if std::path::Path::new(&lib).join("libtorch_cuda.so").exists() {
+            println!("cargo:rustc-link-arg=-Wl,--no-as-needed,-ltorch_cuda,--as-needed");
+        }
+    }
 }

@@ -34,9 +34,53 @@ pub enum Command {
     Config,
     /// One scripted pick-and-place cycle on the moving belt, phase by phase.
     Demo(DemoArgs),
-    /// Success tables of the scripted cycle.
+    /// Evaluate a trained policy (`--checkpoint`), or the scripted baseline (`eval scripted`).
+    Eval(EvalArgs),
+    /// Train PPO on the config's curriculum stage (the main job).
+    Train(TrainArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Run name: outputs go to <runs-dir>/<name>/ (default: stage name from the config file, else "default").
+    #[arg(long)]
+    pub name: Option<String>,
+    #[arg(long, default_value = "runs")]
+    pub runs_dir: PathBuf,
+    /// Continue the run from its latest checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Start from another run's checkpoint (curriculum transfer).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Override ppo.total_steps.
+    #[arg(long)]
+    pub total_steps: Option<u64>,
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct EvalArgs {
     #[command(subcommand)]
-    Eval(EvalCommand),
+    pub command: Option<EvalCommand>,
+    /// Checkpoint: a checkpoint folder, a run folder, or its checkpoints/ folder.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Belt speed range "a-b" or one speed, m/s (default: the checkpoint's config).
+    #[arg(long)]
+    pub speed: Option<String>,
+    /// Object kind (default: the checkpoint's config).
+    #[arg(long)]
+    pub object: Option<String>,
+    /// Sample actions instead of taking the mean.
+    #[arg(long)]
+    pub stochastic: bool,
+    /// Print one JSON line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -87,6 +131,42 @@ pub enum BenchCommand {
     Physics(PhysicsArgs),
     /// Resident memory across many worlds and a long run with contacts.
     Memory(MemoryArgs),
+    /// Vectorized environment steps per second with random actions.
+    Env(EnvBenchArgs),
+    /// Training throughput: env steps per second including PPO updates.
+    Ppo(PpoBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EnvBenchArgs {
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long, default_value_t = 16)]
+    pub envs: usize,
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Vector steps to time (each steps every env once).
+    #[arg(long, default_value_t = 500)]
+    pub steps: usize,
+    /// Physics steps per action (default: the config's env.substeps).
+    #[arg(long)]
+    pub substeps: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+pub struct PpoBenchArgs {
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long, default_value_t = 16)]
+    pub envs: usize,
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// PPO updates to time (each 2048 env steps by default).
+    #[arg(long, default_value_t = 5)]
+    pub updates: u64,
+    /// Physics steps per action (default: the config's env.substeps).
+    #[arg(long)]
+    pub substeps: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -130,14 +210,14 @@ fn load_config(path: Option<&PathBuf>) -> anyhow::Result<Config> {
     })
 }
 
-fn load_panda(config: &Config) -> anyhow::Result<Panda> {
+pub(crate) fn load_panda(config: &Config) -> anyhow::Result<Panda> {
     let path = config.assets.panda_urdf_path();
     Panda::load(&path).with_context(|| {
         format!("loading the Panda (run tools/setup.sh to install the assets; assets.panda_urdf = {})", path.display())
     })
 }
 
-fn print_json<T: serde::Serialize>(value: &T, one_line: bool) -> anyhow::Result<()> {
+pub(crate) fn print_json<T: serde::Serialize>(value: &T, one_line: bool) -> anyhow::Result<()> {
     let text = if one_line { serde_json::to_string(value)? } else { serde_json::to_string_pretty(value)? };
     println!("{text}");
     Ok(())
@@ -171,7 +251,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             print_json(&report, a.json)
         }
         Command::Demo(a) => demo(&config, cli.seed, &a),
-        Command::Eval(EvalCommand::Scripted(a)) => eval_scripted(&config, cli.seed, &a),
+        Command::Eval(EvalArgs { command: Some(EvalCommand::Scripted(a)), .. }) => eval_scripted(&config, cli.seed, &a),
+        Command::Eval(a) => crate::cli_train::eval_policy(&config, cli.seed, &a),
+        Command::Train(a) => crate::cli_train::train(&config, cli.config.as_deref(), cli.seed, &a),
+        Command::Bench(BenchCommand::Env(a)) => crate::cli_train::bench_env(&config, cli.seed, &a),
+        Command::Bench(BenchCommand::Ppo(a)) => crate::cli_train::bench_ppo(&config, cli.seed, &a),
         Command::Bench(BenchCommand::Memory(a)) => {
             let panda = load_panda(&config)?;
             let report = bench::memory(&panda, &config.physics, a.worlds, a.steps)?;
@@ -180,7 +264,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-fn parse_object(name: &str) -> anyhow::Result<ObjectKind> {
+pub(crate) fn parse_object(name: &str) -> anyhow::Result<ObjectKind> {
     ObjectKind::from_name(name.trim()).ok_or_else(|| {
         anyhow::anyhow!("unknown object {name:?}: expected one of can, carton, apple, prism, cylinder")
     })

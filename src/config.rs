@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::env::EnvConfig;
 use crate::physics::WorldParams;
+use crate::rl::PpoConfig;
 use crate::scene::SceneConfig;
 use crate::task::PickPlaceParams;
 
@@ -59,6 +61,10 @@ pub struct Config {
     pub scene: SceneConfig,
     /// The scripted grasp-lift-place cycle.
     pub pick_place: PickPlaceParams,
+    /// The grasping environment (control rate, reward, perception).
+    pub env: EnvConfig,
+    /// PPO.
+    pub ppo: PpoConfig,
 }
 
 impl Config {
@@ -88,6 +94,16 @@ impl Config {
         config.scene.validate().map_err(|e| ConfigError::Field {
             path: path.to_path_buf(),
             field: format!("scene.{}", e.field),
+            reason: e.reason,
+        })?;
+        config.env.validate().map_err(|e| ConfigError::Field {
+            path: path.to_path_buf(),
+            field: format!("env.{}", e.field),
+            reason: e.reason,
+        })?;
+        config.ppo.validate().map_err(|e| ConfigError::Field {
+            path: path.to_path_buf(),
+            field: format!("ppo.{}", e.field),
             reason: e.reason,
         })?;
         Ok(config)

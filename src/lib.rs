@@ -11,8 +11,10 @@ pub mod physics;
 
 pub mod bench;
 pub mod cli;
+mod cli_train;
 pub mod config;
 pub mod env;
+pub mod rl;
 pub mod robot;
 pub mod scene;
 pub mod task;

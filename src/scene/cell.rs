@@ -57,15 +57,20 @@ pub struct Cell {
     steps: u64,
 }
 
+/// Half side of the table slab (m).
+pub const TABLE_HALF_M: f64 = 1.5;
+
 /// Height above the belt at which objects are released at spawn (m).
 const SPAWN_CLEARANCE_M: f64 = 0.0005;
 
 impl Cell {
-    /// Builds the cell: table (plane z = 0), Panda at the origin, belt, bins.
+    /// Builds the cell: table (top at z = 0), Panda at the origin, belt, bins.
+    /// The table is a 3 x 3 m slab rather than an infinite plane so that the
+    /// broadphase does not pair it with every arm link at every step.
     pub fn new(panda: &Panda, params: &WorldParams) -> Result<Cell, SceneError> {
         let mut world = World::new(params)?;
-        let plane = world.add_shape(&ShapeDesc::Plane { normal: Vector3::z(), constant_m: 0.0 })?;
-        let table = world.add_body(&RigidBodyDesc::new(plane, BodyKind::Static, 0.0, Isometry3::identity()))?;
+        let slab = world.add_shape(&ShapeDesc::Box { half_extents_m: Vector3::new(TABLE_HALF_M, TABLE_HALF_M, 0.05) })?;
+        let table = world.add_body(&RigidBodyDesc::new(slab, BodyKind::Static, 0.0, Isometry3::translation(0.0, 0.0, -0.05)))?;
         let panda = panda.spawn(&mut world, Isometry3::identity())?;
         let conveyor = Conveyor::build(&mut world)?;
         let mut bins = Vec::new();

@@ -1,0 +1,219 @@
+//! Run metrics: a CSV file, TensorBoard event files, and a PNG learning
+//! curve. The event writer is ours (TFRecord framing with masked CRC-32C
+//! around hand-encoded `Event` protobufs: wall_time, step, one scalar
+//! `Summary.Value`), a few dozen lines instead of a stale dependency tree.
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Encodes a protobuf varint.
+fn varint(mut v: u64, out: &mut Vec<u8>) {
+    while v >= 0x80 {
+        out.push((v as u8) | 0x80);
+        v >>= 7;
+    }
+    out.push(v as u8);
+}
+
+fn masked_crc(data: &[u8]) -> u32 {
+    let c = crc32c::crc32c(data);
+    (c.rotate_right(15)).wrapping_add(0xa282_ead8)
+}
+
+/// One TFRecord: length, masked CRC of the length, data, masked CRC of the data.
+fn record(data: &[u8]) -> Vec<u8> {
+    let len = (data.len() as u64).to_le_bytes();
+    let mut out = Vec::with_capacity(data.len() + 16);
+    out.extend_from_slice(&len);
+    out.extend_from_slice(&masked_crc(&len).to_le_bytes());
+    out.extend_from_slice(data);
+    out.extend_from_slice(&masked_crc(data).to_le_bytes());
+    out
+}
+
+/// `Event { wall_time: 1, step: 2, file_version: 3 | summary: 5 }`.
+fn event(wall_time: f64, step: i64, payload: EventPayload) -> Vec<u8> {
+    let mut e = Vec::new();
+    e.push(0x09);
+    e.extend_from_slice(&wall_time.to_le_bytes());
+    e.push(0x10);
+    varint(step as u64, &mut e);
+    match payload {
+        EventPayload::FileVersion(v) => {
+            e.push(0x1a);
+            varint(v.len() as u64, &mut e);
+            e.extend_from_slice(v.as_bytes());
+        }
+        EventPayload::Scalar(tag, value) => {
+            // Summary.Value { tag: 1, simple_value: 2 }
+            let mut val = vec![0x0a];
+            varint(tag.len() as u64, &mut val);
+            val.extend_from_slice(tag.as_bytes());
+            val.push(0x15);
+            val.extend_from_slice(&value.to_le_bytes());
+            // Summary { value: 1 }
+            let mut summary = vec![0x0a];
+            varint(val.len() as u64, &mut summary);
+            summary.extend_from_slice(&val);
+            e.push(0x2a);
+            varint(summary.len() as u64, &mut e);
+            e.extend_from_slice(&summary);
+        }
+    }
+    e
+}
+
+enum EventPayload<'a> {
+    FileVersion(&'a str),
+    Scalar(&'a str, f32),
+}
+
+/// Writes TensorBoard scalars to `dir/events.out.tfevents.<time>.beltgrasp`.
+pub struct EventWriter {
+    out: BufWriter<File>,
+}
+
+impl EventWriter {
+    pub fn create(dir: &Path, wall_time: f64) -> std::io::Result<EventWriter> {
+        std::fs::create_dir_all(dir)?;
+        let path = dir.join(format!("events.out.tfevents.{}.beltgrasp", wall_time as u64));
+        let mut out = BufWriter::new(OpenOptions::new().create(true).append(true).open(path)?);
+        out.write_all(&record(&event(wall_time, 0, EventPayload::FileVersion("brain.Event:2"))))?;
+        Ok(EventWriter { out })
+    }
+
+    pub fn scalar(&mut self, tag: &str, step: i64, value: f64, wall_time: f64) -> std::io::Result<()> {
+        self.out.write_all(&record(&event(wall_time, step, EventPayload::Scalar(tag, value as f32))))
+    }
+
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// Metrics of one update, in cleanrl's key names.
+pub const CSV_KEYS: [&str; 14] = [
+    "global_step",
+    "update",
+    "charts/success_rate",
+    "charts/collision_rate",
+    "charts/episodic_return",
+    "charts/episodic_length",
+    "charts/episodes",
+    "charts/SPS",
+    "losses/value_loss",
+    "losses/policy_loss",
+    "losses/entropy",
+    "losses/approx_kl",
+    "losses/clipfrac",
+    "losses/explained_variance",
+];
+
+/// CSV + TensorBoard for one run directory.
+pub struct RunLogger {
+    csv: BufWriter<File>,
+    events: EventWriter,
+    csv_path: PathBuf,
+}
+
+impl RunLogger {
+    /// Opens (appending, for resumed runs) `dir/metrics.csv` and `dir/tb/`.
+    pub fn open(dir: &Path, wall_time: f64) -> std::io::Result<RunLogger> {
+        let csv_path = dir.join("metrics.csv");
+        let fresh = !csv_path.exists();
+        let mut csv = BufWriter::new(OpenOptions::new().create(true).append(true).open(&csv_path)?);
+        if fresh {
+            writeln!(csv, "{}", CSV_KEYS.join(","))?;
+        }
+        Ok(RunLogger { csv, events: EventWriter::create(&dir.join("tb"), wall_time)?, csv_path })
+    }
+
+    /// One row: values in the order of `CSV_KEYS`.
+    pub fn log(&mut self, values: &[f64; 14], wall_time: f64) -> std::io::Result<()> {
+        let row: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
+        writeln!(self.csv, "{}", row.join(","))?;
+        let step = values[0] as i64;
+        for (k, v) in CSV_KEYS.iter().zip(values).skip(2) {
+            if v.is_finite() {
+                self.events.scalar(k, step, *v, wall_time)?;
+            }
+        }
+        self.csv.flush()?;
+        self.events.flush()
+    }
+
+    pub fn csv_path(&self) -> &Path {
+        &self.csv_path
+    }
+}
+
+/// Reads `global_step` and one column back from a metrics CSV.
+pub fn read_curve(csv: &Path, column: &str) -> std::io::Result<Vec<(f64, f64)>> {
+    let text = std::fs::read_to_string(csv)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = header.iter().position(|h| *h == column).unwrap_or(usize::MAX);
+    Ok(lines
+        .filter_map(|l| {
+            let f: Vec<f64> = l.split(',').filter_map(|v| v.parse().ok()).collect();
+            (col < f.len()).then(|| (f[0], f[col]))
+        })
+        .filter(|(_, v)| v.is_finite())
+        .collect())
+}
+
+/// Draws the success-rate learning curve to a PNG.
+pub fn plot_curve(points: &[(f64, f64)], title: &str, path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    static FONT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    FONT.get_or_init(|| {
+        let candidates = ["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf"];
+        let bytes = candidates.iter().find_map(|p| std::fs::read(p).ok()).ok_or("no TrueType font found (install fonts-dejavu-core)")?;
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| "cannot load the font".to_string())
+    })
+    .clone()?;
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let max_x = points.iter().map(|p| p.0).fold(1.0, f64::max);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..max_x, 0.0..1.0)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("environment steps")
+        .y_desc("success rate")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    chart.draw_series(LineSeries::new(points.iter().copied(), BLUE.stroke_width(2))).map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crc32c_mask_of_the_empty_string() {
+        // crc32c("") = 0; masked: rotr(0, 15) + 0xa282ead8.
+        assert_eq!(masked_crc(b""), 0xa282_ead8);
+        // Known value: crc32c("123456789") = 0xE3069283.
+        assert_eq!(crc32c::crc32c(b"123456789"), 0xE306_9283);
+    }
+
+    #[test]
+    fn scalar_event_encodes_its_fields() {
+        let e = event(1.5, 300, EventPayload::Scalar("a/b", 0.25));
+        assert_eq!(e[0], 0x09);
+        assert_eq!(&e[1..9], &1.5f64.to_le_bytes());
+        assert_eq!(e[9], 0x10);
+        assert_eq!(&e[10..12], &[0xac, 0x02]); // 300 as a varint
+        assert_eq!(e[12], 0x2a);
+        assert!(e.windows(4).any(|w| w == 0.25f32.to_le_bytes()));
+    }
+}
