@@ -1,0 +1,154 @@
+//! The trainer end to end through the binary: a short run writes its config,
+//! checkpoints, CSV and TensorBoard metrics and a learning curve; a killed
+//! run resumes without losing or repeating updates; eval reads the
+//! checkpoint; corrupt or mismatched checkpoints are refused.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn beltgrasp(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args).output().expect("run beltgrasp");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("beltgrasp-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const TINY: &str = "[env]\nmax_steps = 40\n\n[ppo]\ntotal_steps = 512\nnum_envs = 4\nthreads = 2\nsteps_per_update = 128\nminibatch_size = 64\nepochs = 2\ncheckpoint_every = 2\n";
+
+fn tiny_config(dir: &Path) -> PathBuf {
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, TINY).unwrap();
+    p
+}
+
+fn csv_rows(run: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(run.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .collect()
+}
+
+#[test]
+fn a_short_run_writes_everything_and_a_killed_run_resumes() {
+    let dir = scratch("run");
+    let cfg = tiny_config(&dir);
+    let runs = dir.join("runs");
+    let (code, out, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "3", "train", "--name", "t", "--runs-dir", runs.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(summary["global_step"], 512);
+    let run = runs.join("t");
+    for f in ["config.toml", "metrics.csv", "learning_curve.png", "checkpoints/latest", "checkpoints/update-000004/model.safetensors", "checkpoints/update-000004/optim.safetensors", "checkpoints/update-000004/state.json", "checkpoints/update-000002/state.json"] {
+        assert!(run.join(f).exists(), "{f} missing");
+    }
+    let tb: Vec<_> = std::fs::read_dir(run.join("tb")).unwrap().collect();
+    assert_eq!(tb.len(), 1);
+    assert!(std::fs::metadata(tb[0].as_ref().unwrap().path()).unwrap().len() > 100);
+    let rows = csv_rows(&run);
+    assert_eq!(rows.len(), 4);
+    assert_eq!(rows.iter().map(|r| r[1]).collect::<Vec<_>>(), vec![1.0, 2.0, 3.0, 4.0]);
+
+    // A second start without --resume refuses to overwrite the run.
+    let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "t", "--runs-dir", runs.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--resume"), "{err}");
+
+    // "Kill" after update 2: drop the last checkpoint and its metrics, point latest back.
+    std::fs::remove_dir_all(run.join("checkpoints/update-000004")).unwrap();
+    std::fs::write(run.join("checkpoints/latest"), "update-000002").unwrap();
+    let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let kept: Vec<&str> = text.lines().take(3).collect();
+    std::fs::write(run.join("metrics.csv"), kept.join("\n") + "\n").unwrap();
+    let (code, out, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "3", "train", "--name", "t", "--runs-dir", runs.to_str().unwrap(), "--resume"]);
+    assert_eq!(code, 0, "{err}");
+    let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(summary["global_step"], 512);
+    // No update lost or repeated: updates 1..4 exactly once, steps continuous.
+    let rows = csv_rows(&run);
+    assert_eq!(rows.iter().map(|r| r[1]).collect::<Vec<_>>(), vec![1.0, 2.0, 3.0, 4.0]);
+    assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), vec![128.0, 256.0, 384.0, 512.0]);
+
+    // Eval reads the checkpoint and reports every rate.
+    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "2", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    for k in ["success_rate", "reach_rate", "pick_place_rate", "collision_rate"] {
+        let r = v[k].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&r), "{k} = {r}");
+    }
+    assert_eq!(v["episodes"], 2);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn same_seed_gives_the_same_training_curve() {
+    let dir = scratch("det");
+    let cfg = tiny_config(&dir);
+    let runs = dir.join("runs");
+    for name in ["a", "b"] {
+        let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "9", "train", "--name", name, "--runs-dir", runs.to_str().unwrap(), "--total-steps", "256"]);
+        assert_eq!(code, 0, "{err}");
+    }
+    // Every metric but the wall-clock rate (charts/SPS, column 7) is identical.
+    let strip = |rows: Vec<Vec<f64>>| rows.into_iter().map(|mut r| { r.remove(7); r.iter().map(|v| v.to_bits()).collect::<Vec<_>>() }).collect::<Vec<_>>();
+    assert_eq!(strip(csv_rows(&runs.join("a"))), strip(csv_rows(&runs.join("b"))));
+    let wa = std::fs::read(runs.join("a/checkpoints/update-000002/model.safetensors")).unwrap();
+    let wb = std::fs::read(runs.join("b/checkpoints/update-000002/model.safetensors")).unwrap();
+    assert_eq!(wa, wb, "bit-identical weights");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
+    let dir = scratch("bad");
+    let cfg = tiny_config(&dir);
+    let runs = dir.join("runs");
+    let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "c", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "256"]);
+    assert_eq!(code, 0, "{err}");
+    let ck = runs.join("c/checkpoints/update-000002");
+
+    // Truncated weights.
+    let model = ck.join("model.safetensors");
+    let bytes = std::fs::read(&model).unwrap();
+    std::fs::write(&model, &bytes[..bytes.len() / 2]).unwrap();
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", ck.to_str().unwrap(), "--episodes", "1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("model.safetensors") && !err.contains("panicked"), "{err}");
+    std::fs::write(&model, &bytes).unwrap();
+
+    // A state.json claiming another network shape.
+    let state_path = ck.join("state.json");
+    let state = std::fs::read_to_string(&state_path).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&state).unwrap();
+    v["shape"]["hidden"] = serde_json::json!(32);
+    std::fs::write(&state_path, serde_json::to_string(&v).unwrap()).unwrap();
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", ck.to_str().unwrap(), "--episodes", "1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("shape") || err.contains("size"), "{err}");
+
+    // A corrupt state.json.
+    std::fs::write(&state_path, "{ not json").unwrap();
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", ck.to_str().unwrap(), "--episodes", "1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("state.json") && err.contains("corrupt"), "{err}");
+    std::fs::write(&state_path, &state).unwrap();
+
+    // Resuming with a config that disagrees with the run's.
+    let other = dir.join("other.toml");
+    std::fs::write(&other, TINY.replace("epochs = 2", "epochs = 3")).unwrap();
+    let (code, _, err) = beltgrasp(&["--config", other.to_str().unwrap(), "train", "--name", "c", "--runs-dir", runs.to_str().unwrap(), "--resume"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("config differs"), "{err}");
+
+    // Not a checkpoint at all.
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", dir.to_str().unwrap(), "--episodes", "1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("not a checkpoint"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
