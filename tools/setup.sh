@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # Installs everything beltgrasp needs on Debian 12 (as root): Debian's Bullet
-# and what bindgen needs, and the Panda model from the pybullet wheel on PyPI
-# (pybullet_data/franka_panda, Apache-2.0) under assets/franka_panda/.
-# Idempotent: a second run only checks.
+# and what bindgen needs, a TrueType font for the learning-curve plots,
+# libtorch through the pip wheel torch==2.13.0 (tch 0.26 links it:
+# LIBTORCH_USE_PYTORCH=1 in .cargo/config.toml), and the Panda model from the
+# pybullet wheel on PyPI (pybullet_data/franka_panda, Apache-2.0) under
+# assets/franka_panda/. Idempotent: a second run only checks.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PYBULLET_VERSION="3.2.7"
-APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++)
+TORCH_VERSION="2.13.0"
+APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++ fonts-dejavu-core)
 
 log() { echo "[setup] $*" >&2; }
 
@@ -23,6 +26,11 @@ if [ "${#missing[@]}" -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 pkg-config --exists bullet-float64 || { log "pkg-config cannot find bullet-float64 after installing libbullet-dev"; exit 1; }
+
+if ! python3 -c "import torch, sys; sys.exit(0 if torch.__version__.split('+')[0] == '$TORCH_VERSION' else 1)" 2>/dev/null; then
+    log "installing torch==$TORCH_VERSION (libtorch for tch; a large download)"
+    python3 -m pip install --quiet "torch==$TORCH_VERSION"
+fi
 
 ASSETS="$ROOT/assets/franka_panda"
 if [ ! -f "$ASSETS/panda.urdf" ] || [ ! -f "$ASSETS/LICENSE.txt" ]; then

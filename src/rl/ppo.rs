@@ -32,7 +32,7 @@ use crate::task::PickPlaceParams;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PpoConfig {
-    /// Environment steps to train for (default 3,000,000).
+    /// Environment steps to train for (default 1,000,000).
     pub total_steps: u64,
     /// Parallel environments (default 16) and worker threads (default 2).
     pub num_envs: usize,
@@ -69,7 +69,7 @@ pub struct PpoConfig {
 impl Default for PpoConfig {
     fn default() -> Self {
         PpoConfig {
-            total_steps: 3_000_000,
+            total_steps: 1_000_000,
             num_envs: 16,
             threads: 2,
             steps_per_update: 2048,
