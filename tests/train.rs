@@ -152,3 +152,31 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     assert!(err.contains("not a checkpoint"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
+    let dir = scratch("init");
+    let cfg = tiny_config(&dir);
+    let runs = dir.join("runs");
+    let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "s1", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128"]);
+    assert_eq!(code, 0, "{err}");
+    let stage2 = dir.join("stage2.toml");
+    std::fs::write(&stage2, format!("{TINY}\n[scene]\nobjects = [\"can\", \"carton\"]\nspeed_mps = {{ min = 0.03, max = 0.22 }}\n")).unwrap();
+    let init = runs.join("s1");
+    let (code, _, err) = beltgrasp(&["--config", stage2.to_str().unwrap(), "train", "--name", "s2", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128", "--init", init.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    // The transferred run continued the first run's observation statistics:
+    // its count is the first run's plus the 128 observations it saw itself.
+    let count = |run: &str| {
+        let text = std::fs::read_to_string(runs.join(run).join("checkpoints/update-000001/state.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["obs_rms"]["count"].as_f64().unwrap()
+    };
+    assert!((count("s2") - count("s1") - 128.0).abs() < 1e-6, "{} vs {}", count("s2"), count("s1"));
+    let wider = dir.join("wider.toml");
+    std::fs::write(&wider, TINY.replace("[ppo]\n", "[ppo]\nhidden = 32\n")).unwrap();
+    let (code, _, err) = beltgrasp(&["--config", wider.to_str().unwrap(), "train", "--name", "s3", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128", "--init", init.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("differs") || err.contains("shape"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
