@@ -166,6 +166,10 @@ pub struct EvalReport {
     pub mean_error_at_success_m: Option<f64>,
     pub speed_mps: Range,
     pub objects: Vec<String>,
+    /// Collisions by kind (belt, table, bin, object, other).
+    pub collisions_by_kind: std::collections::BTreeMap<String, usize>,
+    /// Episodes truncated by the time limit or because the object left the belt.
+    pub truncated_rate: f64,
     pub wall_s: f64,
 }
 
@@ -193,7 +197,8 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
     let mut env = GraspEnv::new(panda, &config.physics, scene.clone(), env_cfg, run_config.pick_place)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let wall = Instant::now();
-    let (mut reached, mut succeeded, mut placed, mut collided) = (0usize, 0usize, 0usize, 0usize);
+    let (mut reached, mut succeeded, mut placed, mut collided, mut truncated) = (0usize, 0usize, 0usize, 0usize, 0usize);
+    let mut kinds = std::collections::BTreeMap::new();
     let (mut reach_times, mut errors) = (Vec::new(), Vec::new());
     let std: Vec<f32> = Vec::<f32>::try_from(agent.log_std.exp()).unwrap_or_default();
     for ep in 0..a.episodes {
@@ -221,9 +226,12 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
                         placed += 1;
                     }
                 }
-                if s.info.collision.is_some() {
+                if let Some(c) = s.info.collision {
                     collided += 1;
+                    let k = serde_json::to_value(c.kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
+                    *kinds.entry(k).or_insert(0) += 1;
                 }
+                truncated += s.truncated as usize;
                 break;
             }
         }
@@ -245,6 +253,8 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
         mean_error_at_success_m: mean(&errors),
         speed_mps: scene.speed_mps,
         objects: scene.objects.iter().map(|o| o.name().to_string()).collect(),
+        collisions_by_kind: kinds,
+        truncated_rate: truncated as f64 / n,
         wall_s: wall.elapsed().as_secs_f64(),
     };
     if a.json {
