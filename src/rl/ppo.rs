@@ -196,8 +196,10 @@ pub struct UpdateStats {
     pub approx_kl: f64,
     pub clipfrac: f64,
     pub explained_variance: f64,
-    /// Seconds spent stepping environments and updating the networks.
+    /// Seconds spent in the rollout (of which `physics_s` inside the
+    /// vectorized env's step) and in the update.
     pub env_s: f64,
+    pub physics_s: f64,
     pub update_s: f64,
 }
 
@@ -311,6 +313,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             adam.lr = ppo.learning_rate * (1.0 - update as f64 / num_updates as f64);
         }
         let t_env = Instant::now();
+        let mut physics_s = 0.0;
         let (mut ended, mut successes, mut collisions, mut ret_sum, mut len_sum) = (0usize, 0usize, 0usize, 0.0, 0.0);
         // ROLLOUT
         for t in 0..t_len {
@@ -342,7 +345,9 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 b_values[row + e] = value[e];
             }
             b_obs[row * OBS_DIM..(row + n) * OBS_DIM].copy_from_slice(&obs_n);
+            let t_phys = Instant::now();
             vec.step(&env_actions)?;
+            physics_s += t_phys.elapsed().as_secs_f64();
             let mut rewards = vec.rewards.clone();
             let dones: Vec<bool> = vec.terminated.iter().zip(&vec.truncated).map(|(a, b)| *a || *b).collect();
             if let Some(s) = &mut rew_scaler {
@@ -457,6 +462,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             clipfrac: clip_sum / batches,
             explained_variance,
             env_s,
+            physics_s,
             update_s,
         };
         let row = [
