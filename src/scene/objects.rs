@@ -171,11 +171,13 @@ impl ObjectShape {
     }
 }
 
-/// Apple hull: a spheroid of the Table A2 size, flattened at the bottom so it
-/// stands on the belt (real apples rest on a flat-ish base), 12 x 8 points.
+/// Apple hull: a spheroid flattened at the bottom so it stands on the belt
+/// (real apples rest on a flat-ish base), 12 x 8 points, exactly the Table A2
+/// size: 0.046 wide, 0.075 from the flat base to the top.
 pub fn apple_hull(size_m: [f64; 3]) -> Vec<[f64; 3]> {
-    let (rx, ry, rz) = (size_m[0] / 2.0, size_m[1] / 2.0, size_m[2] / 2.0);
-    let flat_z = -0.85 * rz;
+    const FLAT: f64 = 0.85;
+    let (rx, ry, rz) = (size_m[0] / 2.0, size_m[1] / 2.0, size_m[2] / (1.0 + FLAT));
+    let flat_z = -FLAT * rz;
     let mut pts = Vec::new();
     for ring in 0..=8 {
         let theta = std::f64::consts::PI * ring as f64 / 8.0;
@@ -334,8 +336,7 @@ mod tests {
         assert_eq!(carton.shape, ObjectShape::Box { size_m: [0.055, 0.04, 0.10] });
         assert_eq!(carton.mass_kg, 0.45);
         let apple = ObjectSpec::nominal(ObjectKind::Apple);
-        // The flattened base trims the height a little below 0.075.
-        assert!(apple.shape.height_m() > 0.07 && apple.shape.height_m() <= 0.075);
+        assert!((apple.shape.height_m() - 0.075).abs() < 1e-12);
         assert!((apple.grip_width_m() - 0.046).abs() < 1e-3);
         let prism = ObjectSpec::nominal(ObjectKind::Prism);
         assert!((prism.shape.height_m() - 0.12).abs() < 1e-12);
