@@ -1,5 +1,14 @@
-//! Records the build's git revision for benchmark and report metadata.
+//! Records the build's git revision for benchmark and report metadata, and
+//! generates the OSMesa bindings of `src/render/context.rs` from Debian's
+//! `GL/osmesa.h` (libosmesa6-dev): only `OSMesa*` functions and `OSMESA_*`
+//! constants, as a struct of function pointers filled by `dlopen` at run time
+//! (bindgen's dynamic-library mode), so a machine without libOSMesa still runs
+//! every other command and `render` gets a typed error instead of a loader abort.
+use std::path::PathBuf;
 use std::process::Command;
+
+/// The OSMesa functions the renderer calls; nothing else is bound.
+const OSMESA_FUNCTIONS: &str = "OSMesaCreateContextAttribs|OSMesaDestroyContext|OSMesaMakeCurrent|OSMesaGetProcAddress|OSMesaGetCurrentContext";
 
 fn main() {
     let rev = Command::new("git")
@@ -12,4 +21,29 @@ fn main() {
     println!("cargo:rustc-env=BELTGRASP_GIT_REV={rev}");
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=build.rs");
+
+    osmesa_bindings();
+}
+
+fn osmesa_bindings() {
+    let header = ["/usr/include/GL/osmesa.h"]
+        .into_iter()
+        .map(PathBuf::from)
+        .find(|p| p.is_file());
+    let Some(header) = header else {
+        println!("cargo:warning=GL/osmesa.h not found: install Debian's libosmesa6-dev (tools/setup.sh does it)");
+        panic!("GL/osmesa.h not found: apt-get install libosmesa6-dev");
+    };
+    println!("cargo:rerun-if-changed={}", header.display());
+    let bindings = bindgen::Builder::default()
+        .header(header.to_string_lossy())
+        .allowlist_function(OSMESA_FUNCTIONS)
+        .allowlist_var("OSMESA_.*")
+        .dynamic_library_name("OsMesaLib")
+        .dynamic_link_require_all(true)
+        .layout_tests(false)
+        .generate()
+        .expect("bindgen failed on GL/osmesa.h");
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR")).join("osmesa.rs");
+    bindings.write_to_file(out).expect("cannot write osmesa.rs");
 }

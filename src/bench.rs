@@ -1,5 +1,5 @@
-//! Throughput and memory figures of the physics layer on the reference
-//! scene. Returns plain reports; the CLI prints them as JSON. Timing uses
+//! Throughput and memory figures of the physics layer, and frame times of
+//! the renderer, on the reference scene. Returns plain reports; the CLI prints them as JSON. Timing uses
 //! the wall clock here only, never inside the simulation.
 use std::sync::Barrier;
 use std::time::Instant;
@@ -209,6 +209,127 @@ pub fn memory(panda: &Panda, params: &WorldParams, worlds: usize, steps: usize) 
         rss_quarter_steps_kib,
         rss_after_steps_kib: rss_kib(),
         contacts_during_steps,
+        git_rev: env!("BELTGRASP_GIT_REV"),
+    })
+}
+
+/// Options of `beltgrasp bench render`.
+#[derive(Debug, Clone)]
+pub struct RenderBenchOptions {
+    /// Timed frames; the median is reported (default 20).
+    pub frames: usize,
+    /// Untimed frames first (default 3).
+    pub warmup_frames: usize,
+    pub render: crate::render::RenderConfig,
+}
+
+/// `{"bench":"render",...}`: one frame of the reference scene at the
+/// configured size with RGB + depth + segmentation read back.
+#[derive(Debug, Clone, Serialize)]
+pub struct RenderBenchReport {
+    pub bench: &'static str,
+    pub scene: &'static str,
+    /// Median wall time of draw + read-back + conversion of one frame (ms).
+    pub ms_per_frame: f64,
+    /// 90th percentile (ms).
+    pub ms_p90: f64,
+    /// Medians of the parts: drawing until the GPU is done, read-back and
+    /// conversion to RGB8 / metric depth / ids (ms).
+    pub draw_ms: f64,
+    pub readback_ms: f64,
+    pub frames: usize,
+    pub warmup_frames: usize,
+    pub width: u32,
+    pub height: u32,
+    /// Triangles drawn per frame, and the Panda's before and after
+    /// simplification (with the bound asked for and the error reached, m).
+    pub triangles: usize,
+    pub robot_source_triangles: usize,
+    pub robot_triangles: usize,
+    pub robot_simplify_error_m: f64,
+    pub robot_achieved_error_m: f64,
+    /// llvmpipe's rasterizer threads: LP_NUM_THREADS when set, else its
+    /// default (one per core).
+    pub lp_num_threads: usize,
+    pub lp_num_threads_source: &'static str,
+    pub gl_renderer: String,
+    pub gl_version: String,
+    /// Timings of every frame (ms).
+    pub frames_ms: Vec<f64>,
+    pub git_rev: &'static str,
+}
+
+/// Errors of the render bench.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderBenchError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
+}
+
+/// llvmpipe's thread count as it will read it: `LP_NUM_THREADS`, else one
+/// per core; and where the number came from.
+pub fn lp_num_threads() -> (usize, &'static str) {
+    match std::env::var("LP_NUM_THREADS").ok().and_then(|v| v.trim().parse::<usize>().ok()) {
+        Some(n) => (n, "LP_NUM_THREADS"),
+        None => (std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), "llvmpipe default (cores)"),
+    }
+}
+
+/// Renders the reference scene `warmup + frames` times, stepping the world
+/// (untimed) between frames so poses are read fresh every time.
+pub fn render(panda: &Panda, params: &WorldParams, opts: &RenderBenchOptions) -> Result<RenderBenchReport, RenderBenchError> {
+    use crate::render::{reference_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+    let (mut world, scene) = ReferenceScene::new_world(panda, params)?;
+    let visuals = RobotVisuals::load(&panda.model, opts.render.robot_simplify_error_m)?;
+    let spec = reference_scene(&scene, &visuals)?;
+    let mut renderer = Renderer::new(opts.render.camera()?, opts.render.lighting.clone(), opts.render.background_rgb, &ContextOptions::default())?;
+    renderer.set_scene(&spec)?;
+    let mut frame = Frame::default();
+    let (mut total, mut draw, mut read) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..opts.warmup_frames + opts.frames.max(1) {
+        scene.hold_ready(&mut world)?;
+        world.step().map_err(SceneError::from)?;
+        let t0 = Instant::now();
+        renderer.draw(&world, 0.0)?;
+        renderer.finish()?;
+        let t1 = Instant::now();
+        renderer.read_frame(&mut frame)?;
+        let t2 = Instant::now();
+        if k >= opts.warmup_frames {
+            total.push((t2 - t0).as_secs_f64() * 1e3);
+            draw.push((t1 - t0).as_secs_f64() * 1e3);
+            read.push((t2 - t1).as_secs_f64() * 1e3);
+        }
+    }
+    let frames_ms = total.clone();
+    let mut sorted = total.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let p90 = sorted[((sorted.len() as f64 * 0.9).ceil() as usize).clamp(1, sorted.len()) - 1];
+    let (lp, lp_source) = lp_num_threads();
+    let info = renderer.context_info().clone();
+    Ok(RenderBenchReport {
+        bench: "render",
+        scene: "reference",
+        ms_per_frame: median(&mut total),
+        ms_p90: p90,
+        draw_ms: median(&mut draw),
+        readback_ms: median(&mut read),
+        frames: frames_ms.len(),
+        warmup_frames: opts.warmup_frames,
+        width: frame.width,
+        height: frame.height,
+        triangles: renderer.triangles(),
+        robot_source_triangles: visuals.source_triangles,
+        robot_triangles: visuals.triangles,
+        robot_simplify_error_m: visuals.simplify_error_m,
+        robot_achieved_error_m: visuals.achieved_error_m,
+        lp_num_threads: lp,
+        lp_num_threads_source: lp_source,
+        gl_renderer: info.gl_renderer,
+        gl_version: info.gl_version,
+        frames_ms,
         git_rev: env!("BELTGRASP_GIT_REV"),
     })
 }

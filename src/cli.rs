@@ -37,6 +37,41 @@ pub enum Command {
     /// Success tables of the scripted cycle.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// One camera frame: rgb.png, depth.png (16-bit mm), seg.png, seg.json,
+    /// camera.json in --out.
+    Render(RenderArgs),
+}
+
+/// Which scene `render` draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RenderScene {
+    /// The conveyor cell with an episode sampled from [scene] by --seed.
+    Cell,
+    /// The reference scene of the benchmarks (plane, Panda, belt box, can).
+    Reference,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Output folder (created, or its files replaced; written through a
+    /// temporary folder and renamed into place).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The scene to draw.
+    #[arg(long, value_enum, default_value_t = RenderScene::Cell)]
+    pub scene: RenderScene,
+    /// Simulated seconds to run before the frame (the belt carries the
+    /// object; the arm holds the ready pose). Rounded to whole steps.
+    #[arg(long, default_value_t = 0.0)]
+    pub time: f64,
+    /// Apply the depth noise model (as render.depth_noise.enabled = true);
+    /// its RNG is seeded from --seed.
+    #[arg(long)]
+    pub noise: bool,
+    /// llvmpipe rasterizer threads: sets LP_NUM_THREADS before the context
+    /// is created (default: the environment's, else one per core).
+    #[arg(long)]
+    pub lp_threads: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -87,6 +122,26 @@ pub enum BenchCommand {
     Physics(PhysicsArgs),
     /// Resident memory across many worlds and a long run with contacts.
     Memory(MemoryArgs),
+    /// Milliseconds per camera frame of the reference scene (RGB + depth +
+    /// segmentation read back).
+    Render(RenderBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RenderBenchArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
+    #[arg(long)]
+    pub json: bool,
+    /// Timed frames (the median is reported).
+    #[arg(long, default_value_t = 20)]
+    pub frames: usize,
+    /// Untimed frames first.
+    #[arg(long, default_value_t = 3)]
+    pub warmup: usize,
+    /// llvmpipe rasterizer threads: sets LP_NUM_THREADS before the context
+    /// is created (default: the environment's, else one per core).
+    #[arg(long)]
+    pub lp_threads: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -177,7 +232,99 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             let report = bench::memory(&panda, &config.physics, a.worlds, a.steps)?;
             print_json(&report, a.json)
         }
+        Command::Bench(BenchCommand::Render(a)) => {
+            if a.frames == 0 || a.frames > 10_000 {
+                anyhow::bail!("--frames must be in 1..=10000, got {}", a.frames);
+            }
+            set_lp_threads(a.lp_threads)?;
+            let panda = load_panda(&config)?;
+            let opts = bench::RenderBenchOptions { frames: a.frames, warmup_frames: a.warmup, render: config.render.clone() };
+            let report = bench::render(&panda, &config.physics, &opts)?;
+            print_json(&report, a.json)
+        }
+        Command::Render(a) => render(&config, cli.seed, &a),
     }
+}
+
+/// Sets LP_NUM_THREADS for the contexts this process will create. Called
+/// before any context exists and before any thread is spawned (llvmpipe
+/// reads the variable when it creates its screen).
+fn set_lp_threads(n: Option<u32>) -> anyhow::Result<()> {
+    if let Some(n) = n {
+        if n > 32 {
+            anyhow::bail!("--lp-threads must be in 0..=32 (llvmpipe's limit), got {n}");
+        }
+        std::env::set_var("LP_NUM_THREADS", n.to_string());
+    }
+    Ok(())
+}
+
+fn render(config: &Config, seed: u64, a: &RenderArgs) -> anyhow::Result<()> {
+    use crate::render::{cell_scene, reference_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+    use rand::SeedableRng;
+    if !(a.time >= 0.0 && a.time <= 600.0) {
+        anyhow::bail!("--time must be in [0, 600] s, got {}", a.time);
+    }
+    set_lp_threads(a.lp_threads)?;
+    let panda = load_panda(config)?;
+    let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m).context("loading the Panda's visual meshes")?;
+    let camera = config.render.camera()?;
+    let mut renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut frame = Frame::default();
+    let steps = (a.time / config.physics.dt_s).round() as u64;
+    let (spec, scene_json) = match a.scene {
+        RenderScene::Cell => {
+            let episode = config.scene.sample(&mut rng);
+            let mut cell = Cell::new(&panda, &config.physics)?;
+            cell.reset(&episode)?;
+            for _ in 0..steps {
+                cell.step()?;
+            }
+            cell.world.forward_kinematics(cell.panda.spawned.handle)?;
+            let spec = cell_scene(&cell, &visuals)?;
+            renderer.set_scene(&spec)?;
+            renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
+            let json = serde_json::json!({
+                "scene": "cell", "seed": seed, "time_s": cell.time_s(), "episode": episode,
+                "object_state": cell.object_state()?,
+            });
+            (spec, json)
+        }
+        RenderScene::Reference => {
+            let (mut world, scene) = crate::scene::ReferenceScene::new_world(&panda, &config.physics)?;
+            for _ in 0..steps {
+                scene.hold_ready(&mut world)?;
+                world.step()?;
+            }
+            world.forward_kinematics(scene.panda.spawned.handle)?;
+            let spec = reference_scene(&scene, &visuals)?;
+            renderer.set_scene(&spec)?;
+            renderer.render(&world, 0.0, &mut frame)?;
+            (spec, serde_json::json!({"scene": "reference", "seed": seed, "time_s": world.time_s()}))
+        }
+    };
+    let mut noise = config.render.depth_noise.clone();
+    noise.enabled |= a.noise;
+    crate::render::noise::apply_depth_noise(&mut frame.depth_m, frame.width as usize, frame.height as usize, &camera.intrinsics, &noise, &mut rng);
+    let legend = spec.legend()?;
+    let extra = [
+        ("scene.json", serde_json::to_vec_pretty(&scene_json)?),
+        ("config.toml", config.to_toml().into_bytes()),
+    ];
+    let files = crate::render::output::write_frame_dir(&a.out, &frame, &camera, config.render.frame_rate_hz, &legend, &extra)?;
+    println!(
+        "{} x {} px, {} triangles, {} segmentation ids -> {}",
+        frame.width,
+        frame.height,
+        renderer.triangles(),
+        legend.len(),
+        a.out.display()
+    );
+    for f in files {
+        println!("  {}", f.display());
+    }
+    Ok(())
 }
 
 fn parse_object(name: &str) -> anyhow::Result<ObjectKind> {

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::physics::WorldParams;
+use crate::render::RenderConfig;
 use crate::scene::SceneConfig;
 use crate::task::PickPlaceParams;
 
@@ -59,6 +60,8 @@ pub struct Config {
     pub scene: SceneConfig,
     /// The scripted grasp-lift-place cycle.
     pub pick_place: PickPlaceParams,
+    /// The camera and the renderer.
+    pub render: RenderConfig,
 }
 
 impl Config {
@@ -90,6 +93,11 @@ impl Config {
             field: format!("scene.{}", e.field),
             reason: e.reason,
         })?;
+        config.render.validate().map_err(|e| ConfigError::Field {
+            path: path.to_path_buf(),
+            field: format!("render.{}", e.field),
+            reason: e.reason,
+        })?;
         Ok(config)
     }
 
@@ -118,6 +126,8 @@ mod tests {
         assert!(err.contains("my.toml") && err.contains("physics.dt_s"), "{err}");
         let err = Config::parse(p, "[physics]\nsolver_iters = 3\n").unwrap_err().to_string();
         assert!(err.contains("my.toml") && err.contains("solver_iters"), "{err}");
+        let err = Config::parse(p, "[render]\nwidth_px = 0\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml") && err.contains("render.width_px"), "{err}");
         let err = Config::parse(p, "[physics\n").unwrap_err().to_string();
         assert!(err.contains("my.toml"), "{err}");
     }

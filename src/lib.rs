@@ -2,7 +2,8 @@
 //! objects moving on a conveyor (Franka Panda, Bullet physics, PPO).
 //!
 //! Layers, from the bottom: [`physics`] (safe Bullet), [`robot`] (URDF,
-//! Panda, kinematics), [`scene`] (the reference cell), [`bench`].
+//! Panda, kinematics), [`scene`] (the reference cell and the conveyor
+//! cell), [`render`] (the OSMesa RGB-D camera), [`bench`].
 //! See ARCHITECTURE.md for the map.
 #![deny(unsafe_code)]
 
@@ -12,6 +13,7 @@ pub mod physics;
 pub mod bench;
 pub mod cli;
 pub mod config;
+pub mod render;
 pub mod robot;
 pub mod scene;
 pub mod task;

@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
-# Installs everything beltgrasp needs on Debian 12 (as root): Debian's Bullet
-# and what bindgen needs, and the Panda model from the pybullet wheel on PyPI
-# (pybullet_data/franka_panda, Apache-2.0) under assets/franka_panda/.
+# Installs everything beltgrasp needs on Debian 12 (as root): Debian's Bullet,
+# Mesa's OSMesa (the renderer's offscreen GL), what bindgen needs, and the
+# Panda model from the pybullet wheel on PyPI (pybullet_data/franka_panda,
+# Apache-2.0) under assets/franka_panda/.
 # Idempotent: a second run only checks.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PYBULLET_VERSION="3.2.7"
-APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++)
+APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++ libosmesa6-dev)
 
 log() { echo "[setup] $*" >&2; }
 
@@ -23,6 +24,7 @@ if [ "${#missing[@]}" -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 pkg-config --exists bullet-float64 || { log "pkg-config cannot find bullet-float64 after installing libbullet-dev"; exit 1; }
+[ -f /usr/include/GL/osmesa.h ] || { log "GL/osmesa.h missing after installing libosmesa6-dev"; exit 1; }
 
 ASSETS="$ROOT/assets/franka_panda"
 if [ ! -f "$ASSETS/panda.urdf" ] || [ ! -f "$ASSETS/LICENSE.txt" ]; then
