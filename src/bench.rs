@@ -220,6 +220,9 @@ pub struct RenderBenchOptions {
     pub frames: usize,
     /// Untimed frames first (default 3).
     pub warmup_frames: usize,
+    /// Renderers drawing at once, one per thread, each with its own world
+    /// (default 1).
+    pub threads: usize,
     pub render: crate::render::RenderConfig,
 }
 
@@ -229,8 +232,12 @@ pub struct RenderBenchOptions {
 pub struct RenderBenchReport {
     pub bench: &'static str,
     pub scene: &'static str,
-    /// Median wall time of draw + read-back + conversion of one frame (ms).
+    /// Median wall time of draw + read-back + conversion of one frame (ms;
+    /// with several threads, of thread 0's frames).
     pub ms_per_frame: f64,
+    /// Frames per second over all threads (frames / wall time of the timed part).
+    pub frames_per_s: f64,
+    pub threads: usize,
     /// 90th percentile (ms).
     pub ms_p90: f64,
     /// Medians of the parts: drawing until the GPU is done, read-back and
@@ -277,18 +284,37 @@ pub fn lp_num_threads() -> (usize, &'static str) {
     }
 }
 
-/// Renders the reference scene `warmup + frames` times, stepping the world
-/// (untimed) between frames so poses are read fresh every time.
-pub fn render(panda: &Panda, params: &WorldParams, opts: &RenderBenchOptions) -> Result<RenderBenchReport, RenderBenchError> {
-    use crate::render::{reference_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+/// Per-thread timings of the render bench (ms).
+struct RenderRun {
+    total: Vec<f64>,
+    draw: Vec<f64>,
+    read: Vec<f64>,
+    triangles: usize,
+    width: u32,
+    height: u32,
+    info: crate::render::context::ContextInfo,
+}
+
+/// One renderer drawing the reference scene `warmup + frames` times,
+/// stepping its world (untimed) between frames so poses are read fresh.
+fn render_run(
+    panda: &Panda,
+    params: &WorldParams,
+    visuals: &crate::render::RobotVisuals,
+    opts: &RenderBenchOptions,
+    start: &Barrier,
+) -> Result<RenderRun, RenderBenchError> {
+    use crate::render::{reference_scene, ContextOptions, Frame, Renderer};
     let (mut world, scene) = ReferenceScene::new_world(panda, params)?;
-    let visuals = RobotVisuals::load(&panda.model, opts.render.robot_simplify_error_m)?;
-    let spec = reference_scene(&scene, &visuals)?;
+    let spec = reference_scene(&scene, visuals)?;
     let mut renderer = Renderer::new(opts.render.camera()?, opts.render.lighting.clone(), opts.render.background_rgb, &ContextOptions::default())?;
     renderer.set_scene(&spec)?;
     let mut frame = Frame::default();
     let (mut total, mut draw, mut read) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..opts.warmup_frames + opts.frames.max(1) {
+        if k == opts.warmup_frames {
+            start.wait();
+        }
         scene.hold_ready(&mut world)?;
         world.step().map_err(SceneError::from)?;
         let t0 = Instant::now();
@@ -303,32 +329,54 @@ pub fn render(panda: &Panda, params: &WorldParams, opts: &RenderBenchOptions) ->
             read.push((t2 - t1).as_secs_f64() * 1e3);
         }
     }
-    let frames_ms = total.clone();
-    let mut sorted = total.clone();
+    Ok(RenderRun { total, draw, read, triangles: renderer.triangles(), width: frame.width, height: frame.height, info: renderer.context_info().clone() })
+}
+
+/// Renders the reference scene with `threads` renderers at once.
+pub fn render(panda: &Panda, params: &WorldParams, opts: &RenderBenchOptions) -> Result<RenderBenchReport, RenderBenchError> {
+    let visuals = crate::render::RobotVisuals::load(&panda.model, opts.render.robot_simplify_error_m)?;
+    let threads = opts.threads.max(1);
+    // Every thread waits here after its warm-up; the main thread too, so
+    // the timed wall clock starts when all are ready.
+    let start = Barrier::new(threads + 1);
+    let (runs, wall_s) = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads).map(|_| s.spawn(|| render_run(panda, params, &visuals, opts, &start))).collect();
+        start.wait();
+        let t0 = Instant::now();
+        let runs: Vec<_> = handles.into_iter().map(|h| h.join().expect("render bench thread panicked")).collect();
+        (runs, t0.elapsed().as_secs_f64())
+    });
+    let mut runs = runs.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let frames_total: usize = runs.iter().map(|r| r.total.len()).sum();
+    let first = runs.swap_remove(0);
+    let frames_ms = first.total.clone();
+    let mut sorted = first.total.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
     let p90 = sorted[((sorted.len() as f64 * 0.9).ceil() as usize).clamp(1, sorted.len()) - 1];
     let (lp, lp_source) = lp_num_threads();
-    let info = renderer.context_info().clone();
+    let (mut total, mut draw, mut read) = (first.total, first.draw, first.read);
     Ok(RenderBenchReport {
         bench: "render",
         scene: "reference",
         ms_per_frame: median(&mut total),
+        frames_per_s: frames_total as f64 / wall_s,
+        threads,
         ms_p90: p90,
         draw_ms: median(&mut draw),
         readback_ms: median(&mut read),
         frames: frames_ms.len(),
         warmup_frames: opts.warmup_frames,
-        width: frame.width,
-        height: frame.height,
-        triangles: renderer.triangles(),
+        width: first.width,
+        height: first.height,
+        triangles: first.triangles,
         robot_source_triangles: visuals.source_triangles,
         robot_triangles: visuals.triangles,
         robot_simplify_error_m: visuals.simplify_error_m,
         robot_achieved_error_m: visuals.achieved_error_m,
         lp_num_threads: lp,
         lp_num_threads_source: lp_source,
-        gl_renderer: info.gl_renderer,
-        gl_version: info.gl_version,
+        gl_renderer: first.info.gl_renderer,
+        gl_version: first.info.gl_version,
         frames_ms,
         git_rev: env!("BELTGRASP_GIT_REV"),
     })

@@ -138,6 +138,10 @@ pub struct RenderBenchArgs {
     /// Untimed frames first.
     #[arg(long, default_value_t = 3)]
     pub warmup: usize,
+    /// Renderers drawing at once, one per thread (each its own world and
+    /// context; llvmpipe's rasterizer threads are shared by the process).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
     /// llvmpipe rasterizer threads: sets LP_NUM_THREADS before the context
     /// is created (default: the environment's, else one per core).
     #[arg(long)]
@@ -238,7 +242,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             }
             set_lp_threads(a.lp_threads)?;
             let panda = load_panda(&config)?;
-            let opts = bench::RenderBenchOptions { frames: a.frames, warmup_frames: a.warmup, render: config.render.clone() };
+            if a.threads == 0 || a.threads > 64 {
+                anyhow::bail!("--threads must be in 1..=64, got {}", a.threads);
+            }
+            let opts = bench::RenderBenchOptions { frames: a.frames, warmup_frames: a.warmup, threads: a.threads, render: config.render.clone() };
             let report = bench::render(&panda, &config.physics, &opts)?;
             print_json(&report, a.json)
         }

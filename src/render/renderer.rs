@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 
-use super::camera::{linearize_depth, Camera};
+use super::camera::Camera;
 use super::config::{Lighting, MAX_LIGHTS};
 use super::context::{ContextInfo, ContextOptions, GlContext, MeshId, ProgramId, Sampling, TargetId, TextureId, Uniform, UniformLoc};
 use super::mesh::{MeshData, NO_UV_THRESHOLD};
@@ -167,6 +167,54 @@ impl Frame {
     /// Index of pixel (column x, row y).
     pub fn index(&self, x: u32, y: u32) -> usize {
         y as usize * self.width as usize + x as usize
+    }
+}
+
+/// Metric depth from depth-buffer values: `camera::linearize_depth`
+/// rearranged to n f / (f - d (f - n)) (the same expression: 2 n f / (f + n
+/// - (2 d - 1)(f - n)) with the 2 cancelled), in f32 (the buffer's own
+/// precision; relative error ~1e-6, 2 um at 2 m); 0 for the far plane.
+#[derive(Debug, Clone, Copy)]
+struct DepthLinearizer {
+    nf: f32,
+    f: f32,
+    f_minus_n: f32,
+}
+
+impl DepthLinearizer {
+    fn new(near_m: f64, far_m: f64) -> DepthLinearizer {
+        DepthLinearizer { nf: (near_m * far_m) as f32, f: far_m as f32, f_minus_n: (far_m - near_m) as f32 }
+    }
+
+    #[inline]
+    fn depth_m(&self, d: f32) -> f32 {
+        let z = self.nf / (self.f - d * self.f_minus_n);
+        if d < 1.0 {
+            z
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Converts GL rows (bottom-up) into image rows `first_row..` (top-down):
+/// RGBA8 to RGB8, depth-buffer values to metres, ids copied.
+#[allow(clippy::too_many_arguments)]
+fn convert_rows(rgba: &[u8], raw_depth: &[f32], ids: &[u32], w: usize, h: usize, first_row: usize, rgb: &mut [u8], depth: &mut [f32], seg: &mut [u32], lin: &DepthLinearizer) {
+    let rows = depth.len() / w;
+    for r in 0..rows {
+        let src = (h - 1 - (first_row + r)) * w;
+        let dst = r * w;
+        let src_rgba = &rgba[4 * src..4 * (src + w)];
+        for (o, i) in rgb[3 * dst..3 * (dst + w)].chunks_exact_mut(3).zip(src_rgba.chunks_exact(4)) {
+            o[0] = i[0];
+            o[1] = i[1];
+            o[2] = i[2];
+        }
+        for (o, &d) in depth[dst..dst + w].iter_mut().zip(&raw_depth[src..src + w]) {
+            *o = lin.depth_m(d);
+        }
+        seg[dst..dst + w].copy_from_slice(&ids[src..src + w]);
     }
 }
 
@@ -428,20 +476,18 @@ impl Renderer {
         frame.rgb.resize(w * h * 3, 0);
         frame.depth_m.resize(w * h, 0.0);
         frame.seg.resize(w * h, 0);
-        let (near, far) = (self.camera.near_m, self.camera.far_m);
-        for row in 0..h {
-            // GL rows run bottom-up.
-            let src = (h - 1 - row) * w;
-            let dst = row * w;
-            let rgba = &self.raw_rgba[4 * src..4 * (src + w)];
-            for (o, i) in frame.rgb[3 * dst..3 * (dst + w)].chunks_exact_mut(3).zip(rgba.chunks_exact(4)) {
-                o.copy_from_slice(&i[..3]);
-            }
-            for (o, &d) in frame.depth_m[dst..dst + w].iter_mut().zip(&self.raw_depth[src..src + w]) {
-                *o = if d >= 1.0 { 0.0 } else { linearize_depth(d as f64, near, far) as f32 };
-            }
-            frame.seg[dst..dst + w].copy_from_slice(&self.raw_ids[src..src + w]);
-        }
+        // Two halves of the image on two threads (llvmpipe's threads are
+        // idle now): the conversion costs more than the read-back itself.
+        let depth = DepthLinearizer::new(self.camera.near_m, self.camera.far_m);
+        let half = h / 2;
+        let (rgb_top, rgb_bottom) = frame.rgb.split_at_mut(half * w * 3);
+        let (depth_top, depth_bottom) = frame.depth_m.split_at_mut(half * w);
+        let (seg_top, seg_bottom) = frame.seg.split_at_mut(half * w);
+        let (rgba, raw_depth, ids) = (&self.raw_rgba, &self.raw_depth, &self.raw_ids);
+        std::thread::scope(|s| {
+            s.spawn(|| convert_rows(rgba, raw_depth, ids, w, h, 0, rgb_top, depth_top, seg_top, &depth));
+            convert_rows(rgba, raw_depth, ids, w, h, half, rgb_bottom, depth_bottom, seg_bottom, &depth);
+        });
         Ok(())
     }
 
@@ -449,5 +495,35 @@ impl Renderer {
     pub fn render(&mut self, world: &World, belt_travel_m: f64, frame: &mut Frame) -> Result<(), RenderError> {
         self.draw(world, belt_travel_m)?;
         self.read_frame(frame)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::camera::linearize_depth;
+
+    #[test]
+    fn fast_linearization_is_the_formula() {
+        let lin = DepthLinearizer::new(0.1, 6.0);
+        for d in [0.0f32, 0.5, 0.9, 0.97, 0.99, 0.999] {
+            let exact = linearize_depth(d as f64, 0.1, 6.0);
+            assert!((lin.depth_m(d) as f64 - exact).abs() < 2e-6 * exact, "{d}: {} vs {exact}", lin.depth_m(d));
+        }
+        assert_eq!(lin.depth_m(1.0), 0.0);
+    }
+
+    #[test]
+    fn conversion_flips_rows_and_drops_alpha() {
+        let (w, h) = (2, 2);
+        let rgba = [1, 2, 3, 255, 4, 5, 6, 255, 7, 8, 9, 255, 10, 11, 12, 255];
+        let raw_depth = [1.0, 0.5, 0.0, 1.0];
+        let ids = [1, 2, 3, 4];
+        let (mut rgb, mut depth, mut seg) = (vec![0u8; 12], vec![0f32; 4], vec![0u32; 4]);
+        convert_rows(&rgba, &raw_depth, &ids, w, h, 0, &mut rgb, &mut depth, &mut seg, &DepthLinearizer::new(0.1, 6.0));
+        assert_eq!(rgb, vec![7, 8, 9, 10, 11, 12, 1, 2, 3, 4, 5, 6]);
+        assert_eq!(seg, vec![3, 4, 1, 2]);
+        assert_eq!(depth[1], 0.0);
+        assert!((depth[0] - 0.1).abs() < 1e-6);
     }
 }

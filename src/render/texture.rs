@@ -143,7 +143,7 @@ pub fn apple_skin(base: [f32; 4], speckle: [f32; 4]) -> TextureData {
     TextureData::from_fn(256, 128, |u, v| {
         let streak = value_noise(u, v * 0.25, 24, 2, 11);
         let mottle = value_noise(u, v, 8, 4, 5);
-        let mut c = mix(scale(base, 0.75), mix(base, speckle, 0.25), streak * 0.6 + mottle * 0.4);
+        let mut c = mix(scale(base, 0.85), mix(base, speckle, 0.2), streak * 0.6 + mottle * 0.4);
         let (cx, cy) = ((u * 48.0).floor() as i32, (v * 24.0).floor() as i32);
         if hash01(cx, cy, 17) < 0.35 {
             let (fx, fy) = ((u * 48.0).fract() - 0.5, (v * 24.0).fract() - 0.5);
@@ -153,7 +153,7 @@ pub fn apple_skin(base: [f32; 4], speckle: [f32; 4]) -> TextureData {
         }
         // Darker near the stem and the calyx.
         let pole = (1.0 - (v - 0.5).abs() * 2.0).clamp(0.0, 1.0);
-        scale(c, 0.65 + 0.35 * pole.sqrt())
+        scale(mix(c, [c[0] * 1.15, c[1], c[2]], 0.5), 0.8 + 0.2 * pole.sqrt())
     })
 }
 
