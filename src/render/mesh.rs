@@ -284,7 +284,7 @@ pub enum HullShading {
 /// no volume.
 pub fn convex_hull_faces(points: &[Vector3<f64>]) -> Result<Vec<Vec<usize>>, RenderError> {
     let n = points.len();
-    if n < 4 || n > 400 {
+    if !(4..=400).contains(&n) {
         return Err(RenderError::invalid("hull", format!("{n} points (4..=400 are supported)")));
     }
     let extent = points.iter().fold(0.0f64, |m, p| m.max(p.abs().max()));
@@ -575,8 +575,8 @@ pub fn weld(mesh: &MeshData, keep_normals: bool) -> MeshData {
         });
         if !keep_normals {
             let o = &mut out.vertices[id as usize].normal;
-            for k in 0..3 {
-                o[k] += v.normal[k];
+            for (o, n) in o.iter_mut().zip(v.normal) {
+                *o += n;
             }
         }
         out.indices.push(id);

@@ -55,7 +55,8 @@ impl DepthNoise {
         if !(self.baseline_m > 0.0 && self.depth_focal_px > 0.0 && self.subpixel_px >= 0.0) {
             return Err("baseline_m and depth_focal_px must be > 0, subpixel_px >= 0".into());
         }
-        if !(0.0..=90.0).contains(&self.grazing_start_deg) || !(self.grazing_full_deg > self.grazing_start_deg && self.grazing_full_deg <= 90.0) {
+        let full_ok = self.grazing_full_deg > self.grazing_start_deg && self.grazing_full_deg <= 90.0;
+        if !(0.0..=90.0).contains(&self.grazing_start_deg) || !full_ok {
             return Err("need 0 <= grazing_start_deg < grazing_full_deg <= 90".into());
         }
         if !(self.min_range_m >= 0.0 && self.max_range_m > self.min_range_m) {

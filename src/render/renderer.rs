@@ -170,10 +170,10 @@ impl Frame {
     }
 }
 
-/// Metric depth from depth-buffer values: `camera::linearize_depth`
-/// rearranged to n f / (f - d (f - n)) (the same expression: 2 n f / (f + n
-/// - (2 d - 1)(f - n)) with the 2 cancelled), in f32 (the buffer's own
-/// precision; relative error ~1e-6, 2 um at 2 m); 0 for the far plane.
+/// Metric depth from depth-buffer values: `camera::linearize_depth`,
+/// 2 n f / (f + n - (2 d - 1)(f - n)), with the 2 cancelled:
+/// n f / (f - d (f - n)), in f32 (the buffer's own precision; relative
+/// error ~1e-6, 2 um at 2 m); 0 for the far plane.
 #[derive(Debug, Clone, Copy)]
 struct DepthLinearizer {
     nf: f32,
