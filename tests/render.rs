@@ -416,6 +416,12 @@ fn renderers_in_two_threads_and_two_in_one_thread_give_the_same_frames() {
     }
     assert_eq!(fa, single);
     assert!(fb.seg.iter().all(|&id| id == 0), "b draws its own empty scene");
+    // A part without triangles draws nothing and is no error.
+    let mut empty = spec.parts[0].clone();
+    empty.mesh = std::sync::Arc::new(Default::default());
+    b.set_scene(&SceneSpec { parts: vec![empty] }).unwrap();
+    b.render(&world, 0.0, &mut fb).unwrap();
+    assert!(fb.seg.iter().all(|&id| id == 0));
     drop(a);
     b.render(&world, 0.0, &mut fb).unwrap();
 }

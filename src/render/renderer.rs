@@ -220,7 +220,8 @@ fn convert_rows(rgba: &[u8], raw_depth: &[f32], ids: &[u32], w: usize, h: usize,
 
 /// How the GPU copy of one scene part is drawn.
 struct GpuPart {
-    mesh: MeshId,
+    /// None for a part with no triangles (nothing to draw).
+    mesh: Option<MeshId>,
     texture: Option<TextureId>,
     seg_id: u32,
 }
@@ -347,11 +348,16 @@ impl Renderer {
         let mut keep_textures = HashMap::new();
         for p in &scene.parts {
             let mkey = Arc::as_ptr(&p.mesh) as usize;
-            let mesh = match keep_meshes.get(&mkey).or_else(|| self.meshes.get(&mkey)) {
-                Some((_, id)) => *id,
-                None => self.ctx.upload_mesh(&p.mesh.vertices, &p.mesh.indices)?,
+            let mesh = if p.mesh.indices.is_empty() {
+                None
+            } else {
+                let id = match keep_meshes.get(&mkey).or_else(|| self.meshes.get(&mkey)) {
+                    Some((_, id)) => *id,
+                    None => self.ctx.upload_mesh(&p.mesh.vertices, &p.mesh.indices)?,
+                };
+                keep_meshes.insert(mkey, (p.mesh.clone(), id));
+                Some(id)
             };
-            keep_meshes.insert(mkey, (p.mesh.clone(), mesh));
             let texture = match &p.texture {
                 Some(t) => {
                     let tkey = (Arc::as_ptr(t) as usize, p.texture_repeats);
@@ -432,6 +438,7 @@ impl Renderer {
         let mut current = usize::MAX;
         for &(_, _, k) in &self.order {
             let (part, spec, pose) = (&self.parts[k], &self.scene.parts[k], &self.poses[k]);
+            let Some(mesh) = part.mesh else { continue };
             let which = part.texture.is_some() as usize;
             let (program, u) = &self.programs[which];
             if which != current {
@@ -454,7 +461,7 @@ impl Renderer {
             if part.texture.is_some() {
                 ctx.bind_texture(part.texture)?;
             }
-            ctx.draw(part.mesh)?;
+            ctx.draw(mesh)?;
         }
         self.ctx.check("draw")
     }

@@ -228,6 +228,9 @@ impl RobotVisuals {
                     } else {
                         mesh
                     };
+                    if mesh.indices.is_empty() {
+                        continue;
+                    }
                     triangles += mesh.triangle_count();
                     parts.push(RobotPart { link: li, link_name: link.name.clone(), com_from_mesh: com_from_link * v.origin, mesh: Arc::new(mesh), texture: None });
                 }
