@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::EnvConfig;
 use crate::physics::WorldParams;
+use crate::render::RenderConfig;
 use crate::rl::PpoConfig;
 use crate::scene::SceneConfig;
 use crate::task::PickPlaceParams;
@@ -65,6 +66,8 @@ pub struct Config {
     pub env: EnvConfig,
     /// PPO.
     pub ppo: PpoConfig,
+    /// The camera and the renderer.
+    pub render: RenderConfig,
 }
 
 impl Config {
@@ -106,6 +109,11 @@ impl Config {
             field: format!("ppo.{}", e.field),
             reason: e.reason,
         })?;
+        config.render.validate().map_err(|e| ConfigError::Field {
+            path: path.to_path_buf(),
+            field: format!("render.{}", e.field),
+            reason: e.reason,
+        })?;
         Ok(config)
     }
 
@@ -134,6 +142,8 @@ mod tests {
         assert!(err.contains("my.toml") && err.contains("physics.dt_s"), "{err}");
         let err = Config::parse(p, "[physics]\nsolver_iters = 3\n").unwrap_err().to_string();
         assert!(err.contains("my.toml") && err.contains("solver_iters"), "{err}");
+        let err = Config::parse(p, "[render]\nwidth_px = 0\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml") && err.contains("render.width_px"), "{err}");
         let err = Config::parse(p, "[physics\n").unwrap_err().to_string();
         assert!(err.contains("my.toml"), "{err}");
     }
