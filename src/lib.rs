@@ -2,7 +2,8 @@
 //! objects moving on a conveyor (Franka Panda, Bullet physics, PPO).
 //!
 //! Layers, from the bottom: [`physics`] (safe Bullet), [`robot`] (URDF,
-//! Panda, kinematics), [`scene`] (the reference cell), [`bench`].
+//! Panda, kinematics), [`scene`] (the reference cell), [`bench`];
+//! [`dataset`] (the detector's labelled, augmented dataset).
 //! See ARCHITECTURE.md for the map.
 #![deny(unsafe_code)]
 
@@ -13,6 +14,7 @@ pub mod bench;
 pub mod cli;
 mod cli_train;
 pub mod config;
+pub mod dataset;
 pub mod env;
 pub mod rl;
 pub mod robot;

@@ -1,0 +1,328 @@
+//! `build_dataset`: source images in, a finished Ultralytics dataset folder
+//! out. Labels each source, makes its augmented copies, splits by source,
+//! writes both trees, the manifest, report, README and config, and renames
+//! the folder into place. Sources are pulled on the caller's thread (a
+//! renderer may be bound to it) and processed a few at a time on the rayon
+//! pool; the result depends on the RNG and the sources only, not on threads.
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::augment::{augment, AugmentParams};
+use super::config::DatasetConfig;
+use super::error::DatasetError;
+use super::export::{
+    create_dir, data_yaml, hard_link_or_copy, images_dir, labels_dir, readme_text, write_text, ClassCounts, DatasetPaths, DatasetReport,
+    RngState, SplitCounts,
+};
+use super::labels::{detect_label_text, label_image, obb_label_text, DroppedInstance, ImageLabels, InstanceLabel};
+use super::preview::draw_labels;
+use super::source::SourceImage;
+use super::split::{assign_splits, Split};
+use crate::scene::objects::DETECTOR_LABELS;
+
+/// Run-level choices that are not part of the dataset's recipe.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BuildOptions {
+    /// Replace an existing dataset at the output folder (default false: error).
+    pub overwrite: bool,
+    /// Write the first N images with their boxes drawn to `preview/` (default 0).
+    pub preview_images: usize,
+    /// The seed the caller made the RNG from, for the README (None: unknown).
+    pub seed: Option<u64>,
+    /// The command line that made the dataset, for the README.
+    pub command: Option<String>,
+    /// Extra text files (path relative to the dataset, contents) written before
+    /// the rename, e.g. the resolved scene config of the command.
+    pub extra_files: Vec<(PathBuf, String)>,
+}
+
+/// Which image of a source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Variant {
+    Original,
+    Augmented(usize),
+}
+
+impl Variant {
+    fn tag(self) -> String {
+        match self {
+            Variant::Original => "orig".to_string(),
+            Variant::Augmented(k) => format!("aug{k}"),
+        }
+    }
+}
+
+/// One written image, before its split is known.
+struct ImageRecord {
+    source_index: usize,
+    variant: Variant,
+    file_stem: String,
+    labels: ImageLabels,
+    params: Option<AugmentParams>,
+}
+
+#[derive(Serialize)]
+struct ManifestObb {
+    center_px: [f64; 2],
+    width_px: f64,
+    height_px: f64,
+    angle_deg: f64,
+}
+
+#[derive(Serialize)]
+struct ManifestInstance<'a> {
+    #[serde(flatten)]
+    label: &'a InstanceLabel,
+    detector_label: &'static str,
+    obb: ManifestObb,
+}
+
+#[derive(Serialize)]
+struct ManifestLine<'a> {
+    image: String,
+    split: Split,
+    source_index: usize,
+    variant: String,
+    width_px: u32,
+    height_px: u32,
+    augment: Option<&'a AugmentParams>,
+    instances: Vec<ManifestInstance<'a>>,
+    dropped: &'a [DroppedInstance],
+}
+
+fn stem(source_index: usize, variant: Variant) -> String {
+    format!("src{source_index:05}_{}", variant.tag())
+}
+
+fn save_png(image: &image::RgbImage, path: &Path) -> Result<(), DatasetError> {
+    image.save_with_format(path, image::ImageFormat::Png).map_err(|error| DatasetError::Image { path: path.to_path_buf(), error })
+}
+
+/// Labels and augments one source and writes its images into `staging_dir`
+/// (and previews of those among the first `preview_images` images).
+fn process_source(
+    source_index: usize,
+    augment_seed: u64,
+    source: SourceImage,
+    cfg: &DatasetConfig,
+    staging_dir: &Path,
+    preview: Option<(&Path, usize)>,
+) -> Result<Vec<ImageRecord>, DatasetError> {
+    source.validate().map_err(|error| DatasetError::Source { index: source_index, error })?;
+    let labels = label_image(&source.seg_ids, source.width_px(), source.height_px(), &source.instances, &cfg.labels);
+    let per_source = 1 + cfg.augment.copies_per_source;
+    let write = |rgb: &image::RgbImage, labels: &ImageLabels, variant: Variant, ordinal: usize| -> Result<String, DatasetError> {
+        let file_stem = stem(source_index, variant);
+        save_png(rgb, &staging_dir.join(format!("{file_stem}.png")))?;
+        if let Some((dir, n)) = preview {
+            if source_index * per_source + ordinal < n {
+                save_png(&draw_labels(rgb, labels), &dir.join(format!("{file_stem}.png")))?;
+            }
+        }
+        Ok(file_stem)
+    };
+    let mut records = Vec::with_capacity(per_source);
+    let file_stem = write(&source.rgb, &labels, Variant::Original, 0)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(augment_seed);
+    for copy in 1..=cfg.augment.copies_per_source {
+        let out = augment(&source, &labels, &cfg.labels, &cfg.augment, &mut rng);
+        let variant = Variant::Augmented(copy);
+        let file_stem = write(&out.rgb, &out.labels, variant, copy)?;
+        records.push(ImageRecord { source_index, variant, file_stem, labels: out.labels, params: Some(out.params) });
+    }
+    records.insert(0, ImageRecord { source_index, variant: Variant::Original, file_stem, labels, params: None });
+    Ok(records)
+}
+
+/// Builds the dataset from `sources` into `out_dir` (see the module header
+/// and ARCHITECTURE.md). Draws the split seed, then one augmentation seed per
+/// source, from `rng`, in that order. On error the temporary folder is
+/// removed and nothing is left under `out_dir`'s name.
+pub fn build_dataset<I>(sources: I, cfg: &DatasetConfig, opts: &BuildOptions, rng: &mut ChaCha8Rng, out_dir: &Path) -> Result<DatasetReport, DatasetError>
+where
+    I: IntoIterator<Item = SourceImage>,
+{
+    cfg.validate()?;
+    let paths = DatasetPaths::new(out_dir)?;
+    paths.check_free(opts.overwrite)?;
+    paths.start()?;
+    match build_into(sources, cfg, opts, rng, &paths).and_then(|report| paths.finish(opts.overwrite).map(|_| report)) {
+        Ok(report) => Ok(report),
+        Err(error) => {
+            paths.abandon();
+            Err(error)
+        }
+    }
+}
+
+fn build_into<I>(sources: I, cfg: &DatasetConfig, opts: &BuildOptions, rng: &mut ChaCha8Rng, paths: &DatasetPaths) -> Result<DatasetReport, DatasetError>
+where
+    I: IntoIterator<Item = SourceImage>,
+{
+    let root = &paths.tmp_dir;
+    let rng_state = RngState::of(rng);
+    let split_seed = rng.next_u64();
+    let staging = root.join("staging");
+    create_dir(&staging)?;
+    let preview_dir = root.join("preview");
+    if opts.preview_images > 0 {
+        create_dir(&preview_dir)?;
+    }
+    let preview = (opts.preview_images > 0).then_some((preview_dir.as_path(), opts.preview_images));
+
+    // LABEL + AUGMENT, a batch of sources at a time
+    let batch_size = 2 * rayon::current_num_threads().max(1);
+    let mut records: Vec<ImageRecord> = Vec::new();
+    let mut sources = sources.into_iter();
+    let mut n_sources = 0usize;
+    loop {
+        let batch: Vec<(usize, u64, SourceImage)> = sources
+            .by_ref()
+            .take(batch_size)
+            .map(|source| {
+                n_sources += 1;
+                (n_sources - 1, rng.next_u64(), source)
+            })
+            .collect();
+        if batch.is_empty() {
+            break;
+        }
+        let done: Vec<Result<Vec<ImageRecord>, DatasetError>> =
+            batch.into_par_iter().map(|(index, seed, source)| process_source(index, seed, source, cfg, &staging, preview)).collect();
+        for result in done {
+            records.extend(result?);
+        }
+    }
+    if n_sources == 0 {
+        return Err(DatasetError::NoSources);
+    }
+
+    // SPLIT
+    let splits = assign_splits(n_sources, &cfg.split, split_seed);
+    let mut trees: Vec<PathBuf> = vec![root.clone()];
+    if cfg.export.detect_tree {
+        trees.push(root.join("detect"));
+    }
+    for tree in &trees {
+        for split in Split::ALL {
+            create_dir(&tree.join(images_dir(split)))?;
+            create_dir(&tree.join(labels_dir(split)))?;
+        }
+    }
+
+    // EXPORT
+    let decimals = cfg.export.label_decimals;
+    let mut report_sources = SplitCounts::default();
+    let mut images = SplitCounts::default();
+    let mut instances = SplitCounts::default();
+    let mut background = SplitCounts::default();
+    let mut class_images = vec![SplitCounts::default(); DETECTOR_LABELS.len()];
+    let mut class_instances = vec![SplitCounts::default(); DETECTOR_LABELS.len()];
+    let mut dropped: BTreeMap<String, usize> = BTreeMap::new();
+    let mut manifest = String::new();
+    for split in &splits {
+        report_sources.add(*split, 1);
+    }
+    for record in &records {
+        let split = splits[record.source_index];
+        let image_rel = images_dir(split).join(format!("{}.png", record.file_stem));
+        let label_rel = labels_dir(split).join(format!("{}.txt", record.file_stem));
+        let staged = staging.join(format!("{}.png", record.file_stem));
+        std::fs::rename(&staged, root.join(&image_rel)).map_err(DatasetError::io("move image to", root.join(&image_rel)))?;
+        write_text(&root.join(&label_rel), &obb_label_text(&record.labels, decimals))?;
+        if cfg.export.detect_tree {
+            let detect = root.join("detect");
+            hard_link_or_copy(&root.join(&image_rel), &detect.join(&image_rel))?;
+            write_text(&detect.join(&label_rel), &detect_label_text(&record.labels, decimals))?;
+        }
+        images.add(split, 1);
+        instances.add(split, record.labels.kept.len());
+        if record.labels.kept.is_empty() {
+            background.add(split, 1);
+        }
+        let mut seen = [false; DETECTOR_LABELS.len()];
+        for label in &record.labels.kept {
+            class_instances[label.class_index].add(split, 1);
+            seen[label.class_index] = true;
+        }
+        for (class, _) in seen.iter().enumerate().filter(|(_, s)| **s) {
+            class_images[class].add(split, 1);
+        }
+        for d in &record.labels.dropped {
+            *dropped.entry(d.reason.name().to_string()).or_default() += 1;
+        }
+        let line = ManifestLine {
+            image: image_rel.to_string_lossy().into_owned(),
+            split,
+            source_index: record.source_index,
+            variant: record.variant.tag(),
+            width_px: record.labels.width_px,
+            height_px: record.labels.height_px,
+            augment: record.params.as_ref(),
+            instances: record
+                .labels
+                .kept
+                .iter()
+                .map(|label| ManifestInstance {
+                    label,
+                    detector_label: DETECTOR_LABELS[label.class_index],
+                    obb: ManifestObb {
+                        center_px: [label.obb.center_px.x, label.obb.center_px.y],
+                        width_px: label.obb.width_px,
+                        height_px: label.obb.height_px,
+                        angle_deg: label.obb.angle_rad.to_degrees(),
+                    },
+                })
+                .collect(),
+            dropped: &record.labels.dropped,
+        };
+        manifest.push_str(&serde_json::to_string(&line).map_err(|e| DatasetError::Serialize { what: "manifest line", message: e.to_string() })?);
+        manifest.push('\n');
+    }
+    std::fs::remove_dir(&staging).map_err(DatasetError::io("remove", &staging))?;
+
+    // METADATA
+    let final_dir = &paths.final_dir;
+    write_text(&root.join("data.yaml"), &data_yaml(final_dir, "obb"))?;
+    if cfg.export.detect_tree {
+        write_text(&root.join("detect").join("data.yaml"), &data_yaml(&final_dir.join("detect"), "detect"))?;
+    }
+    let report = DatasetReport {
+        dataset_dir: final_dir.clone(),
+        sources: report_sources,
+        images,
+        instances,
+        background_images: background,
+        classes: DETECTOR_LABELS
+            .iter()
+            .enumerate()
+            .map(|(k, label)| ClassCounts { label: label.to_string(), images: class_images[k], instances: class_instances[k] })
+            .collect(),
+        dropped,
+        split_seed,
+        rng_state,
+        seed: opts.seed,
+    };
+    let config_toml = toml::to_string(cfg).map_err(|e| DatasetError::Serialize { what: "dataset config", message: e.to_string() })?;
+    write_text(&root.join("dataset_config.toml"), &config_toml)?;
+    write_text(&root.join("manifest.jsonl"), &manifest)?;
+    let report_json = serde_json::to_string_pretty(&report).map_err(|e| DatasetError::Serialize { what: "report", message: e.to_string() })?;
+    write_text(&root.join("report.json"), &(report_json + "\n"))?;
+    write_text(&root.join("README.md"), &readme_text(&report, &config_toml, opts.command.as_deref(), cfg.export.detect_tree))?;
+    for (rel, text) in &opts.extra_files {
+        if rel.is_absolute() || rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
+            return Err(DatasetError::BadPath { path: rel.clone() });
+        }
+        let path = root.join(rel);
+        if let Some(parent) = path.parent() {
+            create_dir(parent)?;
+        }
+        write_text(&path, text)?;
+    }
+    Ok(report)
+}
