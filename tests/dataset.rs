@@ -20,6 +20,24 @@ use rand_chacha::ChaCha8Rng;
 const WIDTH_PX: u32 = 320;
 const HEIGHT_PX: u32 = 240;
 
+/// Draws one source at any size (paper-sized runs use 1280 x 960).
+fn synthetic_source_sized(index: usize, rng: &mut ChaCha8Rng, scale: f64) -> SourceImage {
+    let small = synthetic_source(index, rng);
+    let (w, h) = ((WIDTH_PX as f64 * scale) as u32, (HEIGHT_PX as f64 * scale) as u32);
+    let rgb = image::imageops::resize(&small.source.rgb, w, h, image::imageops::FilterType::Nearest);
+    let seg_ids = (0..w * h)
+        .map(|i| {
+            let (x, y) = (((i % w) as f64 / scale) as u32, ((i / w) as f64 / scale) as u32);
+            small.source.seg_ids[(y.min(HEIGHT_PX - 1) * WIDTH_PX + x.min(WIDTH_PX - 1)) as usize]
+        })
+        .collect::<Vec<u32>>();
+    let mut instances = small.source.instances;
+    for inst in &mut instances {
+        inst.total_pixels_unoccluded = Some(seg_ids.iter().filter(|&&id| id == inst.id).count() as u32);
+    }
+    SourceImage { rgb, seg_ids, instances }
+}
+
 /// A drawn shape with its exact geometry, image frame, pixels.
 #[derive(Debug, Clone)]
 enum Shape {
@@ -312,4 +330,22 @@ fn augmented_labels_stay_on_their_objects() {
     );
     assert!(checked > 50, "only {checked} labels checked");
     assert!(min_mask_iou_rect > 0.8 && min_mask_iou_disc > 0.74, "rect {min_mask_iou_rect} disc {min_mask_iou_disc}");
+}
+
+/// PAPER.md's shape: 190 sources at 1280 x 960 -> 570 images, 285 / 114 / 171.
+/// Slow (minutes on 2 cores, mostly PNG encoding), so ignored by default:
+/// `cargo test --release --test dataset -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn paper_sized_dataset_has_570_images_split_285_114_171() {
+    let out = scratch("paper").join("paper");
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let sources: Vec<SourceImage> = (0..190).map(|i| synthetic_source_sized(i, &mut rng, 4.0)).collect();
+    let start = std::time::Instant::now();
+    let report = build_dataset(sources, &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(8), &out).unwrap();
+    let seconds = start.elapsed().as_secs_f64();
+    eprintln!("570 images at 1280 x 960 in {seconds:.1} s ({:.1} images/s) on {} threads", 570.0 / seconds, rayon::current_num_threads());
+    eprintln!("{}", std::fs::read_to_string(out.join("README.md")).unwrap().split("## Layout").next().unwrap());
+    assert_eq!((report.sources.train, report.sources.val, report.sources.test), (95, 38, 57));
+    assert_eq!((report.images.train, report.images.val, report.images.test), (285, 114, 171));
 }

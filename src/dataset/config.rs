@@ -4,12 +4,13 @@
 //! `validate` that names the offending field. Nothing here does any work.
 use serde::{Deserialize, Serialize};
 
-/// An invalid dataset setting: `dataset.<field>: <reason>`.
+/// An invalid dataset config: a field out of range, or a file that does not parse.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("dataset.{field}: {reason}")]
-pub struct DatasetConfigError {
-    pub field: String,
-    pub reason: String,
+pub enum DatasetConfigError {
+    #[error("dataset.{field}: {reason}")]
+    Field { field: String, reason: String },
+    #[error("invalid dataset config {origin}: {message}")]
+    Parse { origin: String, message: String },
 }
 
 /// Which instances get a label.
@@ -131,7 +132,7 @@ pub struct DatasetConfig {
 }
 
 fn field_error(field: &str, reason: impl Into<String>) -> DatasetConfigError {
-    DatasetConfigError { field: field.to_string(), reason: reason.into() }
+    DatasetConfigError::Field { field: field.to_string(), reason: reason.into() }
 }
 
 fn check_unit(field: &str, value: f64) -> Result<(), DatasetConfigError> {
@@ -185,7 +186,8 @@ impl DatasetConfig {
     /// Parses a TOML text (any subset of the fields) and validates it; `origin`
     /// names the file in the error.
     pub fn from_toml(origin: &str, text: &str) -> Result<DatasetConfig, DatasetConfigError> {
-        let cfg: DatasetConfig = toml::from_str(text).map_err(|e| field_error(origin, e.message().to_string()))?;
+        let cfg: DatasetConfig =
+            toml::from_str(text).map_err(|e| DatasetConfigError::Parse { origin: origin.to_string(), message: e.message().to_string() })?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -209,7 +211,7 @@ mod tests {
     fn bad_field_is_named() {
         let mut cfg = DatasetConfig::default();
         cfg.split.val_fraction = 0.3;
-        assert_eq!(cfg.validate().unwrap_err().field, "split");
+        assert!(matches!(cfg.validate().unwrap_err(), DatasetConfigError::Field { field, .. } if field == "split"));
         cfg = DatasetConfig::default();
         cfg.augment.hflip_probability = 1.5;
         let e = cfg.validate().unwrap_err();
@@ -221,6 +223,6 @@ mod tests {
         let text = toml::to_string(&DatasetConfig::default()).unwrap();
         assert_eq!(DatasetConfig::from_toml("x.toml", &text).unwrap(), DatasetConfig::default());
         let e = DatasetConfig::from_toml("x.toml", "[augment]\nmax_rotaton_deg = 3\n").unwrap_err();
-        assert!(e.reason.contains("max_rotaton_deg"), "{e}");
+        assert!(e.to_string().starts_with("invalid dataset config x.toml: unknown field `max_rotaton_deg`"), "{e}");
     }
 }
