@@ -3,7 +3,8 @@
 //!
 //! Layers, from the bottom: [`physics`] (safe Bullet), [`robot`] (URDF,
 //! Panda, kinematics), [`scene`] (the reference cell and the conveyor
-//! cell), [`render`] (the OSMesa RGB-D camera), [`bench`].
+//! cell), [`render`] (the OSMesa RGB-D camera), [`dataset`] (the detector's
+//! labelled, augmented dataset), [`bench`].
 //! See ARCHITECTURE.md for the map.
 #![deny(unsafe_code)]
 
@@ -14,6 +15,7 @@ pub mod bench;
 pub mod cli;
 mod cli_train;
 pub mod config;
+pub mod dataset;
 pub mod env;
 pub mod rl;
 pub mod render;
