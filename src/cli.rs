@@ -41,6 +41,25 @@ pub enum Command {
     /// One camera frame: rgb.png, depth.png (16-bit mm), seg.png, seg.json,
     /// camera.json in --out.
     Render(RenderArgs),
+    /// Render conveyor scenes and export the augmented YOLO-OBB dataset
+    /// (Ultralytics layout, plus a detect tree).
+    GenDataset(GenDatasetArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct GenDatasetArgs {
+    /// Source images to render (PAPER.md: 190 -> 570 with 2 augmented copies each).
+    #[arg(long, default_value_t = 190)]
+    pub sources: usize,
+    /// Output folder (written as <out>.tmp-<pid> and renamed into place).
+    #[arg(long, default_value = "datasets/beltgrasp-obb")]
+    pub out: PathBuf,
+    /// Replace an existing dataset at --out.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Also write N images with their boxes drawn, under preview/.
+    #[arg(long, default_value_t = 0)]
+    pub preview: usize,
 }
 
 #[derive(Debug, Args)]
@@ -334,6 +353,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             print_json(&report, a.json)
         }
         Command::Render(a) => render(&config, cli.seed, &a),
+        Command::GenDataset(a) => {
+            if a.sources == 0 {
+                anyhow::bail!("--sources must be at least 1");
+            }
+            let panda = load_panda(&config)?;
+            let opts = crate::gen_dataset::GenOptions { sources: a.sources, out: &a.out, overwrite: a.overwrite, preview: a.preview, seed: cli.seed };
+            let report = crate::gen_dataset::generate(&config, &panda, &opts)?;
+            print_json(&report, true)
+        }
     }
 }
 

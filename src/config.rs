@@ -68,6 +68,8 @@ pub struct Config {
     pub ppo: PpoConfig,
     /// The camera and the renderer.
     pub render: RenderConfig,
+    /// The detector's dataset (labels, augmentation, split, export).
+    pub dataset: crate::dataset::DatasetConfig,
 }
 
 impl Config {
@@ -109,6 +111,7 @@ impl Config {
             field: format!("ppo.{}", e.field),
             reason: e.reason,
         })?;
+        config.dataset.validate().map_err(|e| ConfigError::Parse { path: path.to_path_buf(), message: format!("dataset: {e}") })?;
         config.render.validate().map_err(|e| ConfigError::Field {
             path: path.to_path_buf(),
             field: format!("render.{}", e.field),

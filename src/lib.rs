@@ -17,6 +17,7 @@ mod cli_train;
 pub mod config;
 pub mod dataset;
 pub mod env;
+pub mod gen_dataset;
 pub mod rl;
 pub mod render;
 pub mod robot;

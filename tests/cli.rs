@@ -119,3 +119,33 @@ fn eval_scripted_prints_a_json_table() {
     assert_eq!(v["cells"][0]["trials"], 2);
     assert_eq!(v["cells"][0]["object"], "can");
 }
+
+#[test]
+fn gen_dataset_renders_scenes_into_an_ultralytics_tree_and_refuses_to_clobber_it() {
+    let dir = std::env::temp_dir().join(format!("beltgrasp-gen-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("ds");
+    let (code, stdout, err) = beltgrasp(&["--seed", "4", "gen-dataset", "--sources", "4", "--out", out.to_str().unwrap(), "--preview", "1"]);
+    assert_eq!(code, 0, "{err}");
+    let report: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let images: u64 = ["train", "val", "test"].iter().map(|s| report["images"][s].as_u64().unwrap()).sum();
+    assert_eq!(images, 12, "4 sources and 2 augmented copies each");
+    for f in ["data.yaml", "README.md", "config.toml", "detect", "images/train", "labels/train"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    // Every OBB label line: a class 0-4 and 8 normalised coordinates.
+    for split in ["train", "val", "test"] {
+        for e in std::fs::read_dir(out.join("labels").join(split)).unwrap() {
+            for line in std::fs::read_to_string(e.unwrap().path()).unwrap().lines() {
+                let v: Vec<f64> = line.split_whitespace().map(|t| t.parse().unwrap()).collect();
+                assert_eq!(v.len(), 9, "{line}");
+                assert!((0.0..=4.0).contains(&v[0]));
+                assert!(v[1..].iter().all(|c| (0.0..=1.0).contains(c)), "{line}");
+            }
+        }
+    }
+    let (code, _, err) = beltgrasp(&["gen-dataset", "--sources", "1", "--out", out.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains(out.to_str().unwrap()), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
