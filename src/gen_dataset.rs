@@ -8,7 +8,8 @@
 //! carton and cylinder sizes and colours from `[scene]`, objects at least
 //! 9 cm apart; the arm at the ready pose or, half the time, reaching over the
 //! belt to a random point (so it is sometimes in front of objects); the
-//! camera pose jittered by up to 3 cm and 1.5 deg of aim.
+//! camera pose jittered by up to 3 cm (and its aim point by 4 cm); the
+//! lights' intensity, tint and direction and the ambient level randomized.
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -123,6 +124,21 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
                 rc.camera_target_m[k] += scene_rng.random_range(-0.04..0.04);
             }
             renderer.set_camera(rc.camera()?)?;
+            // Lighting: each light's intensity x [0.7, 1.3], a warm or cool
+            // tint of up to 10 %, its direction tilted; ambient x [0.8, 1.2].
+            let mut light = render_cfg.lighting.clone();
+            let ambient = scene_rng.random_range(0.8f32..1.2);
+            light.ambient_rgb.iter_mut().for_each(|c| *c = (*c * ambient).min(1.0));
+            for l in light.lights.iter_mut() {
+                l.intensity *= scene_rng.random_range(0.7f32..1.3);
+                let tint = scene_rng.random_range(-0.1f32..0.1);
+                l.color_rgb[0] = (l.color_rgb[0] * (1.0 + tint)).min(1.0);
+                l.color_rgb[2] = (l.color_rgb[2] * (1.0 - tint)).min(1.0);
+                for d in l.direction_to_light.iter_mut() {
+                    *d += scene_rng.random_range(-0.25..0.25);
+                }
+            }
+            renderer.set_lighting(light)?;
             renderer.set_scene(&spec)?;
             renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
             // Segmentation ids -> instance ids (everything else is background).
