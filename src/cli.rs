@@ -192,6 +192,18 @@ pub enum BenchCommand {
     /// Milliseconds per camera frame of the reference scene (RGB + depth +
     /// segmentation read back).
     Render(RenderBenchArgs),
+    /// The default dataset (190 sources -> 570 images) rendered, augmented
+    /// and exported into a temporary folder: seconds and images per second.
+    Dataset(DatasetBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct DatasetBenchArgs {
+    #[arg(long)]
+    pub json: bool,
+    /// Source images (default 190: the paper's 570-image dataset).
+    #[arg(long, default_value_t = 190)]
+    pub sources: usize,
 }
 
 #[derive(Debug, Args)]
@@ -353,6 +365,26 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             print_json(&report, a.json)
         }
         Command::Render(a) => render(&config, cli.seed, &a),
+        Command::Bench(BenchCommand::Dataset(a)) => {
+            if a.sources == 0 {
+                anyhow::bail!("--sources must be at least 1");
+            }
+            let panda = load_panda(&config)?;
+            let dir = std::env::temp_dir().join(format!("beltgrasp-bench-dataset-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            let opts = crate::gen_dataset::GenOptions { sources: a.sources, out: &dir, overwrite: true, preview: 0, seed: cli.seed };
+            let t = std::time::Instant::now();
+            let report = crate::gen_dataset::generate(&config, &panda, &opts)?;
+            let secs = t.elapsed().as_secs_f64();
+            let _ = std::fs::remove_dir_all(&dir);
+            let images = report.images.train + report.images.val + report.images.test;
+            let out = serde_json::json!({
+                "bench": "dataset", "sources": a.sources, "images": images, "seconds": secs,
+                "images_per_s": images as f64 / secs, "width": config.render.width_px, "height": config.render.height_px,
+                "threads": rayon::current_num_threads(), "git_rev": env!("BELTGRASP_GIT_REV"),
+            });
+            print_json(&out, a.json)
+        }
         Command::GenDataset(a) => {
             if a.sources == 0 {
                 anyhow::bail!("--sources must be at least 1");

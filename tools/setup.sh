@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs everything beltgrasp needs on Debian 12 (as root): Debian's Bullet,
 # Mesa's OSMesa (the renderer's offscreen GL), what bindgen needs, a TrueType font for the learning-curve plots,
-# libtorch through the pip wheel torch==2.13.0 (tch 0.26 links it:
+# libtorch through the pip wheel torch==2.13.0, Ultralytics (to check datasets) (tch 0.26 links it:
 # LIBTORCH_USE_PYTORCH=1 in .cargo/config.toml), and the Panda model from the
 # pybullet wheel on PyPI (pybullet_data/franka_panda, Apache-2.0) under
 # assets/franka_panda/. Idempotent: a second run only checks.
@@ -31,6 +31,15 @@ pkg-config --exists bullet-float64 || { log "pkg-config cannot find bullet-float
 if ! python3 -c "import torch, sys; sys.exit(0 if torch.__version__.split('+')[0] == '$TORCH_VERSION' else 1)" 2>/dev/null; then
     log "installing torch==$TORCH_VERSION (libtorch for tch; a large download)"
     python3 -m pip install --quiet "torch==$TORCH_VERSION"
+fi
+
+ULTRALYTICS_VERSION="8.4.190"
+if ! python3 -c "import ultralytics, sys; sys.exit(0 if ultralytics.__version__ == '$ULTRALYTICS_VERSION' else 1)" 2>/dev/null; then
+    log "installing ultralytics==$ULTRALYTICS_VERSION (checks exported datasets; torch kept at $TORCH_VERSION)"
+    constraint="$(mktemp)"
+    echo "torch==$TORCH_VERSION" > "$constraint"
+    python3 -m pip install --quiet -c "$constraint" "ultralytics==$ULTRALYTICS_VERSION"
+    rm -f "$constraint"
 fi
 
 ASSETS="$ROOT/assets/franka_panda"
