@@ -139,6 +139,16 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
                 }
             }
             renderer.set_lighting(light)?;
+            // Each object alone first: its unoccluded pixel count gives the
+            // visibility fraction of the full render (labels.min_visibility_fraction).
+            let first_object = spec.parts.len() - bodies.len();
+            for (k, part) in spec.parts[first_object..].iter().enumerate() {
+                renderer.set_scene(&crate::render::SceneSpec { parts: vec![part.clone()] })?;
+                renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
+                let own = crate::render::segmentation::encode(ColliderRef::Body(bodies[k]))?;
+                let alone = frame.seg.iter().filter(|id| **id == own).count() as u32;
+                instances[k].total_pixels_unoccluded = Some(alone);
+            }
             renderer.set_scene(&spec)?;
             renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
             // Segmentation ids -> instance ids (everything else is background).
