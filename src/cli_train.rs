@@ -48,6 +48,19 @@ pub fn train(config: &Config, config_path: Option<&Path>, seed: u64, a: &TrainAr
     if name.is_empty() || name.contains('/') || name.starts_with('.') {
         bail!("--name {name:?}: a run name is one plain folder name");
     }
+    // Without --name (and without --resume) a new run never collides with an
+    // old one: default, default-2, default-3, ...
+    let name = if a.name.is_none() && !a.resume {
+        let mut candidate = name.clone();
+        let mut k = 2;
+        while a.runs_dir.join(&candidate).join("checkpoints").join("latest").exists() {
+            candidate = format!("{name}-{k}");
+            k += 1;
+        }
+        candidate
+    } else {
+        name
+    };
     let run_dir = a.runs_dir.join(&name);
     let has_checkpoint = run_dir.join("checkpoints").join("latest").exists();
     if a.resume && !has_checkpoint {

@@ -180,3 +180,18 @@ fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
     assert!(err.contains("differs") || err.contains("shape"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_second_run_without_a_name_goes_to_a_new_folder() {
+    let dir = scratch("auto");
+    let cfg = tiny_config(&dir);
+    let runs = dir.join("runs");
+    for _ in 0..2 {
+        let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128"]);
+        assert_eq!(code, 0, "{err}");
+    }
+    // Named after the config file: tiny, then tiny-2.
+    assert!(runs.join("tiny/checkpoints/latest").exists());
+    assert!(runs.join("tiny-2/checkpoints/latest").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
