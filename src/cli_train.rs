@@ -25,6 +25,32 @@ fn identity_toml(config: &Config) -> String {
     c.to_toml()
 }
 
+/// The training setup of a config: everything but where it runs and how it starts.
+fn train_setup<'a>(
+    config: &Config,
+    panda: Arc<crate::robot::Panda>,
+    seed: u64,
+    run_dir: PathBuf,
+    resume: bool,
+    init: Option<PathBuf>,
+    on_update: &'a mut dyn FnMut(&UpdateStats),
+) -> TrainSetup<'a> {
+    TrainSetup {
+        panda,
+        physics: config.physics.clone(),
+        scene: config.scene.clone(),
+        env: config.env.clone(),
+        pick: config.pick_place,
+        ppo: config.ppo.clone(),
+        seed,
+        run_dir,
+        config_toml: identity_toml(config),
+        resume,
+        init,
+        on_update,
+    }
+}
+
 fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
@@ -96,20 +122,7 @@ pub fn train(config: &Config, config_path: Option<&Path>, seed: u64, a: &TrainAr
             100.0 * smoothed.unwrap_or(0.0)
         ));
     };
-    let summary = rl::train(TrainSetup {
-        panda,
-        physics: config.physics.clone(),
-        scene: config.scene.clone(),
-        env: config.env.clone(),
-        pick: config.pick_place,
-        ppo: config.ppo.clone(),
-        seed,
-        run_dir: run_dir.clone(),
-        config_toml: identity_toml(&config),
-        resume: a.resume,
-        init: a.init.clone(),
-        on_update: &mut on_update,
-    })?;
+    let summary = rl::train(train_setup(&config, panda, seed, run_dir.clone(), a.resume, a.init.clone(), &mut on_update))?;
     bar.finish_and_clear();
     let curve = rl::logger::read_curve(&run_dir.join("metrics.csv"), "charts/success_rate").context("reading metrics.csv")?;
     let smoothed_curve = smooth(&curve, 10);
@@ -363,20 +376,7 @@ pub fn bench_ppo(config: &Config, seed: u64, a: &PpoBenchArgs) -> anyhow::Result
         first = false;
     };
     let wall = Instant::now();
-    rl::train(TrainSetup {
-        panda,
-        physics: config.physics.clone(),
-        scene: config.scene.clone(),
-        env: config.env.clone(),
-        pick: config.pick_place,
-        ppo: config.ppo.clone(),
-        seed,
-        run_dir: dir.clone(),
-        config_toml: identity_toml(&config),
-        resume: false,
-        init: None,
-        on_update: &mut on_update,
-    })?;
+    rl::train(train_setup(&config, panda, seed, dir.clone(), false, None, &mut on_update))?;
     let _ = std::fs::remove_dir_all(&dir);
     if steps == 0 {
         bail!("--updates must be at least 2 (the first one is a warm-up)");

@@ -12,20 +12,19 @@
 //! lights' intensity, tint and direction and the ambient level randomized.
 use std::path::Path;
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::Config;
 use crate::dataset::{build_dataset, BuildOptions, DatasetReport, Instance, SourceImage};
-use crate::physics::{BodyKind, ColliderRef, Material, RigidBodyDesc, ShapeDesc};
+use crate::physics::ColliderRef;
 use crate::render::scene_draw::object_spec;
 use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
 use crate::robot::kinematics::IkParams;
 use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
 use crate::robot::Panda;
 use crate::scene::conveyor::{belt_to_world, BELT_TOP_Z_M};
-use crate::scene::objects::ObjectShape;
 use crate::scene::{Cell, ObjectKind, ObjectSpec, SceneConfig};
 use crate::task::pick_place::down_with_yaw;
 
@@ -46,17 +45,6 @@ fn sample_object(kind: ObjectKind, scene: &SceneConfig, rng: &mut ChaCha8Rng) ->
     cfg.objects = vec![kind];
     cfg.vibration = None;
     cfg.sample(rng).object
-}
-
-fn add_object(cell: &mut Cell, spec: &ObjectSpec, pose: &Isometry3<f64>) -> anyhow::Result<crate::physics::BodyHandle> {
-    let shape = match &spec.shape {
-        ObjectShape::Cylinder { radius_m, height_m } => cell.world.add_shape(&ShapeDesc::CylinderZ { radius_m: *radius_m, height_m: *height_m })?,
-        ObjectShape::Box { size_m } => cell.world.add_shape(&ShapeDesc::Box { half_extents_m: Vector3::from(*size_m) / 2.0 })?,
-        ObjectShape::Hull { .. } => cell.world.add_shape(&ShapeDesc::ConvexHull { points_m: spec.shape.hull_points().expect("hull") })?,
-    };
-    let mut desc = RigidBodyDesc::new(shape, BodyKind::Dynamic, spec.mass_kg, *pose);
-    desc.material = Material { lateral_friction: spec.friction, ..Material::default() };
-    Ok(cell.world.add_body(&desc)?)
 }
 
 /// Renders `opts.sources` scenes and builds the dataset from them.
@@ -112,7 +100,7 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
                 let z = BELT_TOP_Z_M + obj.shape.bottom_offset_m();
                 let yaw = scene_rng.random_range(0.0..std::f64::consts::TAU);
                 let pose = Isometry3::from_parts(Translation3::new(p.x, p.y, z), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
-                let body = add_object(&mut cell, obj, &pose)?;
+                let (body, _) = crate::scene::cell::add_object_body(&mut cell.world, obj, &pose)?;
                 spec.parts.push(object_spec(obj, body)?);
                 bodies.push(body);
                 instances.push(Instance { id: i as u32 + 1, kind: *kind, total_pixels_unoccluded: None });

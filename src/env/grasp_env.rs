@@ -215,11 +215,8 @@ impl GraspEnv {
 
     fn observe(&mut self, q: &[f64; 7], state: &ObjectState) -> Result<[f32; OBS_DIM], EnvError> {
         let (g, _) = self.gripper(q);
-        let mut truth = Percept { position: grasp_point(state, &self.pick), yaw_rad: state.yaw_rad };
-        if let Some(seen) = self.cell.observed_object_position()? {
-            // Observation-mode vibration moves what the camera sees.
-            truth.position += seen - state.position;
-        }
+        // Observation-mode vibration moves what the camera sees.
+        let truth = Percept { position: grasp_point(state, &self.pick) + self.cell.observation_offset(), yaw_rad: state.yaw_rad };
         let p = self.perception.observe(self.cell.time_s(), &truth, &mut self.rng);
         let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
         let mut obs = [0.0f32; OBS_DIM];

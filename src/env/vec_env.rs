@@ -12,14 +12,8 @@ use super::grasp_env::{EnvError, GraspEnv, StepInfo, ACT_DIM, OBS_DIM};
 use crate::physics::WorldParams;
 use crate::robot::Panda;
 use crate::scene::SceneConfig;
+use crate::task::trials::mix;
 use crate::task::PickPlaceParams;
-
-fn mix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
-}
 
 /// Seed of episode `episode` of env `env`.
 pub fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {

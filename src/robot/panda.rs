@@ -179,34 +179,34 @@ impl PandaInstance {
         kd: &[f64; 7],
         max_force: &[f64; 7],
     ) -> Result<(), RobotError> {
-        world.motor_control(
-            self.spawned.handle,
-            &MotorCommand {
-                mode: ControlMode::Position,
-                links: &self.arm_links,
-                target_q: Some(targets),
-                target_qd: None,
-                kp: Some(kp),
-                kd: Some(kd),
-                max_force,
-            },
-        )?;
-        Ok(())
+        self.command_arm_position(world, targets, None, kp, kd, max_force)
     }
 
     /// POSITION_CONTROL of the arm towards `targets` moving at `target_qd`
     /// (rad/s), so a moving target is followed without lag.
     pub fn command_arm_tracking(&self, world: &mut World, targets: &[f64; 7], target_qd: &[f64; 7]) -> Result<(), RobotError> {
+        self.command_arm_position(world, targets, Some(target_qd), &[DEFAULT_KP; 7], &[DEFAULT_KD; 7], &self.arm_effort)
+    }
+
+    fn command_arm_position(
+        &self,
+        world: &mut World,
+        targets: &[f64; 7],
+        target_qd: Option<&[f64; 7]>,
+        kp: &[f64; 7],
+        kd: &[f64; 7],
+        max_force: &[f64; 7],
+    ) -> Result<(), RobotError> {
         world.motor_control(
             self.spawned.handle,
             &MotorCommand {
                 mode: ControlMode::Position,
                 links: &self.arm_links,
                 target_q: Some(targets),
-                target_qd: Some(target_qd),
-                kp: Some(&[DEFAULT_KP; 7]),
-                kd: Some(&[DEFAULT_KD; 7]),
-                max_force: &self.arm_effort,
+                target_qd: target_qd.map(|v| v.as_slice()),
+                kp: Some(kp),
+                kd: Some(kd),
+                max_force,
             },
         )?;
         Ok(())

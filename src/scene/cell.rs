@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::bins::Bin;
-use super::config::{Axis, EpisodeSpec, VibrationMode};
+use super::config::{EpisodeSpec, VibrationMode};
 use super::conveyor::{belt_to_world, Conveyor, BELT_LENGTH_M, BELT_TOP_Z_M};
 use super::objects::{ObjectKind, ObjectShape, ObjectSpec};
 use super::SceneError;
@@ -43,6 +43,20 @@ pub struct ObjectState {
     /// Centre of its footprint at the centre of mass's height (world): where a
     /// grasp should close (see `ObjectSpec::grasp_center_local`).
     pub grasp_center: Point3<f64>,
+}
+
+/// Adds a dynamic body for a catalogue object at `pose` (its centre of mass)
+/// to any world: its collision shape, mass and friction. Returns the body and
+/// the shape, which the caller frees after removing the body.
+pub fn add_object_body(world: &mut World, spec: &ObjectSpec, pose: &Isometry3<f64>) -> Result<(BodyHandle, ShapeHandle), SceneError> {
+    let shape = match &spec.shape {
+        ObjectShape::Cylinder { radius_m, height_m } => world.add_shape(&ShapeDesc::CylinderZ { radius_m: *radius_m, height_m: *height_m })?,
+        ObjectShape::Box { size_m } => world.add_shape(&ShapeDesc::Box { half_extents_m: Vector3::from(*size_m) / 2.0 })?,
+        ObjectShape::Hull { .. } => world.add_shape(&ShapeDesc::ConvexHull { points_m: spec.shape.hull_points().expect("hull") })?,
+    };
+    let mut desc = RigidBodyDesc::new(shape, BodyKind::Dynamic, spec.mass_kg, *pose);
+    desc.material = Material { lateral_friction: spec.friction, ..Material::default() };
+    Ok((world.add_body(&desc)?, shape))
 }
 
 /// The whole cell in one world.
@@ -97,20 +111,8 @@ impl Cell {
     /// Replaces the current object by `spec` at `pose` (centre of mass).
     pub fn spawn_object(&mut self, spec: &ObjectSpec, pose: &Isometry3<f64>, velocity: SpawnVelocity) -> Result<BodyHandle, SceneError> {
         self.remove_object()?;
-        let mut shapes = Vec::new();
-        let shape = match &spec.shape {
-            ObjectShape::Cylinder { radius_m, height_m } => self.world.add_shape(&ShapeDesc::CylinderZ { radius_m: *radius_m, height_m: *height_m })?,
-            ObjectShape::Box { size_m } => {
-                self.world.add_shape(&ShapeDesc::Box { half_extents_m: Vector3::from(*size_m) / 2.0 })?
-            }
-            ObjectShape::Hull { .. } => {
-                self.world.add_shape(&ShapeDesc::ConvexHull { points_m: spec.shape.hull_points().expect("hull") })?
-            }
-        };
-        shapes.push(shape);
-        let mut desc = RigidBodyDesc::new(shape, BodyKind::Dynamic, spec.mass_kg, *pose);
-        desc.material = Material { lateral_friction: spec.friction, ..Material::default() };
-        let body = self.world.add_body(&desc)?;
+        let (body, shape) = add_object_body(&mut self.world, spec, pose)?;
+        let shapes = vec![shape];
         if velocity == SpawnVelocity::Belt {
             self.world.set_body_velocity(body, Vector3::new(0.0, self.conveyor.speed_mps(), 0.0), Vector3::zeros())?;
         }
@@ -164,22 +166,23 @@ impl Cell {
         Ok(Some(ObjectState { position: Point3::from(pose.translation.vector), velocity_mps: v, yaw_rad: yaw, top_z_m: top, grasp_center }))
     }
 
+    /// What the episode's observation-mode vibration, if any, adds to the
+    /// object's position as the camera sees it now (PAPER.md Table 5), m.
+    pub fn observation_offset(&self) -> Vector3<f64> {
+        self.episode
+            .as_ref()
+            .and_then(|ep| {
+                ep.vibration
+                    .filter(|v| v.mode == VibrationMode::Observation)
+                    .map(|v| v.offset(self.time_s(), ep.vibration_phase_rad))
+            })
+            .unwrap_or_else(Vector3::zeros)
+    }
+
     /// The object's position as the camera sees it: the true position plus
-    /// the episode's observation-mode vibration, if any (PAPER.md Table 5).
+    /// `observation_offset`.
     pub fn observed_object_position(&self) -> Result<Option<Point3<f64>>, SceneError> {
-        let Some(state) = self.object_state()? else { return Ok(None) };
-        let mut p = state.position;
-        if let Some(ep) = &self.episode {
-            if let Some(v) = ep.vibration.filter(|v| v.mode == VibrationMode::Observation) {
-                let s = v.amplitude_m * (std::f64::consts::TAU * v.frequency_hz * self.time_s() + ep.vibration_phase_rad).sin();
-                match v.axis {
-                    Axis::X => p.x += s,
-                    Axis::Y => p.y += s,
-                    Axis::Z => p.z += s,
-                }
-            }
-        }
-        Ok(Some(p))
+        Ok(self.object_state()?.map(|s| s.position + self.observation_offset()))
     }
 
     /// True when the object has left the visible belt run downstream or fell off.

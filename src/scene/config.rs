@@ -83,6 +83,18 @@ pub struct Vibration {
     pub mode: VibrationMode,
 }
 
+impl Vibration {
+    /// The displacement at time `t_s` (s) with phase `phase_rad`, on its axis (m).
+    pub fn offset(&self, t_s: f64, phase_rad: f64) -> nalgebra::Vector3<f64> {
+        let s = self.amplitude_m * (std::f64::consts::TAU * self.frequency_hz * t_s + phase_rad).sin();
+        match self.axis {
+            Axis::X => nalgebra::Vector3::new(s, 0.0, 0.0),
+            Axis::Y => nalgebra::Vector3::new(0.0, s, 0.0),
+            Axis::Z => nalgebra::Vector3::new(0.0, 0.0, s),
+        }
+    }
+}
+
 fn default_vibration_hz() -> f64 {
     2.0
 }

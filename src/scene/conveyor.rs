@@ -11,7 +11,7 @@
 //! its visible run 2.0 m long (belt y in [-1, 1]), its top 0.10 m high.
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-use super::config::{Axis, Vibration, VibrationMode};
+use super::config::{Vibration, VibrationMode};
 use crate::physics::{BodyHandle, BodyKind, Material, Result, RigidBodyDesc, ShapeDesc, World};
 
 /// Belt width (m).
@@ -93,17 +93,7 @@ impl Conveyor {
     }
 
     fn offset_at(&self, t: f64) -> Vector3<f64> {
-        match &self.vibration {
-            Some((v, phase)) => {
-                let s = v.amplitude_m * (std::f64::consts::TAU * v.frequency_hz * t + phase).sin();
-                match v.axis {
-                    Axis::X => Vector3::new(s, 0.0, 0.0),
-                    Axis::Y => Vector3::new(0.0, s, 0.0),
-                    Axis::Z => Vector3::new(0.0, 0.0, s),
-                }
-            }
-            None => Vector3::zeros(),
-        }
+        self.vibration.map(|(v, phase)| v.offset(t, phase)).unwrap_or_else(Vector3::zeros)
     }
 
     /// Places the surface where it must be at the end of the next step; call

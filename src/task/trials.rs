@@ -51,8 +51,9 @@ pub struct TrialPlan {
     pub physics: WorldParams,
 }
 
-fn mix(mut x: u64) -> u64 {
-    // SplitMix64 finalizer: decorrelates neighbouring seeds.
+/// SplitMix64 finalizer: decorrelates neighbouring seeds (used for every
+/// derived seed: trials here, episodes in env::vec_env).
+pub fn mix(mut x: u64) -> u64 {
     x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
