@@ -44,6 +44,10 @@ pub enum Command {
     /// Render conveyor scenes and export the augmented YOLO-OBB dataset
     /// (Ultralytics layout, plus a detect tree).
     GenDataset(GenDatasetArgs),
+    /// Run the YOLOv8n-OBB detector (TorchScript) on images; one JSON line per image.
+    Detect(crate::cli_perception::DetectArgs),
+    /// Train the detector with Ultralytics on a gen-dataset output and export TorchScript.
+    TrainDetector(crate::cli_perception::TrainDetectorArgs),
 }
 
 #[derive(Debug, Args)]
@@ -385,6 +389,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             });
             print_json(&out, a.json)
         }
+        Command::Detect(a) => crate::cli_perception::detect(&a),
+        Command::TrainDetector(a) => crate::cli_perception::train_detector(cli.seed, &a),
         Command::GenDataset(a) => {
             if a.sources == 0 {
                 anyhow::bail!("--sources must be at least 1");

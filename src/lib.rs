@@ -13,10 +13,12 @@ pub mod physics;
 
 pub mod bench;
 pub mod cli;
+mod cli_perception;
 mod cli_train;
 pub mod config;
 pub mod dataset;
 pub mod env;
+pub mod perception;
 pub mod gen_dataset;
 pub mod rl;
 pub mod render;

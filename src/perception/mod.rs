@@ -1,0 +1,23 @@
+//! Perception: the camera -> detector -> 3D position -> correction chain of
+//! PAPER.md (pipeline steps 2-4).
+//!
+//! - [`letterbox`]: Ultralytics' letterbox with OpenCV's bilinear resize, bit-exact;
+//! - [`detector`]: the YOLOv8n-OBB TorchScript export through `tch::CModule`,
+//!   decoding and rotated NMS as Ultralytics does them;
+//! - [`localize`]: box + depth image -> camera frame (pinhole, median depth)
+//!   -> robot frame, and the yaw about z;
+//! - [`handeye`]: the camera pose from marker observations (Kabsch / SVD);
+//! - [`correction`]: the per-axis linear bias regression (PAPER.md Eq. 3)
+//!   and the error statistics the training noise model is fitted from.
+//!
+//! Nothing here renders or steps physics: frames come in, points go out.
+pub mod correction;
+pub mod detector;
+pub mod handeye;
+pub mod letterbox;
+pub mod localize;
+
+pub use correction::{AxisStats, BiasCorrection};
+pub use detector::{Detection, Detector, DetectorError};
+pub use handeye::{kabsch, RigidFit};
+pub use localize::{Localization, Localizer};

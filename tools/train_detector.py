@@ -1,0 +1,190 @@
+#!/usr/bin/env python3
+"""Train a YOLOv8n detector on a beltgrasp dataset with Ultralytics, offline, on CPU.
+
+    python3 tools/train_detector.py --data DATASET_DIR --out OUT_DIR
+        [--task obb|detect] [--imgsz 416] [--epochs 60] [--batch 16] [--seed 0]
+        [--threads 2] [--resume]
+
+--task obb trains `yolov8n-obb.yaml` on DATASET_DIR/data.yaml; --task detect
+trains the axis-aligned `yolov8n.yaml` on DATASET_DIR/detect/data.yaml. The
+model is built from its yaml: no pretrained weights exist on this machine, and
+none are fetched (YOLO_OFFLINE, amp=False, plots=False; see SETUP.md).
+
+OUT_DIR receives, each written to a temporary name and renamed into place:
+  ultralytics/           Ultralytics' own run (weights/last.pt, best.pt, results.csv)
+  detector.torchscript   best.pt exported with model.export(format='torchscript')
+  detector.json          what the Rust side needs: task, names, imgsz, stride, layout
+  metrics.json           test-split P, R, mAP50, mAP50-95 overall and per class, with
+                         the images and instances per class, the training time and the
+                         versions used
+--resume continues OUT_DIR/ultralytics/weights/last.pt (Ultralytics' resume).
+
+The last line printed is metrics.json as one JSON line. Exit status 0 on
+success, 2 on bad input (missing dataset, unknown task), 1 on a failure inside
+Ultralytics.
+"""
+import argparse
+import json
+import os
+import platform
+import shutil
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("YOLO_OFFLINE", "1")
+os.environ.setdefault("YOLO_AUTOINSTALL", "false")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+MODEL_YAML = {"obb": "yolov8n-obb.yaml", "detect": "yolov8n.yaml"}
+
+
+def fail(msg: str, code: int = 2):
+    print(f"train_detector: {msg}", file=sys.stderr)
+    sys.exit(code)
+
+
+def write_atomic(path: Path, text: str):
+    tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def count_test_split(data_yaml: Path, names: dict, task: str) -> dict:
+    """Images and instances per class in the test split, from the label files."""
+    import yaml
+
+    data = yaml.safe_load(data_yaml.read_text())
+    root = Path(data.get("path") or data_yaml.parent)
+    label_dir = root / str(data["test"]).replace("images", "labels", 1)
+    images = {int(k): 0 for k in names}
+    instances = {int(k): 0 for k in names}
+    n_images = 0
+    total = 0
+    for f in sorted(label_dir.glob("*.txt")):
+        n_images += 1
+        seen = set()
+        for line in f.read_text().splitlines():
+            if not line.strip():
+                continue
+            c = int(line.split()[0])
+            instances[c] += 1
+            total += 1
+            seen.add(c)
+        for c in seen:
+            images[c] += 1
+    return {"images": n_images, "instances": total, "per_class_images": images, "per_class_instances": instances}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True, type=Path)
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--task", default="obb", choices=sorted(MODEL_YAML))
+    ap.add_argument("--imgsz", type=int, default=416)
+    ap.add_argument("--epochs", type=int, default=60)
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--resume", action="store_true")
+    args = ap.parse_args()
+
+    data_yaml = args.data / ("data.yaml" if args.task == "obb" else "detect/data.yaml")
+    if not data_yaml.is_file():
+        fail(f"{data_yaml}: no such file (a gen-dataset output holds data.yaml and detect/data.yaml)")
+    if args.imgsz <= 0 or args.imgsz % 32 != 0:
+        fail(f"--imgsz {args.imgsz}: must be a positive multiple of 32 (the model's largest stride)")
+    if args.epochs <= 0 or args.batch <= 0 or args.threads <= 0:
+        fail("--epochs, --batch and --threads must be positive")
+
+    import torch
+    import ultralytics
+    from ultralytics import YOLO
+
+    torch.set_num_threads(args.threads)
+    args.out.mkdir(parents=True, exist_ok=True)
+    run_dir = args.out / "ultralytics"
+    last = run_dir / "weights" / "last.pt"
+
+    t0 = time.time()
+    try:
+        if args.resume:
+            if not last.is_file():
+                fail(f"{last}: no checkpoint to resume")
+            YOLO(str(last)).train(resume=True)
+        else:
+            if run_dir.exists():
+                fail(f"{run_dir}: exists; pass --resume to continue it or choose another --out")
+            YOLO(MODEL_YAML[args.task]).train(
+                data=str(data_yaml.resolve()),
+                imgsz=args.imgsz,
+                epochs=args.epochs,
+                batch=args.batch,
+                device="cpu",
+                workers=0,
+                amp=False,
+                plots=False,
+                seed=args.seed,
+                deterministic=True,
+                cache="ram",
+                patience=0,
+                project=str(args.out.resolve()),
+                name="ultralytics",
+                exist_ok=False,
+                verbose=True,
+            )
+    except SystemExit:
+        raise
+    except Exception as e:  # noqa: BLE001 - reported, then a non-zero exit
+        fail(f"training failed: {type(e).__name__}: {e}", 1)
+    train_s = time.time() - t0
+
+    best = run_dir / "weights" / "best.pt"
+    if not best.is_file():
+        fail(f"{best}: training produced no best.pt", 1)
+    model = YOLO(str(best))
+    names = {int(k): v for k, v in model.names.items()}
+    metrics = model.val(data=str(data_yaml.resolve()), split="test", imgsz=args.imgsz, batch=args.batch,
+                        device="cpu", plots=False, workers=0, verbose=False)
+    box = metrics.box
+    counts = count_test_split(data_yaml, names, args.task)
+    per_class = []
+    for i, c in enumerate(box.ap_class_index):
+        c = int(c)
+        per_class.append({
+            "class": names[c], "images": counts["per_class_images"][c], "instances": counts["per_class_instances"][c],
+            "p": float(box.p[i]), "r": float(box.r[i]), "map50": float(box.ap50[i]), "map50_95": float(box.ap[i]),
+        })
+
+    exported = Path(model.export(format="torchscript", imgsz=args.imgsz, device="cpu"))
+    ts = args.out / "detector.torchscript"
+    tmp = ts.with_name(ts.name + f".tmp-{os.getpid()}")
+    shutil.copyfile(exported, tmp)
+    os.replace(tmp, ts)
+
+    nc = len(names)
+    card = {
+        "task": args.task,
+        "names": [names[i] for i in range(nc)],
+        "imgsz": args.imgsz,
+        "stride": int(max(model.model.stride)),
+        "output_layout": (f"[1, 4 + {nc} + 1, N]: cx, cy, w, h (letterboxed px), {nc} class scores (sigmoid), angle (rad)"
+                          if args.task == "obb" else f"[1, 4 + {nc}, N]: cx, cy, w, h (letterboxed px), {nc} class scores"),
+        "letterbox": {"pad_value": 114, "center": True, "channel_order": "RGB", "scale": "1/255"},
+    }
+    write_atomic(args.out / "detector.json", json.dumps(card, indent=2) + "\n")
+    summary = {
+        "task": args.task, "model": MODEL_YAML[args.task], "data": str(data_yaml), "imgsz": args.imgsz,
+        "epochs": args.epochs, "batch": args.batch, "seed": args.seed, "threads": args.threads,
+        "train_wall_s": round(train_s, 1),
+        "test": {"images": counts["images"], "instances": counts["instances"], "p": float(box.mp), "r": float(box.mr),
+                 "map50": float(box.map50), "map50_95": float(box.map)},
+        "per_class": per_class,
+        "versions": {"ultralytics": ultralytics.__version__, "torch": torch.__version__, "python": platform.python_version()},
+    }
+    write_atomic(args.out / "metrics.json", json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary))
+
+
+if __name__ == "__main__":
+    main()
