@@ -48,6 +48,8 @@ pub enum Command {
     Detect(crate::cli_perception::DetectArgs),
     /// Train the detector with Ultralytics on a gen-dataset output and export TorchScript.
     TrainDetector(crate::cli_perception::TrainDetectorArgs),
+    /// Hand-eye calibration and the localization bias regression (PAPER.md Table 1, Figures 4-5).
+    Calibrate(crate::cli_perception::CalibrateArgs),
 }
 
 #[derive(Debug, Args)]
@@ -104,9 +106,33 @@ pub struct EvalArgs {
     /// Sample actions instead of taking the mean.
     #[arg(long)]
     pub stochastic: bool,
+    /// How the policy sees the object: as the checkpoint's config says, the
+    /// oracle (truth), the noise model fitted by `calibrate`, or the full
+    /// camera -> detector -> localization -> correction pipeline at 20 Hz.
+    #[arg(long, value_enum, default_value_t = PerceptionMode::Config)]
+    pub perception: PerceptionMode,
+    /// Calibration folder or file (`calibrate --out`), for --perception noise|full.
+    #[arg(long, default_value = "models/calibration")]
+    pub calibration: PathBuf,
+    /// Detector for --perception full.
+    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    pub detector: PathBuf,
+    /// Share of the object hidden from the camera by an occluder (--perception full), e.g. 0.2 or 0.5.
+    #[arg(long, default_value_t = 0.0)]
+    pub occlusion: f64,
     /// Print one JSON line.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Perception in evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PerceptionMode {
+    Config,
+    Oracle,
+    Noise,
+    Full,
 }
 
 /// Which scene `render` draws.
@@ -199,6 +225,9 @@ pub enum BenchCommand {
     /// The default dataset (190 sources -> 570 images) rendered, augmented
     /// and exported into a temporary folder: seconds and images per second.
     Dataset(DatasetBenchArgs),
+    /// Per-frame latency of the camera loop: render, detector (pre-processing,
+    /// inference, NMS), localization, policy decision.
+    Perception(crate::cli_perception::PerceptionBenchArgs),
 }
 
 #[derive(Debug, Args)]
@@ -390,6 +419,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             print_json(&out, a.json)
         }
         Command::Detect(a) => crate::cli_perception::detect(&a),
+        Command::Bench(BenchCommand::Perception(a)) => crate::cli_perception::bench_perception(&config, cli.seed, &a),
+        Command::Calibrate(a) => crate::cli_perception::calibrate(&config, cli.seed, &a),
         Command::TrainDetector(a) => crate::cli_perception::train_detector(cli.seed, &a),
         Command::GenDataset(a) => {
             if a.sources == 0 {

@@ -196,6 +196,9 @@ pub struct EvalReport {
     pub collisions_by_kind: std::collections::BTreeMap<String, usize>,
     /// Episodes truncated by the time limit or because the object left the belt.
     pub truncated_rate: f64,
+    pub perception: crate::cli::PerceptionMode,
+    /// The camera pipeline's figures (--perception full).
+    pub pipeline: Option<crate::env::camera_pipeline::PipelineStats>,
     pub wall_s: f64,
 }
 
@@ -220,7 +223,34 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
     let mut env_cfg = run_config.env.clone();
     env_cfg.pick_place_on_success = true;
     let panda = Arc::new(load_panda(config)?);
+    use crate::cli::PerceptionMode;
+    if a.occlusion != 0.0 && a.perception != PerceptionMode::Full {
+        bail!("--occlusion needs --perception full (the occluder hides the object from the camera)");
+    }
+    let mut pipeline = None;
+    match a.perception {
+        PerceptionMode::Config => {}
+        PerceptionMode::Oracle => env_cfg.perception = crate::env::PerceptionConfig::default(),
+        PerceptionMode::Noise => {
+            let cal = crate::perception::Calibration::load(&a.calibration)?;
+            env_cfg.perception = crate::env::PerceptionConfig::from_error_model(&cal.error_model);
+        }
+        PerceptionMode::Full => {
+            let cal = crate::perception::Calibration::load(&a.calibration)?;
+            let det = crate::perception::Detector::load(&a.detector, &crate::scene::objects::DETECTOR_LABELS)?;
+            env_cfg.perception = crate::env::PerceptionConfig::default();
+            pipeline = Some(crate::env::camera_pipeline::CameraPipeline::new(config, &panda, cal, det, run_config.pick_place, a.occlusion)?);
+        }
+    }
+    let pick = run_config.pick_place;
     let mut env = GraspEnv::new(panda, &config.physics, scene.clone(), env_cfg, run_config.pick_place)?;
+    let mut see = |env: &GraspEnv, obs: &mut [f32; crate::env::OBS_DIM]| -> anyhow::Result<()> {
+        if let Some(p) = pipeline.as_mut() {
+            let truth = env.cell().object_state()?.map(|s| crate::task::pick_place::grasp_point(&s, &pick));
+            p.observe(env.cell(), truth, obs)?;
+        }
+        Ok(())
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let wall = Instant::now();
     let (mut reached, mut succeeded, mut placed, mut collided, mut truncated) = (0usize, 0usize, 0usize, 0usize, 0usize);
@@ -229,6 +259,7 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
     let std: Vec<f32> = Vec::<f32>::try_from(agent.log_std.exp()).unwrap_or_default();
     for ep in 0..a.episodes {
         let (mut obs, _) = env.reset(crate::env::vec_env::episode_seed(seed, usize::MAX, ep as u64))?;
+        see(&env, &mut obs)?;
         loop {
             let mut act = rl::policy_action(&agent, rms.as_ref(), run_config.ppo.clip_obs, &obs);
             if a.stochastic {
@@ -240,6 +271,9 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
             let act: [f32; ACT_DIM] = act.map(|v| v.clamp(-1.0, 1.0));
             let s = env.step(&act)?;
             obs = s.obs;
+            if !(s.terminated || s.truncated) {
+                see(&env, &mut obs)?;
+            }
             if s.terminated || s.truncated {
                 if s.info.success {
                     reached += 1;
@@ -281,6 +315,8 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
         objects: scene.objects.iter().map(|o| o.name().to_string()).collect(),
         collisions_by_kind: kinds,
         truncated_rate: truncated as f64 / n,
+        perception: a.perception,
+        pipeline: pipeline.map(|p| p.stats),
         wall_s: wall.elapsed().as_secs_f64(),
     };
     if a.json {

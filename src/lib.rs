@@ -12,6 +12,7 @@
 pub mod physics;
 
 pub mod bench;
+pub mod calibrate;
 pub mod cli;
 mod cli_perception;
 mod cli_train;
@@ -19,6 +20,7 @@ pub mod config;
 pub mod dataset;
 pub mod env;
 pub mod perception;
+pub mod plot;
 pub mod gen_dataset;
 pub mod rl;
 pub mod render;

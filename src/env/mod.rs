@@ -2,6 +2,7 @@
 //! perception models, and the vectorized version stepped on worker threads.
 //! Knows nothing of the learner.
 
+pub mod camera_pipeline;
 pub mod config;
 pub mod grasp_env;
 pub mod perception;

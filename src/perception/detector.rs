@@ -64,6 +64,14 @@ impl Detection {
     }
 }
 
+/// Where the last `detect` spent its time (ms).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct DetectTiming {
+    pub preprocess_ms: f64,
+    pub inference_ms: f64,
+    pub postprocess_ms: f64,
+}
+
 /// What the export says about itself.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 pub struct ModelMeta {
@@ -100,6 +108,7 @@ pub struct Detector {
     pub imgsz: u32,
     pub conf: f32,
     pub iou: f32,
+    pub last_timing: DetectTiming,
     input: Vec<f32>,
 }
 
@@ -130,7 +139,7 @@ impl Detector {
         };
         let mut module = CModule::load_on_device(path, Device::Cpu).map_err(|e| model_err(path, format!("not loadable as TorchScript: {e}")))?;
         module.set_eval();
-        let d = Detector { module, path: path.to_path_buf(), names, imgsz, conf: DEFAULT_CONF, iou: DEFAULT_IOU, input: Vec::new() };
+        let d = Detector { module, path: path.to_path_buf(), names, imgsz, conf: DEFAULT_CONF, iou: DEFAULT_IOU, last_timing: DetectTiming::default(), input: Vec::new() };
         let blank = vec![0.0f32; (3 * imgsz * imgsz) as usize];
         let out = d.forward(&blank)?;
         let rows = out.size();
@@ -158,26 +167,33 @@ impl Detector {
         if width == 0 || height == 0 || rgb.len() != (width * height * 3) as usize {
             return Err(DetectorError::Input(format!("{} bytes for a {width} x {height} RGB8 frame", rgb.len())));
         }
+        let t0 = std::time::Instant::now();
         let lb = Letterbox::new(width, height, self.imgsz);
         let mut input = std::mem::take(&mut self.input);
         lb.apply(rgb, &mut input);
+        let t1 = std::time::Instant::now();
         let out = self.forward(&input);
         self.input = input;
         let out = out?;
         let n = out.size()[2] as usize;
         let flat = Vec::<f32>::try_from(out.flatten(0, -1))?;
+        let t2 = std::time::Instant::now();
+        self.last_timing.preprocess_ms = (t1 - t0).as_secs_f64() * 1e3;
+        self.last_timing.inference_ms = (t2 - t1).as_secs_f64() * 1e3;
         Ok((flat, n, lb))
     }
 
     /// Detections in the frame, highest confidence first.
     pub fn detect(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<Detection>, DetectorError> {
         let (raw, n, lb) = self.raw(rgb, width, height)?;
+        let t = std::time::Instant::now();
         let mut dets = decode(&raw, n, self.names.len(), self.conf, self.iou);
         for d in &mut dets {
             let (x, y) = lb.to_frame(d.cx, d.cy);
             let (w, h) = lb.scale_to_frame(d.w, d.h);
             (d.cx, d.cy, d.w, d.h) = (x, y, w, h);
         }
+        self.last_timing.postprocess_ms = t.elapsed().as_secs_f64() * 1e3;
         Ok(dets)
     }
 }

@@ -11,12 +11,15 @@
 //!   and the error statistics the training noise model is fitted from.
 //!
 //! Nothing here renders or steps physics: frames come in, points go out.
+pub mod calibration;
 pub mod correction;
 pub mod detector;
+pub mod figures;
 pub mod handeye;
 pub mod letterbox;
 pub mod localize;
 
+pub use calibration::{Calibration, ErrorModel};
 pub use correction::{AxisStats, BiasCorrection};
 pub use detector::{Detection, Detector, DetectorError};
 pub use handeye::{kabsch, RigidFit};

@@ -45,6 +45,9 @@ pub enum PoseSource {
     /// The visible 2 m run of the conveyor: the moving surface body's pose
     /// brought back by its travel (so vibrations show, the run stays put).
     BeltRun { surface: BodyHandle },
+    /// A rigid body's position in x and y at a fixed height, not turning
+    /// with it (a camera-facing occluder that follows an object).
+    FollowXy { body: BodyHandle, z_m: f64 },
 }
 
 /// Surface response of a part.
@@ -141,6 +144,10 @@ impl SceneSpec {
                         world.link_com_poses(multibody, poses)?;
                     }
                     *poses.get(link).ok_or_else(|| RenderError::invalid("link", format!("multibody {multibody:?} has no link {link}")))?
+                }
+                PoseSource::FollowXy { body, z_m } => {
+                    let t = world.body_pose(body)?.translation.vector;
+                    Isometry3::translation(t.x, t.y, z_m)
                 }
                 PoseSource::BeltRun { surface } => world.body_pose(surface)? * Translation3::new(0.0, -belt_run_offset_m(belt_travel_m), 0.0),
             };

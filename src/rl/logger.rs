@@ -165,14 +165,7 @@ pub fn read_curve(csv: &Path, column: &str) -> std::io::Result<Vec<(f64, f64)>> 
 /// Draws the success-rate learning curve to a PNG.
 pub fn plot_curve(points: &[(f64, f64)], title: &str, path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
-    static FONT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
-    FONT.get_or_init(|| {
-        let candidates = ["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf"];
-        let bytes = candidates.iter().find_map(|p| std::fs::read(p).ok()).ok_or("no TrueType font found (install fonts-dejavu-core)")?;
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| "cannot load the font".to_string())
-    })
-    .clone()?;
+    crate::plot::ensure_font()?;
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let max_x = points.iter().map(|p| p.0).fold(1.0, f64::max);

@@ -1,0 +1,397 @@
+//! `calibrate`: the perception chain measured and calibrated the way a real
+//! cell would be, in the simulator.
+//!
+//! 1. Hand-eye (eye-to-hand): a magenta sphere marker mounted 3 cm beyond
+//!    the fingertips on the tool axis is moved by the arm to `poses` random
+//!    points over the belt; each frame gives the marker in the camera frame
+//!    (its pixels found by colour, centroid, median depth plus the median
+//!    depth offset of a sphere, r / sqrt 2); forward kinematics gives it in
+//!    the robot frame; Kabsch fits the camera pose. Views where the marker
+//!    is partly hidden (fewer pixels than its disc should have) are dropped.
+//!    The simulator's true camera pose is used only to report the error.
+//! 2. Localization study (PAPER.md): study cylinders (r 0.02-0.03 m, h
+//!    0.08-0.12 m) riding the belt at 0.03-0.22 m/s, one per frame; the
+//!    detector, the box-median depth and the calibrated camera pose give the
+//!    raw point; the truth is the object's footprint centre at its centre of
+//!    mass's height. The first `fit` instances fit the per-axis regression,
+//!    the others validate it.
+//! 3. Outputs (DIR written as DIR.tmp-<pid> and renamed into place):
+//!    calibration.json (camera pose, regression, error model), report.json,
+//!    instances.csv, table1.md (PAPER.md Table 1 side by side), fig4.png and
+//!    fig5.png (PAPER.md Figures 4 and 5), noise_model.toml (the fitted error
+//!    model as an `[env.perception]` table for training configs).
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use nalgebra::{Isometry3, Point3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::config::Config;
+use crate::perception::calibration::{Calibration, ErrorModel, CALIBRATION_VERSION};
+use crate::perception::correction::{axis_stats, rmse};
+use crate::perception::handeye::{kabsch, pose_error};
+use crate::perception::{AxisStats, BiasCorrection, Detector, Localizer};
+use crate::render::mesh::sphere_mesh;
+use crate::render::scene_draw::{DrawSpec, Material, PoseSource};
+use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+use crate::robot::kinematics::{link_frames, IkParams};
+use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
+use crate::robot::Panda;
+use crate::scene::objects::DETECTOR_LABELS;
+use crate::scene::{Cell, ObjectKind, Range};
+use crate::task::pick_place::down_with_yaw;
+
+/// The marker: radius, and its centre's distance beyond the grasp point on the tool axis (m).
+pub const MARKER_RADIUS_M: f64 = 0.02;
+pub const MARKER_BEYOND_M: f64 = 0.03;
+const MARKER_RGBA: [f32; 4] = [0.95, 0.05, 0.85, 1.0];
+/// Share of the marker's expected disc that must be seen.
+const MARKER_MIN_VISIBLE: f64 = 0.85;
+
+/// PAPER.md's figures for the comparison.
+pub const PAPER_RMSE_RAW_M: f64 = 0.0487;
+pub const PAPER_RMSE_CORRECTED_M: f64 = 0.0056;
+pub const PAPER_TABLE1: [(f64, f64); 3] = [(-3.9e-4, 2.6e-3), (-1.1e-3, 4.7e-3), (2.1e-5, 1.3e-3)];
+
+pub struct CalibrateOptions<'a> {
+    pub out: &'a Path,
+    pub detector: &'a Path,
+    pub instances: usize,
+    pub fit: usize,
+    pub poses: usize,
+    pub seed: u64,
+    pub overwrite: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct HandEyeReport {
+    pub poses_used: usize,
+    pub poses_rejected: usize,
+    pub fit_rms_m: f64,
+    pub fit_max_m: f64,
+    pub translation_error_m: f64,
+    pub rotation_error_deg: f64,
+}
+
+/// One grasp instance of the study.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct StudyInstance {
+    pub truth: [f64; 3],
+    pub raw: [f64; 3],
+    pub corrected: [f64; 3],
+    pub class: usize,
+    pub confidence: f32,
+    pub speed_mps: f64,
+    pub radius_m: f64,
+    pub height_m: f64,
+    pub fit_set: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationReport {
+    pub rmse_raw_m: f64,
+    pub rmse_corrected_m: f64,
+    pub paper_rmse_raw_m: f64,
+    pub paper_rmse_corrected_m: f64,
+    pub rmse_corrected_fit_set_m: f64,
+    pub validation_raw: [AxisStats; 3],
+    pub validation_corrected: [AxisStats; 3],
+    pub instances: usize,
+    pub fit_instances: usize,
+    pub frames_without_detection: usize,
+    pub misclassified: usize,
+    pub hand_eye: HandEyeReport,
+    pub correction: BiasCorrection,
+    pub out: PathBuf,
+    pub seed: u64,
+    pub seconds: f64,
+}
+
+fn p3(a: [f64; 3]) -> Point3<f64> {
+    Point3::from(a)
+}
+
+/// Marker pixels by colour: centroid (u, v), count, median depth.
+fn find_marker(frame: &Frame) -> Option<(f64, f64, usize, f64)> {
+    let (mut su, mut sv, mut n) = (0.0, 0.0, 0usize);
+    let mut depths = Vec::new();
+    for v in 0..frame.height {
+        for u in 0..frame.width {
+            let i = frame.index(u, v);
+            let (r, g, b) = (frame.rgb[3 * i] as u32, frame.rgb[3 * i + 1] as u32, frame.rgb[3 * i + 2] as u32);
+            if r > 60 && b > 60 && 3 * g < r.min(b) && frame.depth_m[i] > 0.0 {
+                su += u as f64;
+                sv += v as f64;
+                n += 1;
+                depths.push(frame.depth_m[i]);
+            }
+        }
+    }
+    if n < 10 {
+        return None;
+    }
+    depths.sort_by(f32::total_cmp);
+    Some((su / n as f64, sv / n as f64, n, depths[n / 2] as f64))
+}
+
+fn hand_eye(config: &Config, panda: &Panda, cell: &mut Cell, visuals: &RobotVisuals, renderer: &mut Renderer, poses: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<(Isometry3<f64>, HandEyeReport)> {
+    let hand = panda.model.links.iter().position(|l| l.name == "panda_hand").context("the robot model has no panda_hand link for the marker")?;
+    let base = cell.panda.base_pose;
+    let marker_at = |q: &[f64; 7]| panda.grasp_pose(&base, q) * Point3::new(0.0, 0.0, MARKER_BEYOND_M);
+    let frames = link_frames(&panda.model, &base, &panda.full_q(&READY_Q, FINGERS_OPEN_M));
+    let m = marker_at(&READY_Q);
+    let link_from_marker = frames[hand].inverse() * Isometry3::translation(m.x, m.y, m.z);
+    let mut spec = cell_scene(cell, visuals)?;
+    spec.parts.push(DrawSpec {
+        name: "marker".into(),
+        role: "other",
+        mesh: std::sync::Arc::new(sphere_mesh(MARKER_RADIUS_M, 32, 16, false, MARKER_RGBA)),
+        texture: None,
+        texture_repeats: false,
+        pose: PoseSource::LinkCom { multibody: cell.panda.spawned.handle, link: hand },
+        local: panda.model.links[hand].inertial.inverse() * link_from_marker,
+        material: Material::MATTE,
+        scroll: None,
+        seg: None,
+    });
+    renderer.set_scene(&spec)?;
+    let k = renderer.camera().intrinsics;
+    let mut frame = Frame::default();
+    let (mut cam, mut rob) = (Vec::new(), Vec::new());
+    let mut rejected = 0;
+    for _ in 0..poses {
+        let target = Point3::new(rng.random_range(0.35..0.65), rng.random_range(-0.35..0.35), rng.random_range(0.20..0.45));
+        let sol = panda.solve_grasp_ik(&base, &READY_Q, target, Some(down_with_yaw(rng.random_range(-1.5..1.5))), &IkParams::default());
+        if !sol.converged {
+            rejected += 1;
+            continue;
+        }
+        let q: [f64; 7] = std::array::from_fn(|j| sol.q[panda.arm[j]]);
+        cell.panda.reset(&mut cell.world, &q, FINGERS_OPEN_M)?;
+        cell.world.forward_kinematics(cell.panda.spawned.handle)?;
+        renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
+        let Some((u, v, n, d)) = find_marker(&frame) else {
+            rejected += 1;
+            continue;
+        };
+        let disc = std::f64::consts::PI * (k.fx * MARKER_RADIUS_M / d).powi(2);
+        if (n as f64) < MARKER_MIN_VISIBLE * disc {
+            rejected += 1;
+            continue;
+        }
+        cam.push(k.deproject(u, v, d + MARKER_RADIUS_M / std::f64::consts::SQRT_2));
+        rob.push(marker_at(&q));
+    }
+    let fit = kabsch(&cam, &rob).with_context(|| format!("hand-eye: {} usable marker views of {poses}: too few or degenerate", cam.len()))?;
+    let truth = config.render.camera()?.world_from_camera;
+    let (dt, dr) = pose_error(&fit.transform, &truth);
+    let report = HandEyeReport { poses_used: cam.len(), poses_rejected: rejected, fit_rms_m: fit.rms_m, fit_max_m: fit.max_m, translation_error_m: dt, rotation_error_deg: dr };
+    Ok((fit.transform, report))
+}
+
+/// Runs the calibration and writes its outputs.
+pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) -> anyhow::Result<CalibrationReport> {
+    if opts.instances < 8 || opts.fit < 4 || opts.fit >= opts.instances {
+        anyhow::bail!("--instances must be >= 8 and --fit in [4, instances), got {} and {}", opts.instances, opts.fit);
+    }
+    if opts.poses < 4 {
+        anyhow::bail!("--poses must be at least 4, got {}", opts.poses);
+    }
+    if opts.out.exists() && !opts.overwrite {
+        anyhow::bail!("{}: exists (pass --overwrite to replace it)", opts.out.display());
+    }
+    let t0 = std::time::Instant::now();
+    let mut detector = Detector::load(opts.detector, &DETECTOR_LABELS)?;
+    let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
+    let camera = config.render.camera()?;
+    let mut renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut cell = Cell::new(panda, &config.physics)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let (robot_from_camera, hand_eye) = hand_eye(config, panda, &mut cell, &visuals, &mut renderer, opts.poses, &mut rng)?;
+    let localizer = Localizer { intrinsics: camera.intrinsics, robot_from_camera };
+
+    let mut scene = config.scene.clone();
+    scene.objects = vec![ObjectKind::Cylinder];
+    scene.speed_mps = Range::new(0.03, 0.22);
+    scene.spawn_along_m = Range::new(-0.60, 0.30);
+    scene.spawn_lateral_m = Range::new(-0.12, 0.12);
+    scene.vibration = None;
+    let cylinder = DETECTOR_LABELS.iter().position(|l| *l == ObjectKind::Cylinder.label()).expect("listed");
+    let mut frame = Frame::default();
+    let mut study: Vec<StudyInstance> = Vec::with_capacity(opts.instances);
+    let (mut misses, mut misclassified) = (0, 0);
+    let steps_per_s = (1.0 / config.physics.dt_s).round() as usize;
+    while study.len() < opts.instances {
+        if misses > opts.instances {
+            anyhow::bail!("the detector missed {misses} of {} frames: is {} trained on this camera?", misses + study.len(), opts.detector.display());
+        }
+        let episode = scene.sample(&mut rng);
+        cell.reset(&episode)?;
+        let ride = rng.random_range(0.3..1.0);
+        for _ in 0..(ride * steps_per_s as f64) as usize {
+            cell.step()?;
+        }
+        cell.world.forward_kinematics(cell.panda.spawned.handle)?;
+        let state = cell.object_state()?.context("the study object fell off the belt")?;
+        renderer.set_scene(&cell_scene(&cell, &visuals)?)?;
+        renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
+        let dets = detector.detect(&frame.rgb, frame.width, frame.height)?;
+        let Some(det) = dets.first() else {
+            misses += 1;
+            continue;
+        };
+        let Some(loc) = localizer.localize(det, true, &frame.depth_m) else {
+            misses += 1;
+            continue;
+        };
+        if det.class != cylinder {
+            misclassified += 1;
+        }
+        let (radius_m, height_m) = match episode.object.shape {
+            crate::scene::ObjectShape::Cylinder { radius_m, height_m } => (radius_m, height_m),
+            _ => (0.0, 0.0),
+        };
+        study.push(StudyInstance {
+            truth: state.grasp_center.coords.into(),
+            raw: loc.robot_point.coords.into(),
+            corrected: [0.0; 3],
+            class: det.class,
+            confidence: det.confidence,
+            speed_mps: episode.speed_mps,
+            radius_m,
+            height_m,
+            fit_set: study.len() < opts.fit,
+        });
+    }
+    let fit = &study[..opts.fit];
+    let raw = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw)).collect::<Vec<_>>();
+    let truth = |s: &[StudyInstance]| s.iter().map(|i| p3(i.truth)).collect::<Vec<_>>();
+    let correction = BiasCorrection::fit(&raw(fit), &truth(fit)).context("the bias regression is degenerate (the fit instances do not span the belt)")?;
+    for s in study.iter_mut() {
+        s.corrected = correction.apply(&p3(s.raw)).coords.into();
+    }
+    let (fit, val) = study.split_at(opts.fit);
+    let corrected = |s: &[StudyInstance]| s.iter().map(|i| p3(i.corrected)).collect::<Vec<_>>();
+    let validation_raw = axis_stats(&raw(val), &truth(val));
+    let validation_corrected = axis_stats(&corrected(val), &truth(val));
+    let detection_rate = study.len() as f64 / (study.len() + misses) as f64;
+    let report = CalibrationReport {
+        rmse_raw_m: rmse(&raw(val), &truth(val)),
+        rmse_corrected_m: rmse(&corrected(val), &truth(val)),
+        paper_rmse_raw_m: PAPER_RMSE_RAW_M,
+        paper_rmse_corrected_m: PAPER_RMSE_CORRECTED_M,
+        rmse_corrected_fit_set_m: rmse(&corrected(fit), &truth(fit)),
+        validation_raw,
+        validation_corrected,
+        instances: study.len(),
+        fit_instances: fit.len(),
+        frames_without_detection: misses,
+        misclassified,
+        hand_eye,
+        correction,
+        out: opts.out.to_path_buf(),
+        seed: opts.seed,
+        seconds: 0.0,
+    };
+    let mut calibration = Calibration {
+        version: CALIBRATION_VERSION,
+        robot_from_camera_translation_m: [0.0; 3],
+        robot_from_camera_quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
+        intrinsics: camera.intrinsics,
+        correction,
+        error_model: ErrorModel {
+            bias_m: validation_corrected.map(|s| s.mean_m),
+            std_m: validation_corrected.map(|s| s.std_m),
+            detection_rate,
+        },
+        detector: opts.detector.to_path_buf(),
+    };
+    calibration.set_robot_from_camera(&robot_from_camera);
+    let mut report = report;
+    report.seconds = t0.elapsed().as_secs_f64();
+    write_outputs(opts.out, &calibration, &report, &study)?;
+    Ok(report)
+}
+
+fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationReport, study: &[StudyInstance]) -> anyhow::Result<()> {
+    let tmp = PathBuf::from(format!("{}.tmp-{}", out.display(), std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let w = |name: &str, text: String| std::fs::write(tmp.join(name), text).with_context(|| format!("writing {}", tmp.join(name).display()));
+    w("calibration.json", serde_json::to_string_pretty(calibration)? + "\n")?;
+    w("report.json", serde_json::to_string_pretty(report)? + "\n")?;
+    let mut csv = String::from("set,truth_x,truth_y,truth_z,raw_x,raw_y,raw_z,corrected_x,corrected_y,corrected_z,class,confidence,speed_mps,radius_m,height_m\n");
+    for s in study {
+        let f = |a: [f64; 3]| format!("{:.6},{:.6},{:.6}", a[0], a[1], a[2]);
+        csv += &format!(
+            "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4}\n",
+            if s.fit_set { "fit" } else { "validation" },
+            f(s.truth),
+            f(s.raw),
+            f(s.corrected),
+            s.class,
+            s.confidence,
+            s.speed_mps,
+            s.radius_m,
+            s.height_m
+        );
+    }
+    w("instances.csv", csv)?;
+    w("table1.md", table1(report))?;
+    let e = &calibration.error_model;
+    w(
+        "noise_model.toml",
+        format!(
+            "# Fitted by `beltgrasp calibrate` from the corrected validation errors (bias = prediction - truth).\n\
+             [env.perception]\nbias_m = [{:.6}, {:.6}, {:.6}]\nnoise_std_m = [{:.6}, {:.6}, {:.6}]\nrate_hz = 20.0\n\
+             dropout_prob = {:.4}\ndropout_s = 0.05\n",
+            e.bias_m[0],
+            e.bias_m[1],
+            e.bias_m[2],
+            e.std_m[0],
+            e.std_m[1],
+            e.std_m[2],
+            1.0 - e.detection_rate
+        ),
+    )?;
+    let val: Vec<[[f64; 3]; 3]> = study.iter().filter(|s| !s.fit_set).map(|s| [s.truth, s.raw, s.corrected]).collect();
+    crate::perception::figures::figure4(&val, &tmp.join("fig4.png")).map_err(|e| anyhow::anyhow!("fig4.png: {e}"))?;
+    crate::perception::figures::figure5(&val, &tmp.join("fig5.png")).map_err(|e| anyhow::anyhow!("fig5.png: {e}"))?;
+    if out.exists() {
+        std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
+    }
+    std::fs::rename(&tmp, out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
+    Ok(())
+}
+
+fn table1(r: &CalibrationReport) -> String {
+    let mut s = String::from(
+        "# Localization after bias correction, validation set (PAPER.md Table 1 layout)\n\n\
+         bias = prediction - truth, metres.\n\n\
+         | axis | bias (ours) | std (ours) | bias (paper) | std (paper) | raw bias (ours) | raw std (ours) |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
+        let (c, w) = (&r.validation_corrected[k], &r.validation_raw[k]);
+        s += &format!(
+            "| {axis} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} |\n",
+            c.mean_m, c.std_m, PAPER_TABLE1[k].0, PAPER_TABLE1[k].1, w.mean_m, w.std_m
+        );
+    }
+    s += &format!(
+        "\nEuclidean RMSE, validation (N = {}): raw {:.4} m -> corrected {:.4} m (paper: {:.4} -> {:.4}).\n\
+         Hand-eye: {} marker views, fit RMS {:.2e} m, camera pose error {:.2e} m / {:.3} deg.\n",
+        r.instances - r.fit_instances,
+        r.rmse_raw_m,
+        r.rmse_corrected_m,
+        PAPER_RMSE_RAW_M,
+        PAPER_RMSE_CORRECTED_M,
+        r.hand_eye.poses_used,
+        r.hand_eye.fit_rms_m,
+        r.hand_eye.translation_error_m,
+        r.hand_eye.rotation_error_deg
+    );
+    s
+}

@@ -1,0 +1,270 @@
+//! The full perception pipeline in the loop (PAPER.md steps 2-5): at the
+//! camera's rate the cell is rendered, the detector finds the object,
+//! localization and the calibrated camera pose give its point in the robot
+//! frame, the bias regression corrects it, and the observation's object
+//! fields (class id, grasp point, yaw) are replaced by what was seen; they
+//! are held between frames and while the object is not detected.
+//!
+//! The pipeline estimates the object's footprint centre at its centre of
+//! mass's height (what `calibrate` fits); the grasp point follows from the
+//! detected class's nominal shape as the task defines it (`grasp_point`).
+//! Before the first detection the observation holds a prior: the belt's
+//! centre line at the spawn position (no truth reaches the policy).
+//!
+//! Occlusion: an optional camera-facing plate, drawn only (no physics),
+//! follows the object on the camera's side; its height is set on each
+//! episode's first frame so that the asked share of the object's pixels is
+//! hidden (measured with the segmentation, by bisection).
+use std::sync::Arc;
+use std::time::Instant;
+
+use nalgebra::{Point3, Vector3};
+
+use super::grasp_env::OBS_DIM;
+use crate::config::Config;
+use crate::perception::{Calibration, Detector, Localizer};
+use crate::physics::{BodyHandle, ColliderRef};
+use crate::render::mesh::box_mesh;
+use crate::render::mesh::BoxUv;
+use crate::render::scene_draw::{DrawSpec, Material, PoseSource};
+use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+use crate::robot::Panda;
+use crate::scene::conveyor::{belt_to_world, BELT_TOP_Z_M};
+use crate::scene::objects::DETECTOR_LABELS;
+use crate::scene::{Cell, ObjectKind, ObjectSpec};
+use crate::task::PickPlaceParams;
+
+/// What the pipeline did over a run.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct PipelineStats {
+    pub frames: usize,
+    pub detected: usize,
+    /// Frames whose best detection was of the wrong class.
+    pub misclassified: usize,
+    /// |corrected grasp point - true grasp point| over detected frames (m).
+    pub mean_error_m: f64,
+    pub max_error_m: f64,
+    /// Hidden share of the object's pixels asked for and achieved (mean over episodes).
+    pub occlusion_asked: f64,
+    pub occlusion_achieved: f64,
+    /// Mean per-frame latency (ms).
+    pub render_ms: f64,
+    pub detect_ms: f64,
+    pub localize_ms: f64,
+}
+
+pub struct CameraPipeline {
+    renderer: Renderer,
+    visuals: RobotVisuals,
+    detector: Detector,
+    localizer: Localizer,
+    calibration: Calibration,
+    pick: PickPlaceParams,
+    frame: Frame,
+    frame_period_s: f64,
+    next_frame_s: f64,
+    object: Option<BodyHandle>,
+    held: Option<(u8, Point3<f64>, f64)>,
+    occlusion: f64,
+    plate_height_m: f64,
+    occlusion_sum: f64,
+    episodes: usize,
+    error_sum: f64,
+    ms: [f64; 3],
+    pub stats: PipelineStats,
+}
+
+fn kind_of_label(class: usize) -> Option<ObjectKind> {
+    let label = DETECTOR_LABELS.get(class)?;
+    ObjectKind::ALL.into_iter().find(|k| k.label() == *label)
+}
+
+/// The grasp point of an object of `kind` (nominal shape) whose footprint
+/// centre at its centre of mass's height is `center`.
+fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams) -> Point3<f64> {
+    let top_above_center = ObjectSpec::nominal(kind).shape.bottom_offset_m();
+    let z = (center.z + top_above_center - pick.grasp_below_top_m).max(BELT_TOP_Z_M + pick.min_clearance_m);
+    Point3::new(center.x, center.y, z)
+}
+
+impl CameraPipeline {
+    pub fn new(config: &Config, panda: &Panda, calibration: Calibration, detector: Detector, pick: PickPlaceParams, occlusion: f64) -> anyhow::Result<CameraPipeline> {
+        if !(0.0..0.95).contains(&occlusion) {
+            anyhow::bail!("occlusion {occlusion}: the hidden share must be in [0, 0.95)");
+        }
+        let camera = config.render.camera()?;
+        if camera.intrinsics != calibration.intrinsics {
+            anyhow::bail!("the calibration holds for intrinsics {:?}, the [render] camera has {:?}: run `beltgrasp calibrate` for this camera", calibration.intrinsics, camera.intrinsics);
+        }
+        let renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+        let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
+        let localizer = Localizer { intrinsics: calibration.intrinsics, robot_from_camera: calibration.robot_from_camera() };
+        Ok(CameraPipeline {
+            renderer,
+            visuals,
+            detector,
+            localizer,
+            calibration,
+            pick,
+            frame: Frame::default(),
+            frame_period_s: 1.0 / config.render.frame_rate_hz,
+            next_frame_s: 0.0,
+            object: None,
+            held: None,
+            occlusion,
+            plate_height_m: 0.0,
+            occlusion_sum: 0.0,
+            episodes: 0,
+            error_sum: 0.0,
+            ms: [0.0; 3],
+            stats: PipelineStats { occlusion_asked: occlusion, ..Default::default() },
+        })
+    }
+
+    /// The scene to draw: the cell, plus the occluding plate if asked for.
+    fn scene(&self, cell: &Cell, plate_height_m: f64) -> anyhow::Result<crate::render::SceneSpec> {
+        let mut spec = cell_scene(cell, &self.visuals)?;
+        if self.occlusion > 0.0 {
+            if let Some(obj) = cell.object() {
+                // A plate 0.16 m wide, 1 cm thick, standing on the belt 6 cm
+                // from the object's centre towards the camera (horizontally).
+                let cam = self.renderer.camera().position();
+                let state_xy = cell.object_state()?.map(|s| s.position).unwrap_or_else(Point3::origin);
+                let mut toward = Vector3::new(cam.x - state_xy.x, cam.y - state_xy.y, 0.0);
+                toward /= toward.norm().max(1e-9);
+                let yaw = toward.y.atan2(toward.x);
+                let h = plate_height_m.max(1e-4);
+                let local_t = toward * 0.06;
+                let rot = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+                spec.parts.push(DrawSpec {
+                    name: "occluder".into(),
+                    role: "other",
+                    mesh: Arc::new(box_mesh([0.01, 0.16, h], BoxUv::None, [0.25, 0.27, 0.30, 1.0])),
+                    texture: None,
+                    texture_repeats: false,
+                    pose: PoseSource::FollowXy { body: obj.body, z_m: BELT_TOP_Z_M + h / 2.0 },
+                    local: nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(local_t), rot),
+                    material: Material::MATTE,
+                    scroll: None,
+                    seg: None,
+                });
+            }
+        }
+        Ok(spec)
+    }
+
+    /// Object pixels in the current render (segmentation).
+    fn object_pixels(&mut self, cell: &Cell, plate_height_m: f64) -> anyhow::Result<usize> {
+        let spec = self.scene(cell, plate_height_m)?;
+        self.renderer.set_scene(&spec)?;
+        self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
+        let Some(obj) = cell.object() else { return Ok(0) };
+        let id = crate::render::segmentation::encode(ColliderRef::Body(obj.body))?;
+        Ok(self.frame.seg.iter().filter(|s| **s == id).count())
+    }
+
+    /// Sets the plate's height for this episode's object by bisection on the hidden share.
+    fn fit_occluder(&mut self, cell: &Cell) -> anyhow::Result<()> {
+        let full = self.object_pixels(cell, 0.0)? as f64;
+        if full == 0.0 {
+            self.plate_height_m = 0.0;
+            return Ok(());
+        }
+        let (mut lo, mut hi) = (0.0, 0.3);
+        for _ in 0..12 {
+            let mid = 0.5 * (lo + hi);
+            let hidden = 1.0 - self.object_pixels(cell, mid)? as f64 / full;
+            if hidden < self.occlusion {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        self.plate_height_m = hi;
+        let hidden = 1.0 - self.object_pixels(cell, hi)? as f64 / full;
+        self.occlusion_sum += hidden;
+        Ok(())
+    }
+
+    /// Replaces `obs`'s object fields by what the camera sees (called after
+    /// every reset and step, with the cell as it is now).
+    pub fn observe(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>, obs: &mut [f32; OBS_DIM]) -> anyhow::Result<()> {
+        let t = cell.time_s();
+        let current = cell.object().map(|o| o.body);
+        if current != self.object || t == 0.0 {
+            // A new episode.
+            self.object = current;
+            self.next_frame_s = 0.0;
+            self.held = None;
+            self.episodes += 1;
+            if self.occlusion > 0.0 {
+                self.fit_occluder(cell)?;
+                self.stats.occlusion_achieved = self.occlusion_sum / self.episodes as f64;
+            }
+            let spec = self.scene(cell, self.plate_height_m)?;
+            self.renderer.set_scene(&spec)?;
+        }
+        if t + 1e-9 >= self.next_frame_s {
+            self.next_frame_s += self.frame_period_s;
+            if self.next_frame_s <= t {
+                self.next_frame_s = t + self.frame_period_s;
+            }
+            self.capture(cell, truth_grasp)?;
+        }
+        let (class_id, p, yaw) = match self.held {
+            Some(h) => h,
+            None => {
+                // The prior: the belt centre line at the spawn position, at can height.
+                let along = cell.episode().map(|e| e.along_m).unwrap_or(0.0);
+                let c = belt_to_world(along, 0.0, ObjectSpec::nominal(ObjectKind::Can).shape.bottom_offset_m());
+                (ObjectKind::Can.class_id(), grasp_point_of(ObjectKind::Can, &c, &self.pick), 0.0)
+            }
+        };
+        obs[10] = f32::from(class_id);
+        obs[11] = p.x as f32;
+        obs[12] = p.y as f32;
+        obs[13] = p.z as f32;
+        obs[14] = yaw as f32;
+        Ok(())
+    }
+
+    fn capture(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>) -> anyhow::Result<()> {
+        let t0 = Instant::now();
+        self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
+        let t1 = Instant::now();
+        let dets = self.detector.detect(&self.frame.rgb, self.frame.width, self.frame.height)?;
+        let t2 = Instant::now();
+        self.stats.frames += 1;
+        let mut localized = None;
+        if let Some(det) = dets.first() {
+            if let Some(kind) = kind_of_label(det.class) {
+                let round = matches!(kind, ObjectKind::Can | ObjectKind::Cylinder | ObjectKind::Apple);
+                if let Some(loc) = self.localizer.localize(det, round, &self.frame.depth_m) {
+                    let center = self.calibration.correction.apply(&loc.robot_point);
+                    let p = grasp_point_of(kind, &center, &self.pick);
+                    localized = Some((kind, p, loc.yaw_rad));
+                }
+            }
+        }
+        let t3 = Instant::now();
+        self.ms[0] += (t1 - t0).as_secs_f64() * 1e3;
+        self.ms[1] += (t2 - t1).as_secs_f64() * 1e3;
+        self.ms[2] += (t3 - t2).as_secs_f64() * 1e3;
+        let n = self.stats.frames as f64;
+        (self.stats.render_ms, self.stats.detect_ms, self.stats.localize_ms) = (self.ms[0] / n, self.ms[1] / n, self.ms[2] / n);
+        if let Some((kind, p, yaw)) = localized {
+            self.stats.detected += 1;
+            if Some(kind) != cell.object().map(|o| o.spec.kind) {
+                self.stats.misclassified += 1;
+            }
+            if let Some(truth) = truth_grasp {
+                let e = (p - truth).norm();
+                self.error_sum += e;
+                self.stats.mean_error_m = self.error_sum / self.stats.detected as f64;
+                self.stats.max_error_m = self.stats.max_error_m.max(e);
+            }
+            self.held = Some((kind.class_id(), p, yaw));
+        }
+        Ok(())
+    }
+}
