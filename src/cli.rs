@@ -84,6 +84,10 @@ pub struct TrainArgs {
     /// Override ppo.total_steps.
     #[arg(long)]
     pub total_steps: Option<u64>,
+    /// Set [env.perception] to the error model a calibration fitted
+    /// (`calibrate --out DIR`): bias and noise per axis, missed frames.
+    #[arg(long)]
+    pub noise_model: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

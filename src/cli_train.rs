@@ -66,6 +66,11 @@ pub fn train(config: &Config, config_path: Option<&Path>, seed: u64, a: &TrainAr
         }
         config.ppo.total_steps = t;
     }
+    if let Some(cal) = &a.noise_model {
+        // Training sees the errors the real pipeline makes (`calibrate`'s fit).
+        let cal = crate::perception::Calibration::load(cal)?;
+        config.env.perception = crate::env::PerceptionConfig::from_error_model(&cal.error_model);
+    }
     let name = a
         .name
         .clone()
