@@ -32,7 +32,7 @@ use crate::config::Config;
 use crate::perception::calibration::{Calibration, ErrorModel, CALIBRATION_VERSION};
 use crate::perception::correction::{axis_stats, rmse};
 use crate::perception::handeye::{kabsch, pose_error};
-use crate::perception::{AxisStats, BiasCorrection, Detector, Localizer};
+use crate::perception::{AxisStats, BiasCorrection, Detector, Localizer, Method};
 use crate::render::mesh::sphere_mesh;
 use crate::render::scene_draw::{DrawSpec, Material, PoseSource};
 use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
@@ -61,6 +61,7 @@ pub struct CalibrateOptions<'a> {
     pub instances: usize,
     pub fit: usize,
     pub poses: usize,
+    pub method: Method,
     pub seed: u64,
     pub overwrite: bool,
 }
@@ -81,16 +82,34 @@ pub struct StudyInstance {
     pub truth: [f64; 3],
     pub raw: [f64; 3],
     pub corrected: [f64; 3],
+    /// PAPER.md's box-median localization of the same frame, raw and corrected by its own regression.
+    pub raw_box_median: [f64; 3],
+    pub corrected_box_median: [f64; 3],
     pub class: usize,
     pub confidence: f32,
     pub speed_mps: f64,
     pub radius_m: f64,
     pub height_m: f64,
+    /// The detection's box (frame px) and the median depth (m).
+    pub box_w_px: f32,
+    pub box_h_px: f32,
+    pub box_angle_rad: f32,
+    pub depth_m: f64,
     pub fit_set: bool,
+}
+
+/// The other method's figures on the same frames.
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodReport {
+    pub method: Method,
+    pub rmse_raw_m: f64,
+    pub rmse_corrected_m: f64,
+    pub validation_corrected: [AxisStats; 3],
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct CalibrationReport {
+    pub method: Method,
     pub rmse_raw_m: f64,
     pub rmse_corrected_m: f64,
     pub paper_rmse_raw_m: f64,
@@ -104,7 +123,11 @@ pub struct CalibrationReport {
     pub misclassified: usize,
     pub hand_eye: HandEyeReport,
     pub correction: BiasCorrection,
+    /// PAPER.md's method (box centre at the median depth) on the same frames.
+    pub box_median: MethodReport,
     pub out: PathBuf,
+    /// The D435i-like depth noise of [render.depth_noise] was applied to every frame.
+    pub depth_noise: bool,
     pub seed: u64,
     pub seconds: f64,
 }
@@ -210,7 +233,8 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     let mut cell = Cell::new(panda, &config.physics)?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let (robot_from_camera, hand_eye) = hand_eye(config, panda, &mut cell, &visuals, &mut renderer, opts.poses, &mut rng)?;
-    let localizer = Localizer { intrinsics: camera.intrinsics, robot_from_camera };
+    let localizer = Localizer { intrinsics: camera.intrinsics, robot_from_camera, belt_z_m: crate::scene::conveyor::BELT_TOP_Z_M, method: opts.method };
+    let paper_localizer = Localizer { method: Method::BoxMedian, ..localizer };
 
     let mut scene = config.scene.clone();
     scene.objects = vec![ObjectKind::Cylinder];
@@ -237,12 +261,13 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         let state = cell.object_state()?.context("the study object fell off the belt")?;
         renderer.set_scene(&cell_scene(&cell, &visuals)?)?;
         renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
+        crate::render::noise::apply_depth_noise(&mut frame.depth_m, frame.width as usize, frame.height as usize, &camera.intrinsics, &config.render.depth_noise, &mut rng);
         let dets = detector.detect(&frame.rgb, frame.width, frame.height)?;
         let Some(det) = dets.first() else {
             misses += 1;
             continue;
         };
-        let Some(loc) = localizer.localize(det, true, &frame.depth_m) else {
+        let (Some(loc), Some(paper)) = (localizer.localize(det, true, &frame.depth_m), paper_localizer.localize(det, true, &frame.depth_m)) else {
             misses += 1;
             continue;
         };
@@ -257,11 +282,17 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
             truth: state.grasp_center.coords.into(),
             raw: loc.robot_point.coords.into(),
             corrected: [0.0; 3],
+            raw_box_median: paper.robot_point.coords.into(),
+            corrected_box_median: [0.0; 3],
             class: det.class,
             confidence: det.confidence,
             speed_mps: episode.speed_mps,
             radius_m,
             height_m,
+            box_w_px: det.w,
+            box_h_px: det.h,
+            box_angle_rad: det.angle_rad,
+            depth_m: loc.depth_m,
             fit_set: study.len() < opts.fit,
         });
     }
@@ -269,15 +300,26 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     let raw = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw)).collect::<Vec<_>>();
     let truth = |s: &[StudyInstance]| s.iter().map(|i| p3(i.truth)).collect::<Vec<_>>();
     let correction = BiasCorrection::fit(&raw(fit), &truth(fit)).context("the bias regression is degenerate (the fit instances do not span the belt)")?;
+    let raw_bm = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw_box_median)).collect::<Vec<_>>();
+    let correction_bm = BiasCorrection::fit(&raw_bm(fit), &truth(fit)).context("the box-median regression is degenerate")?;
     for s in study.iter_mut() {
         s.corrected = correction.apply(&p3(s.raw)).coords.into();
+        s.corrected_box_median = correction_bm.apply(&p3(s.raw_box_median)).coords.into();
     }
     let (fit, val) = study.split_at(opts.fit);
     let corrected = |s: &[StudyInstance]| s.iter().map(|i| p3(i.corrected)).collect::<Vec<_>>();
     let validation_raw = axis_stats(&raw(val), &truth(val));
     let validation_corrected = axis_stats(&corrected(val), &truth(val));
     let detection_rate = study.len() as f64 / (study.len() + misses) as f64;
+    let cor_bm = |s: &[StudyInstance]| s.iter().map(|i| p3(i.corrected_box_median)).collect::<Vec<_>>();
+    let box_median = MethodReport {
+        method: Method::BoxMedian,
+        rmse_raw_m: rmse(&raw_bm(val), &truth(val)),
+        rmse_corrected_m: rmse(&cor_bm(val), &truth(val)),
+        validation_corrected: axis_stats(&cor_bm(val), &truth(val)),
+    };
     let report = CalibrationReport {
+        method: opts.method,
         rmse_raw_m: rmse(&raw(val), &truth(val)),
         rmse_corrected_m: rmse(&corrected(val), &truth(val)),
         paper_rmse_raw_m: PAPER_RMSE_RAW_M,
@@ -291,7 +333,9 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         misclassified,
         hand_eye,
         correction,
+        box_median,
         out: opts.out.to_path_buf(),
+        depth_noise: config.render.depth_noise.enabled,
         seed: opts.seed,
         seconds: 0.0,
     };
@@ -300,6 +344,8 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         robot_from_camera_translation_m: [0.0; 3],
         robot_from_camera_quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
         intrinsics: camera.intrinsics,
+        method: opts.method,
+        belt_z_m: crate::scene::conveyor::BELT_TOP_Z_M,
         correction,
         error_model: ErrorModel {
             bias_m: validation_corrected.map(|s| s.mean_m),
@@ -322,20 +368,26 @@ fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationRepo
     let w = |name: &str, text: String| std::fs::write(tmp.join(name), text).with_context(|| format!("writing {}", tmp.join(name).display()));
     w("calibration.json", serde_json::to_string_pretty(calibration)? + "\n")?;
     w("report.json", serde_json::to_string_pretty(report)? + "\n")?;
-    let mut csv = String::from("set,truth_x,truth_y,truth_z,raw_x,raw_y,raw_z,corrected_x,corrected_y,corrected_z,class,confidence,speed_mps,radius_m,height_m\n");
+    let mut csv = String::from("set,truth_x,truth_y,truth_z,raw_x,raw_y,raw_z,corrected_x,corrected_y,corrected_z,box_median_raw_x,box_median_raw_y,box_median_raw_z,box_median_corrected_x,box_median_corrected_y,box_median_corrected_z,class,confidence,speed_mps,radius_m,height_m,box_w_px,box_h_px,box_angle_rad,depth_m\n");
     for s in study {
         let f = |a: [f64; 3]| format!("{:.6},{:.6},{:.6}", a[0], a[1], a[2]);
         csv += &format!(
-            "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4}\n",
+            "{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.2},{:.2},{:.4},{:.5}\n",
             if s.fit_set { "fit" } else { "validation" },
             f(s.truth),
             f(s.raw),
             f(s.corrected),
+            f(s.raw_box_median),
+            f(s.corrected_box_median),
             s.class,
             s.confidence,
             s.speed_mps,
             s.radius_m,
-            s.height_m
+            s.height_m,
+            s.box_w_px,
+            s.box_h_px,
+            s.box_angle_rad,
+            s.depth_m
         );
     }
     w("instances.csv", csv)?;
@@ -380,6 +432,10 @@ fn table1(r: &CalibrationReport) -> String {
             c.mean_m, c.std_m, PAPER_TABLE1[k].0, PAPER_TABLE1[k].1, w.mean_m, w.std_m
         );
     }
+    s += &format!(
+        "\nMethod: {:?}. PAPER.md's box-median localization on the same frames: raw {:.4} m -> corrected {:.4} m.\n",
+        r.method, r.box_median.rmse_raw_m, r.box_median.rmse_corrected_m
+    );
     s += &format!(
         "\nEuclidean RMSE, validation (N = {}): raw {:.4} m -> corrected {:.4} m (paper: {:.4} -> {:.4}).\n\
          Hand-eye: {} marker views, fit RMS {:.2e} m, camera pose error {:.2e} m / {:.3} deg.\n",

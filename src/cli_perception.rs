@@ -127,6 +127,10 @@ pub struct CalibrateArgs {
     /// Marker poses for the hand-eye calibration.
     #[arg(long, default_value_t = 40)]
     pub poses: usize,
+    /// Localization method the calibration is made for: surface-fit (depth
+    /// point cloud) or box-median (PAPER.md Eq. 1-2); the study reports both.
+    #[arg(long, default_value = "surface-fit", value_parser = ["surface-fit", "box-median"])]
+    pub method: String,
     /// Replace an existing --out.
     #[arg(long)]
     pub overwrite: bool,
@@ -143,6 +147,7 @@ pub fn calibrate(config: &crate::config::Config, seed: u64, a: &CalibrateArgs) -
         instances: a.instances,
         fit: a.fit,
         poses: a.poses,
+        method: if a.method == "box-median" { crate::perception::Method::BoxMedian } else { crate::perception::Method::SurfaceFit },
         seed,
         overwrite: a.overwrite,
     };
@@ -178,7 +183,7 @@ fn summary(v: &mut [f64]) -> serde_json::Value {
 
 /// `bench perception`: per-frame latency of each stage of the camera loop.
 pub fn bench_perception(config: &crate::config::Config, seed: u64, a: &PerceptionBenchArgs) -> anyhow::Result<()> {
-    use crate::perception::{Calibration, Localizer};
+    use crate::perception::Calibration;
     use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
     use rand::SeedableRng;
     use std::time::Instant;
@@ -196,7 +201,7 @@ pub fn bench_perception(config: &crate::config::Config, seed: u64, a: &Perceptio
     let mut det = Detector::load(&a.detector, &DETECTOR_LABELS)?;
     let (agent, rms, state, _) = crate::rl::load_policy(&a.checkpoint)?;
     let clip_obs = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?.ppo.clip_obs;
-    let localizer = Localizer { intrinsics: cal.intrinsics, robot_from_camera: cal.robot_from_camera() };
+    let localizer = cal.localizer();
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
     let mut renderer = Renderer::new(config.render.camera()?, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
     let mut cell = crate::scene::Cell::new(&panda, &config.physics)?;

@@ -71,6 +71,8 @@ pub struct CameraPipeline {
     episodes: usize,
     error_sum: f64,
     ms: [f64; 3],
+    depth_noise: crate::render::DepthNoise,
+    noise_rng: rand_chacha::ChaCha8Rng,
     pub stats: PipelineStats,
 }
 
@@ -98,7 +100,7 @@ impl CameraPipeline {
         }
         let renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
         let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
-        let localizer = Localizer { intrinsics: calibration.intrinsics, robot_from_camera: calibration.robot_from_camera() };
+        let localizer = calibration.localizer();
         Ok(CameraPipeline {
             renderer,
             visuals,
@@ -117,6 +119,8 @@ impl CameraPipeline {
             episodes: 0,
             error_sum: 0.0,
             ms: [0.0; 3],
+            depth_noise: config.render.depth_noise.clone(),
+            noise_rng: rand::SeedableRng::seed_from_u64(0xD435),
             stats: PipelineStats { occlusion_asked: occlusion, ..Default::default() },
         })
     }
@@ -231,6 +235,8 @@ impl CameraPipeline {
     fn capture(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>) -> anyhow::Result<()> {
         let t0 = Instant::now();
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
+        let k = self.calibration.intrinsics;
+        crate::render::noise::apply_depth_noise(&mut self.frame.depth_m, self.frame.width as usize, self.frame.height as usize, &k, &self.depth_noise, &mut self.noise_rng);
         let t1 = Instant::now();
         let dets = self.detector.detect(&self.frame.rgb, self.frame.width, self.frame.height)?;
         let t2 = Instant::now();

@@ -8,6 +8,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use super::correction::BiasCorrection;
+use super::localize::{Localizer, Method};
 use crate::render::Intrinsics;
 
 pub const CALIBRATION_VERSION: u32 = 1;
@@ -31,6 +32,9 @@ pub struct Calibration {
     pub robot_from_camera_translation_m: [f64; 3],
     pub robot_from_camera_quaternion_xyzw: [f64; 4],
     pub intrinsics: Intrinsics,
+    /// How detections become points, and the belt plane's height it uses (m).
+    pub method: Method,
+    pub belt_z_m: f64,
     pub correction: BiasCorrection,
     pub error_model: ErrorModel,
     /// The detector the localization study ran.
@@ -48,6 +52,11 @@ impl Calibration {
     pub fn robot_from_camera(&self) -> Isometry3<f64> {
         let [x, y, z, w] = self.robot_from_camera_quaternion_xyzw;
         Isometry3::from_parts(Translation3::from(self.robot_from_camera_translation_m), UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)))
+    }
+
+    /// The localizer this calibration holds for.
+    pub fn localizer(&self) -> Localizer {
+        Localizer { intrinsics: self.intrinsics, robot_from_camera: self.robot_from_camera(), belt_z_m: self.belt_z_m, method: self.method }
     }
 
     pub fn set_robot_from_camera(&mut self, pose: &Isometry3<f64>) {

@@ -6,7 +6,20 @@
 //! (Ultralytics' `w` at angle r) projected onto the horizontal plane through
 //! the point, modulo pi (cartons and prisms look the same turned by 180 deg);
 //! for round classes (apple, can, cylinder) it is 0.
-use nalgebra::{Isometry3, Point3, Vector3};
+//!
+//! Two methods (`Method`): `BoxMedian` is PAPER.md's (the ray through the
+//! box centre at the median depth: a point on the visible front surface,
+//! whose offset from the object's centre the regression must absorb), and
+//! `SurfaceFit`, which uses the depth image as a point cloud: the box's
+//! pixels are deprojected into the robot frame, those standing above the
+//! belt plane (the cell's known geometry) near the box-median point are the
+//! object's visible surface; its top is their 97th height percentile; a
+//! round object's axis is the least-squares circle (Kasa) through its side
+//! points in plan, another object's centre is the mean of its top-face
+//! points, whose principal axis gives the yaw; the centre's height is
+//! halfway between belt and top. The study in `calibrate` reports both.
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+use serde::{Deserialize, Serialize};
 
 use super::detector::Detection;
 use crate::render::Intrinsics;
@@ -25,11 +38,50 @@ pub struct Localization {
     pub depth_pixels: usize,
 }
 
-/// Pinhole intrinsics and the (calibrated) camera pose in the robot frame.
+/// How a detection becomes a point (see the module notes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    BoxMedian,
+    SurfaceFit,
+}
+
+/// Points closer to the belt than this are the belt (m).
+const ABOVE_BELT_M: f64 = 0.006;
+/// Surface points farther than this (horizontally) from the box-median point are something else (m).
+const NEAR_M: f64 = 0.10;
+
+/// Pinhole intrinsics, the (calibrated) camera pose in the robot frame, the
+/// belt plane's height in that frame, and the method.
 #[derive(Debug, Clone, Copy)]
 pub struct Localizer {
     pub intrinsics: Intrinsics,
     pub robot_from_camera: Isometry3<f64>,
+    pub belt_z_m: f64,
+    pub method: Method,
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Least-squares circle through plan points (Kasa): centre and radius.
+fn fit_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    let (mx, my) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mx, my) = (mx / pts.len() as f64, my / pts.len() as f64);
+    let mut ata = Matrix3::zeros();
+    let mut atb = Vector3::zeros();
+    for &(x, y) in pts {
+        let (x, y) = (x - mx, y - my);
+        let row = Vector3::new(x, y, 1.0);
+        ata += row * row.transpose();
+        atb += row * -(x * x + y * y);
+    }
+    let sol = ata.lu().solve(&atb)?;
+    let (cx, cy) = (-sol.x / 2.0, -sol.y / 2.0);
+    let r2 = cx * cx + cy * cy - sol.z;
+    (r2 > 0.0).then(|| (cx + mx, cy + my, r2.sqrt()))
 }
 
 impl Localizer {
@@ -63,14 +115,80 @@ impl Localizer {
         Some((med, m))
     }
 
-    /// Localizes `det` (frame pixels) with the depth image (m, rows top-down).
+    /// Localizes `det` (frame pixels) with the depth image (m, rows top-down)
+    /// by the localizer's method; `round`: the object is round in plan
+    /// (apple, can, cylinder). A surface fit with too few points falls back
+    /// to the box median.
     pub fn localize(&self, det: &Detection, round: bool, depth_m: &[f32]) -> Option<Localization> {
         let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
         let (d, n) = Self::box_depth(det, depth_m, w, h)?;
         let camera_point = self.intrinsics.deproject(det.cx as f64, det.cy as f64, d);
         let robot_point = self.robot_from_camera * camera_point;
         let yaw_rad = if round { 0.0 } else { self.yaw(det, d, robot_point.z) };
-        Some(Localization { camera_point, robot_point, yaw_rad, depth_m: d, depth_pixels: n })
+        let median = Localization { camera_point, robot_point, yaw_rad, depth_m: d, depth_pixels: n };
+        match self.method {
+            Method::BoxMedian => Some(median),
+            Method::SurfaceFit => Some(self.surface_fit(det, round, depth_m, &median).unwrap_or(median)),
+        }
+    }
+
+    fn surface_fit(&self, det: &Detection, round: bool, depth_m: &[f32], seed: &Localization) -> Option<Localization> {
+        let (w, h) = (self.intrinsics.width_px as i64, self.intrinsics.height_px as i64);
+        let (c, s) = (det.angle_rad.cos(), det.angle_rad.sin());
+        let (hw, hh) = (det.w * 0.55, det.h * 0.55);
+        let r = hw.hypot(hh).ceil() as i64 + 1;
+        let (u0, v0) = (det.cx.round() as i64, det.cy.round() as i64);
+        let mut pts: Vec<Point3<f64>> = Vec::new();
+        for v in (v0 - r).max(0)..=(v0 + r).min(h - 1) {
+            for u in (u0 - r).max(0)..=(u0 + r).min(w - 1) {
+                let (dx, dy) = (u as f32 - det.cx, v as f32 - det.cy);
+                if (dx * c + dy * s).abs() > hw || (-dx * s + dy * c).abs() > hh {
+                    continue;
+                }
+                let d = depth_m[(v * w + u) as usize];
+                if !(d > 0.0 && d.is_finite()) {
+                    continue;
+                }
+                let p = self.robot_from_camera * self.intrinsics.deproject(u as f64, v as f64, d as f64);
+                if p.z > self.belt_z_m + ABOVE_BELT_M && (p.x - seed.robot_point.x).hypot(p.y - seed.robot_point.y) < NEAR_M {
+                    pts.push(p);
+                }
+            }
+        }
+        if pts.len() < 30 {
+            return None;
+        }
+        let top = percentile(&mut pts.iter().map(|p| p.z).collect::<Vec<_>>(), 0.97);
+        let z = 0.5 * (self.belt_z_m + top);
+        let (x, y, yaw) = if round {
+            let side: Vec<(f64, f64)> = pts.iter().filter(|p| p.z > self.belt_z_m + 0.01 && p.z < top - 0.008).map(|p| (p.x, p.y)).collect();
+            if side.len() < 20 {
+                return None;
+            }
+            let (x, y, radius) = fit_circle(&side)?;
+            if !(0.005..0.08).contains(&radius) {
+                return None;
+            }
+            (x, y, 0.0)
+        } else {
+            let face: Vec<&Point3<f64>> = pts.iter().filter(|p| p.z > top - 0.006).collect();
+            if face.len() < 10 {
+                return None;
+            }
+            let n = face.len() as f64;
+            let (mx, my) = face.iter().fold((0.0, 0.0), |a, p| (a.0 + p.x / n, a.1 + p.y / n));
+            let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+            for p in &face {
+                let (dx, dy) = (p.x - mx, p.y - my);
+                sxx += dx * dx;
+                syy += dy * dy;
+                sxy += dx * dy;
+            }
+            (mx, my, (0.5 * (2.0 * sxy).atan2(sxx - syy)).rem_euclid(std::f64::consts::PI))
+        };
+        let robot_point = Point3::new(x, y, z);
+        let camera_point = self.robot_from_camera.inverse_transform_point(&robot_point);
+        Some(Localization { camera_point, robot_point, yaw_rad: yaw, depth_m: seed.depth_m, depth_pixels: pts.len() })
     }
 
     /// The direction of the box's first side on the plane z = `plane_z`, as
@@ -97,6 +215,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_circle_through_an_arc_is_found() {
+        let pts: Vec<(f64, f64)> = (0..40).map(|k| {
+            let a = -1.4 + 2.8 * k as f64 / 39.0;
+            (0.5 + 0.025 * a.cos(), -0.2 + 0.025 * a.sin())
+        }).collect();
+        let (x, y, r) = fit_circle(&pts).expect("circle");
+        assert!((x - 0.5).abs() < 1e-9 && (y + 0.2).abs() < 1e-9 && (r - 0.025).abs() < 1e-9, "{x} {y} {r}");
+    }
+
+    #[test]
     fn median_depth_ignores_holes_and_the_outer_ring() {
         let (w, h) = (40u32, 30u32);
         let mut depth = vec![2.0f32; (w * h) as usize];
@@ -117,7 +245,7 @@ mod tests {
     fn a_pixel_and_its_depth_come_back_to_the_point() {
         let k = Intrinsics::d435i_color_1280x960();
         let pose = crate::render::camera::look_at(&Point3::new(1.6, 0.0, 1.55), &Point3::new(0.35, 0.0, 0.3)).expect("pose");
-        let loc = Localizer { intrinsics: k, robot_from_camera: pose };
+        let loc = Localizer { intrinsics: k, robot_from_camera: pose, belt_z_m: 0.10, method: Method::BoxMedian };
         let p = Point3::new(0.5, 0.1, 0.15);
         let pc = pose.inverse_transform_point(&p);
         let px = k.project(&pc).expect("in view");

@@ -23,4 +23,4 @@ pub use calibration::{Calibration, ErrorModel};
 pub use correction::{AxisStats, BiasCorrection};
 pub use detector::{Detection, Detector, DetectorError};
 pub use handeye::{kabsch, RigidFit};
-pub use localize::{Localization, Localizer};
+pub use localize::{Localization, Localizer, Method};
