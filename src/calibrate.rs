@@ -195,6 +195,7 @@ fn hand_eye(config: &Config, panda: &Panda, cell: &mut Cell, visuals: &RobotVisu
         cell.panda.reset(&mut cell.world, &q, FINGERS_OPEN_M)?;
         cell.world.forward_kinematics(cell.panda.spawned.handle)?;
         renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
+        crate::render::noise::apply_depth_noise(&mut frame.depth_m, frame.width as usize, frame.height as usize, &k, &config.render.depth_noise, rng);
         let Some((u, v, n, d)) = find_marker(&frame) else {
             rejected += 1;
             continue;
