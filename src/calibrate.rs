@@ -62,8 +62,22 @@ pub struct CalibrateOptions<'a> {
     pub fit: usize,
     pub poses: usize,
     pub method: Method,
+    /// Cartons of the yaw study (0: none).
+    pub yaw_instances: usize,
     pub seed: u64,
     pub overwrite: bool,
+}
+
+/// Cartons at random yaw: how well the top face gives the yaw (modulo
+/// 180 deg) and the centre (surface fit, uncorrected: the regression is
+/// fitted on cylinders).
+#[derive(Debug, Clone, Serialize)]
+pub struct YawReport {
+    pub instances: usize,
+    pub frames_without_detection: usize,
+    pub mean_abs_yaw_error_deg: f64,
+    pub p90_abs_yaw_error_deg: f64,
+    pub position_rmse_m: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -125,6 +139,7 @@ pub struct CalibrationReport {
     pub correction: BiasCorrection,
     /// PAPER.md's method (box centre at the median depth) on the same frames.
     pub box_median: MethodReport,
+    pub carton_yaw: Option<YawReport>,
     pub out: PathBuf,
     /// The D435i-like depth noise of [render.depth_noise] was applied to every frame.
     pub depth_noise: bool,
@@ -335,6 +350,7 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         hand_eye,
         correction,
         box_median,
+        carton_yaw: None,
         out: opts.out.to_path_buf(),
         depth_noise: config.render.depth_noise.enabled,
         seed: opts.seed,
@@ -357,9 +373,68 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     };
     calibration.set_robot_from_camera(&robot_from_camera);
     let mut report = report;
+    if opts.yaw_instances > 0 {
+        let mut ctx = StudyContext { config, cell: &mut cell, visuals: &visuals, renderer: &mut renderer, detector: &mut detector, frame: &mut frame, rng: &mut rng };
+        report.carton_yaw = Some(yaw_study(&mut ctx, &localizer, opts.yaw_instances)?);
+    }
     report.seconds = t0.elapsed().as_secs_f64();
     write_outputs(opts.out, &calibration, &report, &study)?;
     Ok(report)
+}
+
+struct StudyContext<'a> {
+    config: &'a Config,
+    cell: &'a mut Cell,
+    visuals: &'a RobotVisuals,
+    renderer: &'a mut Renderer,
+    detector: &'a mut Detector,
+    frame: &'a mut Frame,
+    rng: &'a mut ChaCha8Rng,
+}
+
+fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) -> anyhow::Result<YawReport> {
+    let mut scene = c.config.scene.clone();
+    scene.objects = vec![ObjectKind::Carton];
+    scene.speed_mps = Range::new(0.03, 0.22);
+    scene.spawn_along_m = Range::new(-0.60, 0.30);
+    scene.spawn_lateral_m = Range::new(-0.12, 0.12);
+    scene.yaw_deg = Range::new(0.0, 360.0);
+    scene.vibration = None;
+    let fit_localizer = Localizer { method: Method::SurfaceFit, ..*localizer };
+    let steps_per_s = (1.0 / c.config.physics.dt_s).round() as usize;
+    let (mut yaw_err, mut sq, mut misses) = (Vec::new(), 0.0, 0);
+    while yaw_err.len() < instances && misses <= instances {
+        let episode = scene.sample(c.rng);
+        c.cell.reset(&episode)?;
+        let ride = c.rng.random_range(0.3..1.0);
+        for _ in 0..(ride * steps_per_s as f64) as usize {
+            c.cell.step()?;
+        }
+        c.cell.world.forward_kinematics(c.cell.panda.spawned.handle)?;
+        let state = c.cell.object_state()?.context("the carton fell off the belt")?;
+        c.renderer.set_scene(&cell_scene(c.cell, c.visuals)?)?;
+        c.renderer.render(&c.cell.world, c.cell.conveyor.travel_m(), c.frame)?;
+        let k = c.renderer.camera().intrinsics;
+        crate::render::noise::apply_depth_noise(&mut c.frame.depth_m, c.frame.width as usize, c.frame.height as usize, &k, &c.config.render.depth_noise, c.rng);
+        let dets = c.detector.detect(&c.frame.rgb, c.frame.width, c.frame.height)?;
+        let Some(loc) = dets.first().and_then(|d| fit_localizer.localize(d, false, &c.frame.depth_m)) else {
+            misses += 1;
+            continue;
+        };
+        let d = (loc.yaw_rad - state.yaw_rad).rem_euclid(std::f64::consts::PI);
+        yaw_err.push(d.min(std::f64::consts::PI - d).to_degrees());
+        sq += (loc.robot_point - state.grasp_center).norm_squared();
+    }
+    let n = yaw_err.len().max(1) as f64;
+    let mut sorted = yaw_err.clone();
+    sorted.sort_by(f64::total_cmp);
+    Ok(YawReport {
+        instances: yaw_err.len(),
+        frames_without_detection: misses,
+        mean_abs_yaw_error_deg: yaw_err.iter().sum::<f64>() / n,
+        p90_abs_yaw_error_deg: sorted.get(((sorted.len() as f64 - 1.0) * 0.9).round() as usize).copied().unwrap_or(f64::NAN),
+        position_rmse_m: (sq / n).sqrt(),
+    })
 }
 
 fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationReport, study: &[StudyInstance]) -> anyhow::Result<()> {
@@ -450,5 +525,11 @@ fn table1(r: &CalibrationReport) -> String {
         r.hand_eye.translation_error_m,
         r.hand_eye.rotation_error_deg
     );
+    if let Some(y) = &r.carton_yaw {
+        s += &format!(
+            "Cartons at random yaw (N = {}): yaw error (mod 180 deg) mean {:.2} deg, 90th percentile {:.2} deg; centre RMSE {:.4} m uncorrected.\n",
+            y.instances, y.mean_abs_yaw_error_deg, y.p90_abs_yaw_error_deg, y.position_rmse_m
+        );
+    }
     s
 }

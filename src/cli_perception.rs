@@ -131,6 +131,9 @@ pub struct CalibrateArgs {
     /// point cloud) or box-median (PAPER.md Eq. 1-2); the study reports both.
     #[arg(long, default_value = "surface-fit", value_parser = ["surface-fit", "box-median"])]
     pub method: String,
+    /// Cartons at random yaw for the yaw study (0: skip it).
+    #[arg(long, default_value_t = 50)]
+    pub yaw_instances: usize,
     /// Replace an existing --out.
     #[arg(long)]
     pub overwrite: bool,
@@ -147,6 +150,7 @@ pub fn calibrate(config: &crate::config::Config, seed: u64, a: &CalibrateArgs) -
         instances: a.instances,
         fit: a.fit,
         poses: a.poses,
+        yaw_instances: a.yaw_instances,
         method: if a.method == "box-median" { crate::perception::Method::BoxMedian } else { crate::perception::Method::SurfaceFit },
         seed,
         overwrite: a.overwrite,
