@@ -213,3 +213,21 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
     assert_ne!(code, 0);
     assert!(err.contains("--perception full"), "{err}");
 }
+
+#[test]
+fn missing_perception_files_are_named_in_the_error() {
+    let dir = scratch("missing");
+    let nothing = dir.join("nothing");
+    let (code, _, err) = beltgrasp(&["calibrate", "--out", dir.join("cal").to_str().unwrap(), "--detector", nothing.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("nothing") && err.contains("no such file"), "{err}");
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--perception", "noise", "--calibration", nothing.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("nothing") && err.contains("cannot read the calibration"), "{err}");
+    let (code, _, err) = beltgrasp(&["train-detector", "--dataset", nothing.to_str().unwrap(), "--out", dir.join("det").to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("data.yaml"), "{err}");
+    let (code, _, err) = beltgrasp(&["calibrate", "--out", dir.join("cal").to_str().unwrap(), "--instances", "10", "--fit", "10"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--fit"), "{err}");
+}

@@ -274,3 +274,24 @@ impl CameraPipeline {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_map_to_kinds_and_the_grasp_point_sits_below_the_top() {
+        assert_eq!(kind_of_label(3), Some(ObjectKind::Can));
+        assert_eq!(kind_of_label(2), Some(ObjectKind::Cylinder));
+        assert_eq!(kind_of_label(9), None);
+        let pick = PickPlaceParams::default();
+        let h = match ObjectSpec::nominal(ObjectKind::Can).shape {
+            crate::scene::ObjectShape::Cylinder { height_m, .. } => height_m,
+            _ => unreachable!(),
+        };
+        let c = Point3::new(0.5, 0.1, BELT_TOP_Z_M + h / 2.0);
+        let g = grasp_point_of(ObjectKind::Can, &c, &pick);
+        assert!((g.z - (BELT_TOP_Z_M + h - pick.grasp_below_top_m)).abs() < 1e-12);
+        assert_eq!((g.x, g.y), (0.5, 0.1));
+    }
+}
