@@ -363,6 +363,7 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         intrinsics: camera.intrinsics,
         method: opts.method,
         belt_z_m: crate::scene::conveyor::BELT_TOP_Z_M,
+        depth_noise: config.render.depth_noise.enabled,
         correction,
         error_model: ErrorModel {
             bias_m: validation_corrected.map(|s| s.mean_m),

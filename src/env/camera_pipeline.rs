@@ -11,6 +11,9 @@
 //! Before the first detection the observation holds a prior: the belt's
 //! centre line at the spawn position (no truth reaches the policy).
 //!
+//! The frames get the D435i-like depth noise exactly when the calibration
+//! was made with it (`Calibration::depth_noise`).
+//!
 //! Occlusion: an optional camera-facing plate, drawn only (no physics),
 //! follows the object on the camera's side; its height is set on each
 //! episode's first frame so that the asked share of the object's pixels is
@@ -60,6 +63,7 @@ pub struct CameraPipeline {
     localizer: Localizer,
     calibration: Calibration,
     pick: PickPlaceParams,
+    grasp_link: usize,
     frame: Frame,
     frame_period_s: f64,
     next_frame_s: f64,
@@ -101,6 +105,7 @@ impl CameraPipeline {
         let renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
         let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
         let localizer = calibration.localizer();
+        let depth_noise = crate::render::DepthNoise { enabled: calibration.depth_noise, ..config.render.depth_noise.clone() };
         Ok(CameraPipeline {
             renderer,
             visuals,
@@ -108,6 +113,7 @@ impl CameraPipeline {
             localizer,
             calibration,
             pick,
+            grasp_link: panda.grasp_link,
             frame: Frame::default(),
             frame_period_s: 1.0 / config.render.frame_rate_hz,
             next_frame_s: 0.0,
@@ -119,7 +125,7 @@ impl CameraPipeline {
             episodes: 0,
             error_sum: 0.0,
             ms: [0.0; 3],
-            depth_noise: config.render.depth_noise.clone(),
+            depth_noise,
             noise_rng: rand::SeedableRng::seed_from_u64(0xD435),
             stats: PipelineStats { occlusion_asked: occlusion, ..Default::default() },
         })
@@ -245,7 +251,8 @@ impl CameraPipeline {
         if let Some(det) = dets.first() {
             if let Some(kind) = kind_of_label(det.class) {
                 let round = matches!(kind, ObjectKind::Can | ObjectKind::Cylinder | ObjectKind::Apple);
-                if let Some(loc) = self.localizer.localize(det, round, &self.frame.depth_m) {
+                let hand = cell.panda.link_frames(&cell.world)?.get(self.grasp_link).copied();
+                if let Some(loc) = self.localizer.localize_masked(det, round, &self.frame.depth_m, hand.as_ref()) {
                     let center = self.calibration.correction.apply(&loc.robot_point);
                     let p = grasp_point_of(kind, &center, &self.pick);
                     localized = Some((kind, p, loc.yaw_rad));

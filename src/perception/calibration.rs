@@ -35,6 +35,11 @@ pub struct Calibration {
     /// How detections become points, and the belt plane's height it uses (m).
     pub method: Method,
     pub belt_z_m: f64,
+    /// The frames had the D435i-like depth noise ([render.depth_noise]); the
+    /// camera pipeline applies it exactly when this is set, so the
+    /// regression meets the depth it was fitted on.
+    #[serde(default)]
+    pub depth_noise: bool,
     pub correction: BiasCorrection,
     pub error_model: ErrorModel,
     /// The detector the localization study ran.

@@ -46,6 +46,15 @@ pub enum Method {
     SurfaceFit,
 }
 
+/// Points higher than this above the belt are not an object (the tallest is 0.12 m).
+const MAX_OBJECT_HEIGHT_M: f64 = 0.15;
+/// The gripper's volume in its grasp frame (origin between the fingertips,
+/// z along the fingers towards the tips): points inside are the robot's own
+/// (self-filtering with the arm's known pose, as point-cloud pipelines do).
+const HAND_HALF_X_M: f64 = 0.05;
+const HAND_HALF_Y_M: f64 = 0.12;
+const HAND_Z_M: (f64, f64) = (-0.13, 0.015);
+
 /// Points closer to the belt than this are the belt (m).
 const ABOVE_BELT_M: f64 = 0.006;
 /// Surface points farther than this (horizontally) from the box-median point are something else (m).
@@ -120,6 +129,12 @@ impl Localizer {
     /// (apple, can, cylinder). A surface fit with too few points falls back
     /// to the box median.
     pub fn localize(&self, det: &Detection, round: bool, depth_m: &[f32]) -> Option<Localization> {
+        self.localize_masked(det, round, depth_m, None)
+    }
+
+    /// `localize`, with the surface fit ignoring the points inside the
+    /// gripper at `grasp_frame` (the robot knows where its hand is).
+    pub fn localize_masked(&self, det: &Detection, round: bool, depth_m: &[f32], grasp_frame: Option<&Isometry3<f64>>) -> Option<Localization> {
         let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
         let (d, n) = Self::box_depth(det, depth_m, w, h)?;
         let camera_point = self.intrinsics.deproject(det.cx as f64, det.cy as f64, d);
@@ -128,11 +143,17 @@ impl Localizer {
         let median = Localization { camera_point, robot_point, yaw_rad, depth_m: d, depth_pixels: n };
         match self.method {
             Method::BoxMedian => Some(median),
-            Method::SurfaceFit => Some(self.surface_fit(det, round, depth_m, &median).unwrap_or(median)),
+            Method::SurfaceFit => Some(self.surface_fit(det, round, depth_m, &median, grasp_frame).unwrap_or(median)),
         }
     }
 
-    fn surface_fit(&self, det: &Detection, round: bool, depth_m: &[f32], seed: &Localization) -> Option<Localization> {
+    fn surface_fit(&self, det: &Detection, round: bool, depth_m: &[f32], seed: &Localization, hand: Option<&Isometry3<f64>>) -> Option<Localization> {
+        let own = |p: &Point3<f64>| {
+            hand.is_some_and(|h| {
+                let q = h.inverse_transform_point(p);
+                q.x.abs() < HAND_HALF_X_M && q.y.abs() < HAND_HALF_Y_M && q.z > HAND_Z_M.0 && q.z < HAND_Z_M.1
+            })
+        };
         let (w, h) = (self.intrinsics.width_px as i64, self.intrinsics.height_px as i64);
         let (c, s) = (det.angle_rad.cos(), det.angle_rad.sin());
         let (hw, hh) = (det.w * 0.55, det.h * 0.55);
@@ -150,7 +171,11 @@ impl Localizer {
                     continue;
                 }
                 let p = self.robot_from_camera * self.intrinsics.deproject(u as f64, v as f64, d as f64);
-                if p.z > self.belt_z_m + ABOVE_BELT_M && (p.x - seed.robot_point.x).hypot(p.y - seed.robot_point.y) < NEAR_M {
+                if p.z > self.belt_z_m + ABOVE_BELT_M
+                    && p.z < self.belt_z_m + MAX_OBJECT_HEIGHT_M
+                    && (p.x - seed.robot_point.x).hypot(p.y - seed.robot_point.y) < NEAR_M
+                    && !own(&p)
+                {
                     pts.push(p);
                 }
             }
