@@ -194,7 +194,7 @@ fn calibrate_finds_the_camera_and_the_regression_beats_raw() {
 
 #[test]
 fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
-    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "2", "--perception", "full", "--json"]);
+    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--episodes", "2", "--perception", "full", "--json"]);
     assert_eq!(code, 0, "{err}");
     let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let p = &r["pipeline"];
@@ -203,7 +203,7 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
     assert!(p["mean_error_m"].as_f64().unwrap() < 0.02, "{p}");
     assert_eq!(r["perception"], "full");
     // Occlusion: the plate hides the asked share of the object.
-    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--perception", "full", "--occlusion", "0.5", "--json"]);
+    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--episodes", "1", "--perception", "full", "--occlusion", "0.5", "--json"]);
     assert_eq!(code, 0, "{err}");
     let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let achieved = r["pipeline"]["occlusion_achieved"].as_f64().unwrap();

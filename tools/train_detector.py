@@ -12,8 +12,8 @@ none are fetched (YOLO_OFFLINE, amp=False, plots=False; see SETUP.md).
 
 OUT_DIR receives, each written to a temporary name and renamed into place:
   ultralytics/           Ultralytics' own run (weights/last.pt, best.pt, results.csv)
-  detector.torchscript   best.pt exported with model.export(format='torchscript')
-  detector.json          what the Rust side needs: task, names, imgsz, stride, layout
+  detector.torchscript   best.pt exported with model.export(format='torchscript'); its
+                         extra/config.txt (task, names, imgsz) is what the Rust side reads
   metrics.json           test-split P, R, mAP50, mAP50-95 overall and per class, with
                          the images and instances per class, the training time and the
                          versions used
@@ -162,17 +162,6 @@ def main():
     shutil.copyfile(exported, tmp)
     os.replace(tmp, ts)
 
-    nc = len(names)
-    card = {
-        "task": args.task,
-        "names": [names[i] for i in range(nc)],
-        "imgsz": args.imgsz,
-        "stride": int(max(model.model.stride)),
-        "output_layout": (f"[1, 4 + {nc} + 1, N]: cx, cy, w, h (letterboxed px), {nc} class scores (sigmoid), angle (rad)"
-                          if args.task == "obb" else f"[1, 4 + {nc}, N]: cx, cy, w, h (letterboxed px), {nc} class scores"),
-        "letterbox": {"pad_value": 114, "center": True, "channel_order": "RGB", "scale": "1/255"},
-    }
-    write_atomic(args.out / "detector.json", json.dumps(card, indent=2) + "\n")
     summary = {
         "task": args.task, "model": MODEL_YAML[args.task], "data": str(data_yaml), "imgsz": args.imgsz,
         "epochs": args.epochs, "batch": args.batch, "seed": args.seed, "threads": args.threads,

@@ -250,7 +250,7 @@ impl CameraPipeline {
         let mut localized = None;
         if let Some(det) = dets.first() {
             if let Some(kind) = kind_of_label(det.class) {
-                let round = matches!(kind, ObjectKind::Can | ObjectKind::Cylinder | ObjectKind::Apple);
+                let round = kind.is_round();
                 let hand = cell.panda.link_frames(&cell.world)?.get(self.grasp_link).copied();
                 if let Some(loc) = self.localizer.localize_masked(det, round, &self.frame.depth_m, hand.as_ref()) {
                     let center = self.calibration.correction.apply(&loc.robot_point);

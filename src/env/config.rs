@@ -57,6 +57,9 @@ pub struct PerceptionConfig {
     pub dropout_prob: f64,
     /// Length of an occlusion (s), during which the last seen value is held (default 0.25).
     pub dropout_s: f64,
+    /// Report the yaw of round objects (can, cylinder, apple) as it is (default true). A
+    /// camera cannot see it, and the camera pipeline reports 0; with false the model does too.
+    pub yaw_of_round_objects: bool,
 }
 
 impl PerceptionConfig {
@@ -64,13 +67,13 @@ impl PerceptionConfig {
     /// (`calibrate`'s fit): its bias and noise per axis at 20 Hz, and its
     /// missed frames as one-frame dropouts.
     pub fn from_error_model(e: &crate::perception::ErrorModel) -> PerceptionConfig {
-        PerceptionConfig { bias_m: e.bias_m, noise_std_m: e.std_m, yaw_noise_deg: 0.0, rate_hz: 20.0, dropout_prob: 1.0 - e.detection_rate, dropout_s: 0.05 }
+        PerceptionConfig { bias_m: e.bias_m, noise_std_m: e.std_m, yaw_noise_deg: 0.0, rate_hz: 20.0, dropout_prob: 1.0 - e.detection_rate, dropout_s: 0.05, yaw_of_round_objects: false }
     }
 }
 
 impl Default for PerceptionConfig {
     fn default() -> Self {
-        PerceptionConfig { bias_m: [0.0; 3], noise_std_m: [0.0; 3], yaw_noise_deg: 0.0, rate_hz: 20.0, dropout_prob: 0.0, dropout_s: 0.25 }
+        PerceptionConfig { bias_m: [0.0; 3], noise_std_m: [0.0; 3], yaw_noise_deg: 0.0, rate_hz: 20.0, dropout_prob: 0.0, dropout_s: 0.25, yaw_of_round_objects: true }
     }
 }
 

@@ -216,9 +216,10 @@ impl GraspEnv {
     fn observe(&mut self, q: &[f64; 7], state: &ObjectState) -> Result<[f32; OBS_DIM], EnvError> {
         let (g, _) = self.gripper(q);
         // Observation-mode vibration moves what the camera sees.
-        let truth = Percept { position: grasp_point(state, &self.pick) + self.cell.observation_offset(), yaw_rad: state.yaw_rad };
-        let p = self.perception.observe(self.cell.time_s(), &truth, &mut self.rng);
         let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
+        let yaw_rad = if kind.is_round() && !self.cfg.perception.yaw_of_round_objects { 0.0 } else { state.yaw_rad };
+        let truth = Percept { position: grasp_point(state, &self.pick) + self.cell.observation_offset(), yaw_rad };
+        let p = self.perception.observe(self.cell.time_s(), &truth, &mut self.rng);
         let mut obs = [0.0f32; OBS_DIM];
         for k in 0..7 {
             obs[k] = q[k] as f32;

@@ -38,6 +38,11 @@ impl ObjectKind {
     /// camera by its top, so it is `soda_can_top`; the plain cylinders of the
     /// localization study are `cylinder`. This mapping is the one the dataset
     /// and the detector use.
+    /// Round in plan (its yaw cannot be seen): can, cylinder, apple.
+    pub fn is_round(self) -> bool {
+        matches!(self, ObjectKind::Can | ObjectKind::Cylinder | ObjectKind::Apple)
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             ObjectKind::Can => "soda_can_top",
