@@ -88,6 +88,12 @@ pub struct TrainArgs {
     /// (`calibrate --out DIR`): bias and noise per axis, missed frames.
     #[arg(long)]
     pub noise_model: Option<PathBuf>,
+    /// With --noise-model: each axis's noise standard deviation is at least this (m). The
+    /// study's cylinders understate what cans, other objects and the closing hand cause, and
+    /// Stage 1's object never moves in x or z, so without a floor the observation statistics
+    /// make a millimetre of error look like tens of sigmas.
+    #[arg(long, default_value_t = 0.002)]
+    pub noise_floor_m: f64,
 }
 
 #[derive(Debug, Args)]

@@ -68,8 +68,13 @@ pub fn train(config: &Config, config_path: Option<&Path>, seed: u64, a: &TrainAr
     }
     if let Some(cal) = &a.noise_model {
         // Training sees the errors the real pipeline makes (`calibrate`'s fit).
+        if !(0.0..0.05).contains(&a.noise_floor_m) {
+            bail!("--noise-floor-m must be in [0, 0.05) m, got {}", a.noise_floor_m);
+        }
         let cal = crate::perception::Calibration::load(cal)?;
-        config.env.perception = crate::env::PerceptionConfig::from_error_model(&cal.error_model);
+        let mut p = crate::env::PerceptionConfig::from_error_model(&cal.error_model);
+        p.noise_std_m = p.noise_std_m.map(|s| s.max(a.noise_floor_m));
+        config.env.perception = p;
     }
     let name = a
         .name
