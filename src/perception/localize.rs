@@ -15,7 +15,7 @@
 //! belt plane (the cell's known geometry) near the box-median point are the
 //! object's visible surface; its top is their 97th height percentile; a
 //! round object's axis is the least-squares circle (Kasa) through its side
-//! points in plan, another object's centre is the mean of its top-face
+//! points in plan (RANSAC, so an occluder or a finger is ignored), another object's centre is the mean of its top-face
 //! points, whose principal axis gives the yaw; the centre's height is
 //! halfway between belt and top. The study in `calibrate` reports both.
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
@@ -73,6 +73,39 @@ pub struct Localizer {
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// A circle through plan points that ignores what is not on it (an
+/// occluder, a finger): RANSAC over point triples with a plausible radius
+/// (1.5-4.5 cm), 3 mm inlier band, deterministic sampling, then the
+/// least-squares fit of the best triple's inliers. None without a consensus
+/// of a third of the points.
+fn robust_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    const BAND_M: f64 = 0.003;
+    let n = pts.len();
+    let mut state = 0x9E37_79B9_7F4A_7C15u64 ^ n as u64;
+    let mut next = || {
+        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 33) as usize) % n
+    };
+    let mut best: Option<(usize, (f64, f64, f64))> = None;
+    for _ in 0..200 {
+        let (a, b, c) = (pts[next()], pts[next()], pts[next()]);
+        let Some(circle) = fit_circle(&[a, b, c]) else { continue };
+        if !(0.015..0.045).contains(&circle.2) {
+            continue;
+        }
+        let inliers = pts.iter().filter(|p| ((p.0 - circle.0).hypot(p.1 - circle.1) - circle.2).abs() < BAND_M).count();
+        if best.is_none_or(|(k, _)| inliers > k) {
+            best = Some((inliers, circle));
+        }
+    }
+    let (count, c) = best?;
+    if count * 3 < n {
+        return None;
+    }
+    let inliers: Vec<(f64, f64)> = pts.iter().copied().filter(|p| ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < BAND_M).collect();
+    fit_circle(&inliers)
 }
 
 /// Least-squares circle through plan points (Kasa): centre and radius.
@@ -190,7 +223,7 @@ impl Localizer {
             if side.len() < 20 {
                 return None;
             }
-            let (x, y, radius) = fit_circle(&side)?;
+            let (x, y, radius) = robust_circle(&side)?;
             if !(0.005..0.08).contains(&radius) {
                 return None;
             }
@@ -247,6 +280,18 @@ mod tests {
         }).collect();
         let (x, y, r) = fit_circle(&pts).expect("circle");
         assert!((x - 0.5).abs() < 1e-9 && (y + 0.2).abs() < 1e-9 && (r - 0.025).abs() < 1e-9, "{x} {y} {r}");
+    }
+
+    #[test]
+    fn the_robust_circle_ignores_a_plate_in_front() {
+        let mut pts: Vec<(f64, f64)> = (0..60).map(|k| {
+            let a = -1.4 + 2.8 * k as f64 / 59.0;
+            (0.5 + 0.025 * a.cos(), -0.2 + 0.025 * a.sin())
+        }).collect();
+        // A plate 6 cm towards +x, as many points as the arc.
+        pts.extend((0..60).map(|k| (0.56, -0.25 + 0.1 * k as f64 / 59.0)));
+        let (x, y, r) = robust_circle(&pts).expect("circle");
+        assert!((x - 0.5).abs() < 1e-6 && (y + 0.2).abs() < 1e-6 && (r - 0.025).abs() < 1e-6, "{x} {y} {r}");
     }
 
     #[test]
