@@ -223,7 +223,8 @@ impl Localizer {
             if side.len() < 20 {
                 return None;
             }
-            let (x, y, radius) = robust_circle(&side)?;
+            // Without a consensus (noisy depth spreads the side beyond the band) all points count.
+            let (x, y, radius) = robust_circle(&side).or_else(|| fit_circle(&side))?;
             if !(0.005..0.08).contains(&radius) {
                 return None;
             }
