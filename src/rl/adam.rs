@@ -36,8 +36,8 @@ impl Adam {
     /// One update: the gradients are gathered, their global L2 norm clipped
     /// to `max_grad_norm` (PyTorch's clip_grad_norm_), then Adam steps.
     /// Returns the norm before clipping.
-    pub fn step_clipped(&mut self, params: &[(String, Tensor)], max_grad_norm: f64) -> f64 {
-        tch::no_grad(|| {
+    pub fn step_clipped(&mut self, params: &[(String, Tensor)], flat: &mut Tensor, max_grad_norm: f64) -> f64 {
+        let g = tch::no_grad(|| {
             let grads: Vec<Tensor> = params
                 .iter()
                 .map(|(_, p)| {
@@ -45,7 +45,16 @@ impl Adam {
                     if g.defined() { g.reshape([-1]) } else { p.zeros_like().reshape([-1]) }
                 })
                 .collect();
-            let mut g = Tensor::cat(&grads, 0);
+            Tensor::cat(&grads, 0)
+        });
+        self.step_flat(flat, g, max_grad_norm)
+    }
+
+    /// The same step from a gradient already flat in the parameters' order
+    /// (`rl::loss::analytic`), on the parameters flat (`Agent::flat`, whose
+    /// views they are). Returns the norm before clipping.
+    pub fn step_flat(&mut self, params: &mut Tensor, mut g: Tensor, max_grad_norm: f64) -> f64 {
+        tch::no_grad(|| {
             let norm = g.norm().double_value(&[]);
             let coef = max_grad_norm / (norm + 1e-6);
             if coef < 1.0 {
@@ -58,13 +67,7 @@ impl Adam {
             let _ = self.m.g_mul_scalar_(b1).g_add_(&(&g * (1.0 - b1)));
             let _ = self.v.g_mul_scalar_(b2).g_add_(&(g.square() * (1.0 - b2)));
             let upd = (&self.m / bc1) / ((&self.v / bc2).sqrt() + self.eps) * self.lr;
-            let mut offset = 0i64;
-            for (_, p) in params {
-                let n = p.numel() as i64;
-                let mut flat = p.shallow_clone().reshape([-1]);
-                let _ = flat.g_sub_(&upd.narrow(0, offset, n));
-                offset += n;
-            }
+            let _ = params.g_sub_(&upd);
             norm
         })
     }
@@ -83,7 +86,7 @@ mod tests {
         // lr * sign (bias-corrected m / sqrt(v) = +-1), direction kept.
         let loss = (&x * Tensor::from_slice(&[3.0f32, 4.0])).sum(tch::Kind::Float);
         loss.backward();
-        let norm = opt.step_clipped(&params, 1.0);
+        let norm = opt.step_clipped(&params, &mut x.shallow_clone(), 1.0);
         assert!((norm - 5.0).abs() < 1e-5);
         let v: Vec<f32> = Vec::<f32>::try_from(&x).unwrap();
         assert!((v[0] + 0.1).abs() < 1e-3 && (v[1] + 0.1).abs() < 1e-3, "{v:?}");
@@ -98,7 +101,7 @@ mod tests {
             Adam::zero_grad(&params);
             let loss = (&x - Tensor::from_slice(&[1.0f32, 0.5])).square().sum(tch::Kind::Float);
             loss.backward();
-            opt.step_clipped(&params, 1e9);
+            opt.step_clipped(&params, &mut x.shallow_clone(), 1e9);
         }
         let v: Vec<f32> = Vec::<f32>::try_from(&x).unwrap();
         assert!((v[0] - 1.0).abs() < 1e-2 && (v[1] - 0.5).abs() < 1e-2, "{v:?}");

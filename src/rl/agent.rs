@@ -1,8 +1,14 @@
 //! The actor-critic: separate actor and critic MLPs (2 x 64, ReLU; PAPER.md
 //! Table 2), tanh on the actor's mean, a state-independent log-std, SB3's
 //! orthogonal initialization (gain sqrt 2 hidden, 0.01 actor head, 1 critic head).
+//!
+//! Each MLP keeps its three layers so that `rl::loss` can run the backward
+//! pass by hand (`Mlp::trace` and `Mlp::backward`) as well as through autograd.
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
+
+/// ln(2 pi), as `(2.0 * PI).ln()` gives it.
+const LOG_2PI: f64 = 1.837_877_066_409_345_3;
 
 /// Network sizes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -12,13 +18,60 @@ pub struct AgentShape {
     pub hidden: i64,
 }
 
+/// Three linear layers with ReLU between them, and tanh on the output when
+/// `tanh_out` (the actor's mean).
+pub struct Mlp {
+    pub layers: [nn::Linear; 3],
+    pub tanh_out: bool,
+}
+
+/// The activations of one forward pass that the backward pass needs.
+pub struct MlpTrace {
+    /// Outputs of the two hidden ReLUs.
+    pub hidden: [Tensor; 2],
+    /// The network's output (after tanh when `tanh_out`).
+    pub out: Tensor,
+}
+
+impl Mlp {
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        self.trace(x).out
+    }
+
+    /// Forward pass keeping the hidden activations.
+    pub fn trace(&self, x: &Tensor) -> MlpTrace {
+        let [l0, l1, l2] = &self.layers;
+        let h0 = l0.forward(x).relu();
+        let h1 = l1.forward(&h0).relu();
+        let y = l2.forward(&h1);
+        let out = if self.tanh_out { y.tanh() } else { y };
+        MlpTrace { hidden: [h0, h1], out }
+    }
+
+    /// Gradients of the six parameters given `d_pre`, dL/d(output layer's
+    /// pre-activation), for the batch `x` traced in `trace`. Order: bias 0,
+    /// weight 0, bias 1, weight 1, bias 2, weight 2 (the parameters' name order).
+    pub fn backward(&self, x: &Tensor, trace: &MlpTrace, d_pre: &Tensor) -> [Tensor; 6] {
+        let [_, l1, l2] = &self.layers;
+        let [h0, h1] = &trace.hidden;
+        let bias = |d: &Tensor| d.sum_dim_intlist(0, false, Kind::Float);
+        let d2 = d_pre;
+        let d1 = h1.threshold_backward(&d2.mm(&l2.ws), 0.0);
+        let d0 = h0.threshold_backward(&d1.mm(&l1.ws), 0.0);
+        [bias(&d0), d0.tr().mm(x), bias(&d1), d1.tr().mm(h0), bias(d2), d2.tr().mm(h1)]
+    }
+}
+
 /// Actor and critic over one VarStore.
 pub struct Agent {
     pub vs: nn::VarStore,
     pub shape: AgentShape,
-    actor: nn::Sequential,
-    critic: nn::Sequential,
+    pub actor: Mlp,
+    pub critic: Mlp,
     pub log_std: Tensor,
+    /// Every parameter, flat in `parameters()` order; each parameter's data is
+    /// a view into it, so an optimizer step is one operation on this tensor.
+    pub flat: Tensor,
 }
 
 fn linear(p: nn::Path, i: i64, o: i64, gain: f64) -> nn::Linear {
@@ -34,22 +87,39 @@ impl Agent {
         let h = shape.hidden;
         let g = std::f64::consts::SQRT_2;
         let a = root.clone() / "actor";
-        let actor = nn::seq()
-            .add(linear(&a / "l0", shape.obs_dim, h, g))
-            .add_fn(|x| x.relu())
-            .add(linear(&a / "l1", h, h, g))
-            .add_fn(|x| x.relu())
-            .add(linear(&a / "mean", h, shape.act_dim, 0.01))
-            .add_fn(|x| x.tanh());
+        let actor = Mlp {
+            layers: [linear(&a / "l0", shape.obs_dim, h, g), linear(&a / "l1", h, h, g), linear(&a / "mean", h, shape.act_dim, 0.01)],
+            tanh_out: true,
+        };
         let c = root.clone() / "critic";
-        let critic = nn::seq()
-            .add(linear(&c / "l0", shape.obs_dim, h, g))
-            .add_fn(|x| x.relu())
-            .add(linear(&c / "l1", h, h, g))
-            .add_fn(|x| x.relu())
-            .add(linear(&c / "value", h, 1, 1.0));
+        let critic = Mlp {
+            layers: [linear(&c / "l0", shape.obs_dim, h, g), linear(&c / "l1", h, h, g), linear(&c / "value", h, 1, 1.0)],
+            tanh_out: false,
+        };
         let log_std = root.var("log_std", &[shape.act_dim], nn::Init::Const(log_std_init));
-        Agent { vs, shape, actor, critic, log_std }
+        let flat = Tensor::zeros([0], (Kind::Float, tch::Device::Cpu));
+        let mut agent = Agent { vs, shape, actor, critic, log_std, flat };
+        agent.flat = agent.alias_parameters();
+        agent
+    }
+
+    /// Copies the parameters into one flat tensor and makes each parameter's
+    /// data a view of its slice (PyTorch's `param.data = flat[a:b].view(...)`).
+    fn alias_parameters(&self) -> Tensor {
+        let params = self.parameters();
+        let n: i64 = params.iter().map(|(_, p)| p.numel() as i64).sum();
+        let flat = Tensor::zeros([n], (Kind::Float, tch::Device::Cpu));
+        let mut offset = 0i64;
+        tch::no_grad(|| {
+            for (_, mut p) in params {
+                let k = p.numel() as i64;
+                let mut slice = flat.narrow(0, offset, k).view(p.size().as_slice());
+                slice.copy_(&p);
+                p.set_data(&slice);
+                offset += k;
+            }
+        });
+        flat
     }
 
     /// Mean action (tanh-bounded) for a batch of observations.
@@ -65,14 +135,22 @@ impl Agent {
     /// Log-probability of `actions` (summed over dimensions) and the entropy,
     /// under the diagonal Gaussian N(mean(obs), exp(log_std)).
     pub fn log_prob_entropy(&self, obs: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
-        let mean = self.mean(obs);
-        let std = self.log_std.exp();
-        let z = (actions - &mean) / &std;
-        let log2pi = (2.0 * std::f64::consts::PI).ln();
-        let logp = (z.square() * -0.5 - &self.log_std - 0.5 * log2pi).sum_dim_intlist(-1, false, Kind::Float);
-        let ent = (&self.log_std + 0.5 * (1.0 + log2pi)).sum(Kind::Float);
+        let (logp, _) = self.log_prob_of(&self.mean(obs), actions);
         let batch = obs.size()[0];
-        (logp, ent.expand([batch], false))
+        (logp, self.entropy().expand([batch], false))
+    }
+
+    /// Log-probability of `actions` under N(mean, exp(log_std)), summed over
+    /// dimensions, and the standardized residual z = (actions - mean) / std.
+    pub fn log_prob_of(&self, mean: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
+        let z = (actions - mean) / self.log_std.exp();
+        let logp = (z.square() * -0.5 - &self.log_std - 0.5 * LOG_2PI).sum_dim_intlist(-1, false, Kind::Float);
+        (logp, z)
+    }
+
+    /// Entropy of the Gaussian (the same for every observation).
+    pub fn entropy(&self) -> Tensor {
+        (&self.log_std + 0.5 * (1.0 + LOG_2PI)).sum(Kind::Float)
     }
 
     /// Trainable parameters in a fixed order (actor, critic, log_std).
@@ -103,5 +181,35 @@ mod tests {
         let ent_expect = 2.0 * (-0.5 + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln()));
         assert!((ent.double_value(&[0]) - ent_expect).abs() < 1e-5);
         assert!(mean.abs().max().double_value(&[]) < 1.0, "tanh-bounded mean");
+    }
+
+    #[test]
+    fn log_2pi_is_what_the_float_formula_gives() {
+        assert_eq!(LOG_2PI, (2.0 * std::f64::consts::PI).ln());
+    }
+
+    #[test]
+    fn parameters_are_views_of_the_flat_tensor() {
+        tch::manual_seed(1);
+        let mut agent = Agent::new(AgentShape { obs_dim: 4, act_dim: 2, hidden: 8 }, -0.5);
+        let params = agent.parameters();
+        let n: i64 = params.iter().map(|(_, p)| p.numel() as i64).sum();
+        assert_eq!(agent.flat.size(), vec![n]);
+        // The initialisation survived the copy.
+        assert_eq!(params.last().unwrap().1.double_value(&[0]), -0.5);
+        let obs = Tensor::from_slice(&[0.3f32, -0.1, 0.2, 0.5]).view([1, 4]);
+        let before = agent.mean(&obs);
+        // One in-place step on the flat tensor moves every parameter.
+        tch::no_grad(|| {
+            let _ = agent.flat.g_sub_(&Tensor::ones([n], (Kind::Float, tch::Device::Cpu)));
+        });
+        assert!((params.last().unwrap().1.double_value(&[0]) + 1.5).abs() < 1e-6);
+        assert!((agent.mean(&obs) - before).abs().max().double_value(&[]) > 1e-3);
+        // Gradients still reach the parameters as leaves.
+        let (logp, _) = agent.log_prob_entropy(&obs, &Tensor::zeros([1, 2], (Kind::Float, tch::Device::Cpu)));
+        (logp.sum(Kind::Float) + agent.value(&obs).sum(Kind::Float)).backward();
+        for (name, p) in &params {
+            assert!(p.grad().defined(), "{name} has no gradient");
+        }
     }
 }

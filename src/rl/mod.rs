@@ -8,6 +8,7 @@ pub mod agent;
 pub mod checkpoint;
 pub mod gae;
 pub mod logger;
+pub mod loss;
 pub mod normalize;
 pub mod ppo;
 

@@ -14,13 +14,14 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 use super::adam::Adam;
 use super::agent::{Agent, AgentShape};
 use super::checkpoint::{self, CheckpointError, RngState, TrainState, FORMAT_VERSION};
 use super::gae::gae;
 use super::logger::RunLogger;
+use super::loss;
 use super::normalize::{RewardScaler, RunningMeanStd};
 use crate::env::{EnvConfig, EnvError, VecEnv, ACT_DIM, OBS_DIM};
 use crate::physics::WorldParams;
@@ -64,6 +65,18 @@ pub struct PpoConfig {
     pub clip_reward: f64,
     /// Checkpoint every this many updates (and at the end).
     pub checkpoint_every: u64,
+    /// How the update computes the loss's gradient (see `rl::loss`).
+    pub gradients: Gradients,
+}
+
+/// `ppo.gradients`: `analytic` (default: the chain rule written out, about 3x
+/// faster on these small MLPs) or `autograd` (torch's backward, for a loss
+/// you change). The two agree to float rounding, so runs differ in the last bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Gradients {
+    Analytic,
+    Autograd,
 }
 
 impl Default for PpoConfig {
@@ -91,6 +104,7 @@ impl Default for PpoConfig {
             clip_obs: 10.0,
             clip_reward: 10.0,
             checkpoint_every: 25,
+            gradients: Gradients::Analytic,
         }
     }
 }
@@ -396,39 +410,38 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         let adv_all = to_tensor(&advantages, &[rows as i64]);
         let ret_all = to_tensor(&returns, &[rows as i64]);
         let mut order: Vec<i64> = (0..rows as i64).collect();
+        let coefs = loss::Coefs { clip: ppo.clip_coef, ent: ppo.ent_coef, vf: ppo.vf_coef };
         let (mut pg_sum, mut v_sum, mut ent_sum, mut kl_sum, mut clip_sum, mut batches) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         'epochs: for _ in 0..ppo.epochs {
             order.shuffle(&mut rng);
             for mb in order.chunks(ppo.minibatch_size) {
                 let idx = Tensor::from_slice(mb);
-                let obs = obs_all.index_select(0, &idx);
-                let (newlogp, entropy) = agent.log_prob_entropy(&obs, &act_all.index_select(0, &idx));
-                let newvalue = agent.value(&obs);
-                let logratio = &newlogp - logp_all.index_select(0, &idx);
-                let ratio = logratio.exp();
-                let (approx_kl, clipfrac) = tch::no_grad(|| {
-                    let kl = ((&ratio - 1.0) - &logratio).mean(Kind::Float).double_value(&[]);
-                    let cf = (&ratio - 1.0).abs().gt(ppo.clip_coef).to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
-                    (kl, cf)
-                });
-                let mut adv = adv_all.index_select(0, &idx);
-                if mb.len() > 1 {
-                    adv = (&adv - adv.mean(Kind::Float)) / (adv.std(true) + 1e-8);
-                }
-                let pg1 = -&adv * &ratio;
-                let pg2 = -&adv * ratio.clamp(1.0 - ppo.clip_coef, 1.0 + ppo.clip_coef);
-                let pg_loss = pg1.max_other(&pg2).mean(Kind::Float);
-                let v_loss = (&newvalue - ret_all.index_select(0, &idx)).square().mean(Kind::Float) * 0.5;
-                let ent = entropy.mean(Kind::Float);
-                let loss = &pg_loss - &ent * ppo.ent_coef + &v_loss * ppo.vf_coef;
-                Adam::zero_grad(&params);
-                loss.backward();
-                adam.step_clipped(&params, ppo.max_grad_norm);
-                pg_sum += pg_loss.double_value(&[]);
-                v_sum += v_loss.double_value(&[]);
-                ent_sum += ent.double_value(&[]);
+                let batch = loss::Minibatch {
+                    obs: obs_all.index_select(0, &idx),
+                    actions: act_all.index_select(0, &idx),
+                    old_logp: logp_all.index_select(0, &idx),
+                    advantages: adv_all.index_select(0, &idx),
+                    returns: ret_all.index_select(0, &idx),
+                };
+                let terms = match ppo.gradients {
+                    Gradients::Analytic => {
+                        let (terms, grad) = loss::analytic(&agent, &batch, coefs);
+                        adam.step_flat(&mut agent.flat, grad, ppo.max_grad_norm);
+                        terms
+                    }
+                    Gradients::Autograd => {
+                        Adam::zero_grad(&params);
+                        let terms = loss::autograd(&agent, &batch, coefs);
+                        adam.step_clipped(&params, &mut agent.flat, ppo.max_grad_norm);
+                        terms
+                    }
+                };
+                let approx_kl = terms.approx_kl;
+                pg_sum += terms.pg_loss;
+                v_sum += terms.v_loss;
+                ent_sum += terms.entropy;
                 kl_sum += approx_kl;
-                clip_sum += clipfrac;
+                clip_sum += terms.clipfrac;
                 batches += 1.0;
                 if ppo.target_kl.is_some_and(|t| approx_kl > t) {
                     break 'epochs;
