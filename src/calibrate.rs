@@ -32,7 +32,7 @@ use crate::config::Config;
 use crate::perception::calibration::{Calibration, ErrorModel, CALIBRATION_VERSION};
 use crate::perception::correction::{axis_stats, rmse};
 use crate::perception::handeye::{kabsch, pose_error};
-use crate::perception::{AxisStats, BiasCorrection, Detector, Localizer, Method};
+use crate::perception::{AxisStats, BiasCorrection, Detection, Detector, Localizer, Method};
 use crate::render::mesh::sphere_mesh;
 use crate::render::scene_draw::{DrawSpec, Material, PoseSource};
 use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
@@ -40,7 +40,7 @@ use crate::robot::kinematics::{link_frames, IkParams};
 use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
 use crate::robot::Panda;
 use crate::scene::objects::DETECTOR_LABELS;
-use crate::scene::{Cell, ObjectKind, Range};
+use crate::scene::{Cell, EpisodeSpec, ObjectKind, ObjectState, Range, SceneConfig};
 use crate::task::pick_place::down_with_yaw;
 
 /// The marker: radius, and its centre's distance beyond the grasp point on the tool axis (m).
@@ -260,25 +260,15 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     scene.vibration = None;
     let cylinder = DETECTOR_LABELS.iter().position(|l| *l == ObjectKind::Cylinder.label()).expect("listed");
     let mut frame = Frame::default();
+    let mut ctx = StudyContext { config, cell: &mut cell, visuals: &visuals, renderer: &mut renderer, detector: &mut detector, frame: &mut frame, rng: &mut rng };
     let mut study: Vec<StudyInstance> = Vec::with_capacity(opts.instances);
     let (mut misses, mut misclassified) = (0, 0);
-    let steps_per_s = (1.0 / config.physics.dt_s).round() as usize;
     while study.len() < opts.instances {
         if misses > opts.instances {
             anyhow::bail!("the detector missed {misses} of {} frames: is {} trained on this camera?", misses + study.len(), opts.detector.display());
         }
-        let episode = scene.sample(&mut rng);
-        cell.reset(&episode)?;
-        let ride = rng.random_range(0.3..1.0);
-        for _ in 0..(ride * steps_per_s as f64) as usize {
-            cell.step()?;
-        }
-        cell.world.forward_kinematics(cell.panda.spawned.handle)?;
-        let state = cell.object_state()?.context("the study object fell off the belt")?;
-        renderer.set_scene(&cell_scene(&cell, &visuals)?)?;
-        renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
-        crate::render::noise::apply_depth_noise(&mut frame.depth_m, frame.width as usize, frame.height as usize, &camera.intrinsics, &config.render.depth_noise, &mut rng);
-        let dets = detector.detect(&frame.rgb, frame.width, frame.height)?;
+        let (episode, state, dets) = ctx.capture_riding(&scene)?;
+        let frame = &*ctx.frame;
         let Some(det) = dets.first() else {
             misses += 1;
             continue;
@@ -375,7 +365,6 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     calibration.set_robot_from_camera(&robot_from_camera);
     let mut report = report;
     if opts.yaw_instances > 0 {
-        let mut ctx = StudyContext { config, cell: &mut cell, visuals: &visuals, renderer: &mut renderer, detector: &mut detector, frame: &mut frame, rng: &mut rng };
         report.carton_yaw = Some(yaw_study(&mut ctx, &localizer, opts.yaw_instances)?);
     }
     report.seconds = t0.elapsed().as_secs_f64();
@@ -393,6 +382,31 @@ struct StudyContext<'a> {
     rng: &'a mut ChaCha8Rng,
 }
 
+impl StudyContext<'_> {
+    /// One study frame: an episode of `scene` sampled and reset, the object
+    /// carried 0.3-1 s by the belt, then rendered (with the configured depth
+    /// noise) and detected. Returns the episode, the object's true state, and
+    /// the detections (best first); the frame stays in `self.frame`.
+    fn capture_riding(&mut self, scene: &SceneConfig) -> anyhow::Result<(EpisodeSpec, ObjectState, Vec<Detection>)> {
+        let episode = scene.sample(self.rng);
+        self.cell.reset(&episode)?;
+        let ride = self.rng.random_range(0.3..1.0);
+        let steps_per_s = (1.0 / self.config.physics.dt_s).round() as usize;
+        for _ in 0..(ride * steps_per_s as f64) as usize {
+            self.cell.step()?;
+        }
+        self.cell.world.forward_kinematics(self.cell.panda.spawned.handle)?;
+        let state = self.cell.object_state()?.with_context(|| format!("the study {} fell off the belt", episode.object.kind.label()))?;
+        self.renderer.set_scene(&cell_scene(self.cell, self.visuals)?)?;
+        self.renderer.render(&self.cell.world, self.cell.conveyor.travel_m(), self.frame)?;
+        let k = self.renderer.camera().intrinsics;
+        let f = &mut *self.frame;
+        crate::render::noise::apply_depth_noise(&mut f.depth_m, f.width as usize, f.height as usize, &k, &self.config.render.depth_noise, self.rng);
+        let dets = self.detector.detect(&f.rgb, f.width, f.height)?;
+        Ok((episode, state, dets))
+    }
+}
+
 fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) -> anyhow::Result<YawReport> {
     let mut scene = c.config.scene.clone();
     scene.objects = vec![ObjectKind::Carton];
@@ -402,22 +416,9 @@ fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) 
     scene.yaw_deg = Range::new(0.0, 360.0);
     scene.vibration = None;
     let fit_localizer = Localizer { method: Method::SurfaceFit, ..*localizer };
-    let steps_per_s = (1.0 / c.config.physics.dt_s).round() as usize;
     let (mut yaw_err, mut sq, mut misses) = (Vec::new(), 0.0, 0);
     while yaw_err.len() < instances && misses <= instances {
-        let episode = scene.sample(c.rng);
-        c.cell.reset(&episode)?;
-        let ride = c.rng.random_range(0.3..1.0);
-        for _ in 0..(ride * steps_per_s as f64) as usize {
-            c.cell.step()?;
-        }
-        c.cell.world.forward_kinematics(c.cell.panda.spawned.handle)?;
-        let state = c.cell.object_state()?.context("the carton fell off the belt")?;
-        c.renderer.set_scene(&cell_scene(c.cell, c.visuals)?)?;
-        c.renderer.render(&c.cell.world, c.cell.conveyor.travel_m(), c.frame)?;
-        let k = c.renderer.camera().intrinsics;
-        crate::render::noise::apply_depth_noise(&mut c.frame.depth_m, c.frame.width as usize, c.frame.height as usize, &k, &c.config.render.depth_noise, c.rng);
-        let dets = c.detector.detect(&c.frame.rgb, c.frame.width, c.frame.height)?;
+        let (_, state, dets) = c.capture_riding(&scene)?;
         let Some(loc) = dets.first().and_then(|d| fit_localizer.localize(d, false, &c.frame.depth_m)) else {
             misses += 1;
             continue;
@@ -495,6 +496,16 @@ fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationRepo
     Ok(())
 }
 
+/// A length in millimetres to three significant digits ("36.5 mm", "0.00140 mm").
+fn mm(m: f64) -> String {
+    let v = m * 1e3;
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v} mm");
+    }
+    let decimals = (2 - v.abs().log10().floor() as i32).clamp(0, 9) as usize;
+    format!("{v:.decimals$} mm")
+}
+
 fn table1(r: &CalibrationReport) -> String {
     let mut s = String::from(
         "# Localization after bias correction, validation set (PAPER.md Table 1 layout)\n\n\
@@ -510,27 +521,46 @@ fn table1(r: &CalibrationReport) -> String {
         );
     }
     s += &format!(
-        "\nMethod: {:?}. PAPER.md's box-median localization on the same frames: raw {:.4} m -> corrected {:.4} m.\n",
-        r.method, r.box_median.rmse_raw_m, r.box_median.rmse_corrected_m
+        "\nMethod: {:?}. PAPER.md's box-median localization on the same frames: raw {} -> corrected {}.\n",
+        r.method,
+        mm(r.box_median.rmse_raw_m),
+        mm(r.box_median.rmse_corrected_m)
     );
     s += &format!(
-        "\nEuclidean RMSE, validation (N = {}): raw {:.4} m -> corrected {:.4} m (paper: {:.4} -> {:.4}).\n\
-         Hand-eye: {} marker views, fit RMS {:.2e} m, camera pose error {:.2e} m / {:.3} deg.\n",
+        "\nEuclidean RMSE, validation (N = {}): raw {} -> corrected {} (paper: {} -> {}).\n\
+         Hand-eye: {} marker views, fit RMS {}, camera pose error {} / {:.3} deg.\n",
         r.instances - r.fit_instances,
-        r.rmse_raw_m,
-        r.rmse_corrected_m,
-        PAPER_RMSE_RAW_M,
-        PAPER_RMSE_CORRECTED_M,
+        mm(r.rmse_raw_m),
+        mm(r.rmse_corrected_m),
+        mm(PAPER_RMSE_RAW_M),
+        mm(PAPER_RMSE_CORRECTED_M),
         r.hand_eye.poses_used,
-        r.hand_eye.fit_rms_m,
-        r.hand_eye.translation_error_m,
+        mm(r.hand_eye.fit_rms_m),
+        mm(r.hand_eye.translation_error_m),
         r.hand_eye.rotation_error_deg
     );
     if let Some(y) = &r.carton_yaw {
         s += &format!(
-            "Cartons at random yaw (N = {}): yaw error (mod 180 deg) mean {:.2} deg, 90th percentile {:.2} deg; centre RMSE {:.4} m uncorrected.\n",
-            y.instances, y.mean_abs_yaw_error_deg, y.p90_abs_yaw_error_deg, y.position_rmse_m
+            "Cartons at random yaw (N = {}): yaw error (mod 180 deg) mean {:.2} deg, 90th percentile {:.2} deg; centre RMSE {} uncorrected.\n",
+            y.instances,
+            y.mean_abs_yaw_error_deg,
+            y.p90_abs_yaw_error_deg,
+            mm(y.position_rmse_m)
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mm;
+
+    #[test]
+    fn lengths_print_in_millimetres_to_three_digits() {
+        assert_eq!(mm(0.0365), "36.5 mm");
+        assert_eq!(mm(0.00021), "0.210 mm");
+        assert_eq!(mm(1.4e-6), "0.00140 mm");
+        assert_eq!(mm(0.0056), "5.60 mm");
+        assert_eq!(mm(0.0), "0 mm");
+    }
 }
