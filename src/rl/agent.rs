@@ -8,7 +8,7 @@ use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
 /// ln(2 pi), as `(2.0 * PI).ln()` gives it.
-const LOG_2PI: f64 = 1.837_877_066_409_345_3;
+pub(crate) const LOG_2PI: f64 = 1.837_877_066_409_345_3;
 
 /// Network sizes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -3,24 +3,48 @@
 //!
 //! - `autograd`: the loss built as cleanrl writes it, then `backward()`;
 //!   the gradients land in each parameter's `.grad`. Easy to change.
-//! - `analytic`: the same loss, its gradient written out by hand (chain rule
-//!   through both MLPs, no autograd graph) and returned flat. The default:
-//!   these networks are so small that autograd's per-node bookkeeping, not
-//!   arithmetic, is most of an update (about 3x the time here).
+//! - `analytic`: the same loss, its gradient written out by hand and returned
+//!   flat. The default: these networks are so small that per-operation
+//!   overhead, not arithmetic, is most of an update, and this way the MLPs
+//!   are the only tensor work (their forward and backward: a few matrix
+//!   products); the per-sample terms of the loss are plain loops over the
+//!   minibatch's rows.
 //!
 //! Both give the same loss values and, up to float rounding, the same
 //! gradients (tests below hold them to 1e-5 relative).
 use tch::{Kind, Tensor};
 
-use super::agent::{Agent, Mlp};
+use super::agent::{Agent, LOG_2PI};
 
-/// One minibatch, gathered from the rollout.
+/// One minibatch gathered from the rollout: the observations as a tensor
+/// (the networks' input), the rest as plain rows.
 pub struct Minibatch {
+    /// [rows, obs_dim].
     pub obs: Tensor,
-    pub actions: Tensor,
-    pub old_logp: Tensor,
-    pub advantages: Tensor,
-    pub returns: Tensor,
+    /// rows x act_dim, row-major.
+    pub actions: Vec<f32>,
+    pub old_logp: Vec<f32>,
+    pub advantages: Vec<f32>,
+    pub returns: Vec<f32>,
+}
+
+impl Minibatch {
+    /// The rows `idx` of a rollout (`obs_all` is its [rows, obs_dim] tensor).
+    pub fn gather(obs_all: &Tensor, actions: &[f32], logp: &[f32], advantages: &[f32], returns: &[f32], idx: &[i64]) -> Minibatch {
+        let act_dim = actions.len() / logp.len();
+        let rows = |v: &[f32]| idx.iter().map(|&i| v[i as usize]).collect::<Vec<f32>>();
+        Minibatch {
+            obs: obs_all.index_select(0, &Tensor::from_slice(idx)),
+            actions: idx.iter().flat_map(|&i| actions[i as usize * act_dim..(i as usize + 1) * act_dim].iter().copied()).collect(),
+            old_logp: rows(logp),
+            advantages: rows(advantages),
+            returns: rows(returns),
+        }
+    }
+
+    fn rows(&self) -> usize {
+        self.old_logp.len()
+    }
 }
 
 /// Loss coefficients (`[ppo]`).
@@ -62,16 +86,18 @@ fn kl_clipfrac(logratio: &Tensor, ratio: &Tensor, clip: f64) -> (f64, f64) {
 /// The loss as cleanrl writes it; `backward()` fills the parameters' `.grad`
 /// (which the caller zeroes first).
 pub fn autograd(agent: &Agent, mb: &Minibatch, c: Coefs) -> LossTerms {
-    let (newlogp, entropy) = agent.log_prob_entropy(&mb.obs, &mb.actions);
+    let actions = Tensor::from_slice(&mb.actions).view([mb.rows() as i64, -1]);
+    let (old_logp, advantages, returns) = (Tensor::from_slice(&mb.old_logp), Tensor::from_slice(&mb.advantages), Tensor::from_slice(&mb.returns));
+    let (newlogp, entropy) = agent.log_prob_entropy(&mb.obs, &actions);
     let newvalue = agent.value(&mb.obs);
-    let logratio = &newlogp - &mb.old_logp;
+    let logratio = &newlogp - &old_logp;
     let ratio = logratio.exp();
     let (approx_kl, clipfrac) = kl_clipfrac(&logratio, &ratio, c.clip);
-    let adv = normalized(&mb.advantages);
+    let adv = normalized(&advantages);
     let pg1 = -&adv * &ratio;
     let pg2 = -&adv * ratio.clamp(1.0 - c.clip, 1.0 + c.clip);
     let pg_loss = pg1.max_other(&pg2).mean(Kind::Float);
-    let v_loss = (&newvalue - &mb.returns).square().mean(Kind::Float) * 0.5;
+    let v_loss = (&newvalue - &returns).square().mean(Kind::Float) * 0.5;
     let ent = entropy.mean(Kind::Float);
     let loss = &pg_loss - &ent * c.ent + &v_loss * c.vf;
     loss.backward();
@@ -87,59 +113,112 @@ pub fn autograd(agent: &Agent, mb: &Minibatch, c: Coefs) -> LossTerms {
 /// The same loss and its gradient by hand, flat in `Agent::parameters` order
 /// (actor, critic, log_std). No autograd graph is built.
 pub fn analytic(agent: &Agent, mb: &Minibatch, c: Coefs) -> (LossTerms, Tensor) {
-    let ActorGradient { pg_loss, approx_kl, clipfrac, layers: g_actor, log_std: d_log_std } = actor_gradient(agent, mb, c);
-    let (v_loss, g_critic) = critic_gradient(&agent.critic, &mb.obs, &mb.returns, c.vf);
-    let flat: Vec<Tensor> = g_actor.iter().chain(&g_critic).chain(std::iter::once(&d_log_std)).map(|g| g.reshape([-1])).collect();
-    let entropy = tch::no_grad(|| agent.entropy().double_value(&[]));
-    (LossTerms { pg_loss, v_loss, entropy, approx_kl, clipfrac }, Tensor::cat(&flat, 0))
-}
-
-struct ActorGradient {
-    pg_loss: f64,
-    approx_kl: f64,
-    clipfrac: f64,
-    layers: [Tensor; 6],
-    log_std: Tensor,
-}
-
-/// The surrogate and entropy terms' gradient for the actor and the log-std.
-fn actor_gradient(agent: &Agent, mb: &Minibatch, c: Coefs) -> ActorGradient {
     tch::no_grad(|| {
-        let b = mb.obs.size()[0] as f64;
+        let b = mb.rows();
         let actor = agent.actor.trace(&mb.obs);
-        let mean = &actor.out;
-        let (newlogp, z) = agent.log_prob_of(mean, &mb.actions);
-        let logratio = &newlogp - &mb.old_logp;
-        let ratio = logratio.exp();
-        let (approx_kl, clipfrac) = kl_clipfrac(&logratio, &ratio, c.clip);
-        let adv = normalized(&mb.advantages);
-        let pg1 = -&adv * &ratio;
-        let pg2 = -&adv * ratio.clamp(1.0 - c.clip, 1.0 + c.clip);
-        let pg_loss = pg1.max_other(&pg2).mean(Kind::Float).double_value(&[]);
-        // max(pg1, pg2) passes its gradient through pg1 where pg1 is larger,
-        // and in full where they tie (inside the clip range, where the clamp
-        // passes it too); where pg2 is larger the clamp is active: zero.
-        let d_logp = (-&adv * &ratio * pg1.ge_tensor(&pg2).to_kind(Kind::Float) / b).unsqueeze(-1);
-        // logp = sum(-z^2 / 2 - log_std) - const, z = (a - mean) / std:
-        // dlogp/dmean = z / std, dlogp/dlog_std = z^2 - 1; entropy adds 1 per dim.
-        let d_mean = &d_logp * &z / agent.log_std.exp();
-        let log_std = (&d_logp * (z.square() - 1.0)).sum_dim_intlist(0, false, Kind::Float) - c.ent;
-        let d_pre = d_mean * (1.0 - mean.square());
-        let layers = agent.actor.backward(&mb.obs, &actor, &d_pre);
-        ActorGradient { pg_loss, approx_kl, clipfrac, layers, log_std }
+        let critic = agent.critic.trace(&mb.obs);
+        let mean = to_vec(&actor.out);
+        let value = to_vec(&critic.out);
+        let log_std = to_vec(&agent.log_std);
+        let rows = Rows { mean: &mean, value: &value, log_std: &log_std, mb };
+        let g = rows.gradient(c);
+        let act_dim = log_std.len() as i64;
+        let d_pre = Tensor::from_slice(&g.d_mean_pre).view([b as i64, act_dim]);
+        let d_value = Tensor::from_slice(&g.d_value).view([b as i64, 1]);
+        let g_actor = agent.actor.backward(&mb.obs, &actor, &d_pre);
+        let g_critic = agent.critic.backward(&mb.obs, &critic, &d_value);
+        let d_log_std = Tensor::from_slice(&g.d_log_std);
+        let flat: Vec<Tensor> = g_actor.iter().chain(&g_critic).map(|t| t.reshape([-1])).chain(std::iter::once(d_log_std)).collect();
+        (g.terms, Tensor::cat(&flat, 0))
     })
 }
 
-/// The value loss, 0.5 * mean((v - ret)^2), and the gradient of vf * that.
-fn critic_gradient(critic: &Mlp, obs: &Tensor, returns: &Tensor, vf: f64) -> (f64, [Tensor; 6]) {
-    tch::no_grad(|| {
-        let b = obs.size()[0] as f64;
-        let trace = critic.trace(obs);
-        let err = trace.out.squeeze_dim(-1) - returns;
-        let v_loss = (err.square().mean(Kind::Float) * 0.5).double_value(&[]);
-        let d_value = (err * (vf / b)).unsqueeze(-1);
-        (v_loss, critic.backward(obs, &trace, &d_value))
-    })
+fn to_vec(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(t.flatten(0, -1)).expect("float tensor")
+}
+
+/// The per-sample terms of the loss, on plain rows.
+struct Rows<'a> {
+    /// The actor's tanh mean, rows x act_dim; the critic's values; the log-std.
+    mean: &'a [f32],
+    value: &'a [f32],
+    log_std: &'a [f32],
+    mb: &'a Minibatch,
+}
+
+struct RowGradient {
+    terms: LossTerms,
+    /// dL/d(pre-tanh mean), rows x act_dim.
+    d_mean_pre: Vec<f32>,
+    /// dL/d(value), rows.
+    d_value: Vec<f32>,
+    d_log_std: Vec<f32>,
+}
+
+impl Rows<'_> {
+    fn gradient(&self, c: Coefs) -> RowGradient {
+        let (b, a) = (self.mb.rows(), self.log_std.len());
+        let bf = b as f64;
+        let std: Vec<f64> = self.log_std.iter().map(|&s| f64::from(s).exp()).collect();
+        let sum_log_std: f64 = self.log_std.iter().map(|&s| f64::from(s)).sum();
+        let adv = normalized_rows(&self.mb.advantages);
+        let (mut kl, mut clipped, mut pg_sum) = (0.0, 0.0, 0.0);
+        let mut d_mean_pre = vec![0.0f32; b * a];
+        let mut d_log_std = vec![0.0f64; a];
+        let mut z = vec![0.0f64; a];
+        for i in 0..b {
+            // logp = sum(-z^2 / 2 - log_std - ln(2 pi) / 2), z = (a - mean) / std.
+            let mut logp = -sum_log_std - 0.5 * LOG_2PI * a as f64;
+            for k in 0..a {
+                z[k] = (f64::from(self.mb.actions[i * a + k]) - f64::from(self.mean[i * a + k])) / std[k];
+                logp -= 0.5 * z[k] * z[k];
+            }
+            let logratio = logp - f64::from(self.mb.old_logp[i]);
+            let ratio = logratio.exp();
+            kl += (ratio - 1.0) - logratio;
+            clipped += f64::from(u8::from((ratio - 1.0).abs() > c.clip));
+            let pg1 = -adv[i] * ratio;
+            let pg2 = -adv[i] * ratio.clamp(1.0 - c.clip, 1.0 + c.clip);
+            pg_sum += pg1.max(pg2);
+            // max(pg1, pg2) passes its gradient through pg1 where pg1 is
+            // larger, and in full where they tie (inside the clip range, where
+            // the clamp passes it too); where pg2 is larger the clamp is
+            // active: zero. dlogp/dmean = z / std, dlogp/dlog_std = z^2 - 1.
+            let d_logp = if pg1 >= pg2 { -adv[i] * ratio / bf } else { 0.0 };
+            for k in 0..a {
+                let m = f64::from(self.mean[i * a + k]);
+                d_mean_pre[i * a + k] = (d_logp * z[k] / std[k] * (1.0 - m * m)) as f32;
+                d_log_std[k] += d_logp * (z[k] * z[k] - 1.0);
+            }
+        }
+        // Critic: 0.5 * mean((v - ret)^2), weighted by vf_coef.
+        let (mut v_sum, mut d_value) = (0.0, vec![0.0f32; b]);
+        for i in 0..b {
+            let err = f64::from(self.value[i]) - f64::from(self.mb.returns[i]);
+            v_sum += err * err;
+            d_value[i] = (c.vf * err / bf) as f32;
+        }
+        // The entropy, sum(log_std) + const, adds -ent_coef to each log-std's gradient.
+        let entropy = sum_log_std + 0.5 * (1.0 + LOG_2PI) * a as f64;
+        RowGradient {
+            terms: LossTerms { pg_loss: pg_sum / bf, v_loss: 0.5 * v_sum / bf, entropy, approx_kl: kl / bf, clipfrac: clipped / bf },
+            d_mean_pre,
+            d_value,
+            d_log_std: d_log_std.iter().map(|g| (g - c.ent) as f32).collect(),
+        }
+    }
+}
+
+/// Advantages normalized over the minibatch as `normalized` does (unbiased std).
+fn normalized_rows(adv: &[f32]) -> Vec<f64> {
+    let n = adv.len();
+    if n < 2 {
+        return adv.iter().map(|&x| f64::from(x)).collect();
+    }
+    let mean = adv.iter().map(|&x| f64::from(x)).sum::<f64>() / n as f64;
+    let var = adv.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let denom = var.sqrt() + 1e-8;
+    adv.iter().map(|&x| (f64::from(x) - mean) / denom).collect()
 }
 
 #[cfg(test)]
@@ -156,7 +235,13 @@ mod tests {
         let actions = tch::no_grad(|| agent.mean(&obs) + Tensor::randn([rows, act_dim], f) * 0.7);
         let (logp, _) = tch::no_grad(|| agent.log_prob_entropy(&obs, &actions));
         let old_logp = &logp + Tensor::randn([rows], f) * spread;
-        Minibatch { obs, actions, old_logp, advantages: Tensor::randn([rows], f), returns: Tensor::randn([rows], f) }
+        Minibatch {
+            obs,
+            actions: to_vec(&actions),
+            old_logp: to_vec(&old_logp),
+            advantages: to_vec(&Tensor::randn([rows], f)),
+            returns: to_vec(&Tensor::randn([rows], f)),
+        }
     }
 
     fn autograd_flat(agent: &Agent, mb: &Minibatch, c: Coefs) -> (LossTerms, Tensor) {

@@ -405,24 +405,13 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         // UPDATE
         let t_upd = Instant::now();
         let obs_all = to_tensor(&b_obs, &[rows as i64, OBS_DIM as i64]);
-        let act_all = to_tensor(&b_actions, &[rows as i64, ACT_DIM as i64]);
-        let logp_all = to_tensor(&b_logprobs, &[rows as i64]);
-        let adv_all = to_tensor(&advantages, &[rows as i64]);
-        let ret_all = to_tensor(&returns, &[rows as i64]);
         let mut order: Vec<i64> = (0..rows as i64).collect();
         let coefs = loss::Coefs { clip: ppo.clip_coef, ent: ppo.ent_coef, vf: ppo.vf_coef };
         let (mut pg_sum, mut v_sum, mut ent_sum, mut kl_sum, mut clip_sum, mut batches) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         'epochs: for _ in 0..ppo.epochs {
             order.shuffle(&mut rng);
             for mb in order.chunks(ppo.minibatch_size) {
-                let idx = Tensor::from_slice(mb);
-                let batch = loss::Minibatch {
-                    obs: obs_all.index_select(0, &idx),
-                    actions: act_all.index_select(0, &idx),
-                    old_logp: logp_all.index_select(0, &idx),
-                    advantages: adv_all.index_select(0, &idx),
-                    returns: ret_all.index_select(0, &idx),
-                };
+                let batch = loss::Minibatch::gather(&obs_all, &b_actions, &b_logprobs, &advantages, &returns, mb);
                 let terms = match ppo.gradients {
                     Gradients::Analytic => {
                         let (terms, grad) = loss::analytic(&agent, &batch, coefs);
