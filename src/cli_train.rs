@@ -15,6 +15,7 @@ use crate::config::Config;
 use crate::env::{GraspEnv, VecEnv, ACT_DIM};
 use crate::rl::{self, TrainSetup, UpdateStats};
 use crate::scene::Range;
+use crate::task::pick_place::MissReason;
 use crate::task::Outcome;
 
 /// The config as saved with checkpoints: `ppo.total_steps` does not take part
@@ -204,6 +205,9 @@ pub struct EvalReport {
     pub objects: Vec<String>,
     /// Collisions by kind (belt, table, bin, object, other).
     pub collisions_by_kind: std::collections::BTreeMap<String, usize>,
+    /// Zone reached, then why the scripted grasp-lift-place missed (collision kinds
+    /// as in `collisions_by_kind`, `not_lifted`, `object_lost`, `timeout`).
+    pub grasp_misses_by_reason: std::collections::BTreeMap<String, usize>,
     /// Episodes truncated by the time limit or because the object left the belt.
     pub truncated_rate: f64,
     pub perception: crate::cli::PerceptionMode,
@@ -265,6 +269,7 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
     let wall = Instant::now();
     let (mut reached, mut succeeded, mut placed, mut collided, mut truncated) = (0usize, 0usize, 0usize, 0usize, 0usize);
     let mut kinds = std::collections::BTreeMap::new();
+    let mut grasp_misses = std::collections::BTreeMap::new();
     let (mut reach_times, mut errors) = (Vec::new(), Vec::new());
     let std: Vec<f32> = Vec::<f32>::try_from(agent.log_std.exp()).unwrap_or_default();
     for ep in 0..a.episodes {
@@ -295,6 +300,9 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
                     if s.info.pick_place == Some(Outcome::Placed) {
                         placed += 1;
                     }
+                    if let Some(reason) = s.info.pick_place_miss {
+                        *grasp_misses.entry(miss_reason_name(reason)).or_insert(0) += 1;
+                    }
                 }
                 if let Some(c) = s.info.collision {
                     collided += 1;
@@ -324,6 +332,7 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
         speed_mps: scene.speed_mps,
         objects: scene.objects.iter().map(|o| o.name().to_string()).collect(),
         collisions_by_kind: kinds,
+        grasp_misses_by_reason: grasp_misses,
         truncated_rate: truncated as f64 / n,
         perception: a.perception,
         pipeline: pipeline.map(|p| p.stats),
@@ -464,4 +473,13 @@ pub fn bench_ppo(config: &Config, seed: u64, a: &PpoBenchArgs) -> anyhow::Result
         },
         a.json,
     )
+}
+
+/// A miss reason as one word: the collision's kind (as `collisions_by_kind`), or the reason.
+fn miss_reason_name(r: MissReason) -> String {
+    let v = match r {
+        MissReason::Collision(c) => serde_json::to_value(c.kind),
+        other => serde_json::to_value(other),
+    };
+    v.ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_else(|| format!("{r:?}"))
 }

@@ -83,6 +83,12 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
         assert!((0.0..=1.0).contains(&r), "{k} = {r}");
     }
     assert_eq!(v["episodes"], 2);
+    // Every scripted-cycle miss follows a reached zone and has a named reason.
+    let misses = v["grasp_misses_by_reason"].as_object().expect("grasp_misses_by_reason");
+    let known = ["belt", "table", "bin", "object", "other", "not_lifted", "object_lost", "timeout"];
+    assert!(misses.keys().all(|k| known.contains(&k.as_str())), "{misses:?}");
+    let missed: u64 = misses.values().map(|n| n.as_u64().unwrap()).sum();
+    assert!(missed as f64 <= v["reach_rate"].as_f64().unwrap() * 2.0 + 1e-9);
     std::fs::remove_dir_all(&dir).ok();
 }
 

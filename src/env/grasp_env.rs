@@ -83,6 +83,8 @@ pub struct StepInfo {
     pub pick_place: Option<Outcome>,
     /// With `pick_place_on_success`: the grasp held the object through the lift.
     pub lifted: Option<bool>,
+    /// With `pick_place_on_success`: why the scripted cycle missed, if it did.
+    pub pick_place_miss: Option<MissReason>,
     /// The object left the belt run (the episode is truncated).
     pub object_lost: bool,
 }
@@ -310,6 +312,7 @@ impl GraspEnv {
             time_s: self.cell.time_s(),
             pick_place: None,
             lifted: None,
+            pick_place_miss: None,
             object_lost,
         };
         if success && self.cfg.pick_place_on_success {
@@ -321,6 +324,7 @@ impl GraspEnv {
                 self.cell.step()?;
             };
             info.pick_place = Some(report.outcome);
+            info.pick_place_miss = report.miss_reason;
             let not_lifted = matches!(report.miss_reason, Some(MissReason::NotLifted) | Some(MissReason::Collision(_)));
             info.lifted = Some(!not_lifted);
         }
