@@ -286,6 +286,9 @@ mod tests {
                 let n = p.numel() as i64;
                 let part = gn.narrow(0, off, n).abs().max().double_value(&[]);
                 assert!(part > 0.0, "{name}: zero gradient");
+                // And each parameter's gradient is right relative to its own size.
+                let d = (gn.narrow(0, off, n) - ga.narrow(0, off, n)).abs().max().double_value(&[]);
+                assert!(d <= 1e-5 * part, "spread {spread}, {name}: max |analytic - autograd| {d} vs max |grad| {part}");
                 off += n;
             }
         }
