@@ -306,8 +306,7 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
                 }
                 if let Some(c) = s.info.collision {
                     collided += 1;
-                    let k = serde_json::to_value(c.kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
-                    *kinds.entry(k).or_insert(0) += 1;
+                    *kinds.entry(word(&c.kind)).or_insert(0) += 1;
                 }
                 truncated += s.truncated as usize;
                 break;
@@ -475,11 +474,15 @@ pub fn bench_ppo(config: &Config, seed: u64, a: &PpoBenchArgs) -> anyhow::Result
     )
 }
 
+/// A unit-like enum value as its serialized word ("belt", "not_lifted").
+fn word(v: &impl Serialize) -> String {
+    serde_json::to_value(v).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+}
+
 /// A miss reason as one word: the collision's kind (as `collisions_by_kind`), or the reason.
 fn miss_reason_name(r: MissReason) -> String {
-    let v = match r {
-        MissReason::Collision(c) => serde_json::to_value(c.kind),
-        other => serde_json::to_value(other),
-    };
-    v.ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_else(|| format!("{r:?}"))
+    match r {
+        MissReason::Collision(c) => word(&c.kind),
+        other => word(&other),
+    }
 }

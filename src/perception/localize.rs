@@ -82,6 +82,7 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 /// of a third of the points.
 fn robust_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     const BAND_M: f64 = 0.003;
+    let on = |p: &(f64, f64), c: &(f64, f64, f64)| ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < BAND_M;
     let n = pts.len();
     let mut state = 0x9E37_79B9_7F4A_7C15u64 ^ n as u64;
     let mut next = || {
@@ -95,7 +96,7 @@ fn robust_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
         if !(0.015..0.045).contains(&circle.2) {
             continue;
         }
-        let inliers = pts.iter().filter(|p| ((p.0 - circle.0).hypot(p.1 - circle.1) - circle.2).abs() < BAND_M).count();
+        let inliers = pts.iter().filter(|p| on(p, &circle)).count();
         if best.is_none_or(|(k, _)| inliers > k) {
             best = Some((inliers, circle));
         }
@@ -104,7 +105,7 @@ fn robust_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     if count * 3 < n {
         return None;
     }
-    let inliers: Vec<(f64, f64)> = pts.iter().copied().filter(|p| ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < BAND_M).collect();
+    let inliers: Vec<(f64, f64)> = pts.iter().copied().filter(|p| on(p, &c)).collect();
     fit_circle(&inliers)
 }
 

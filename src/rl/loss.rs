@@ -133,7 +133,8 @@ pub fn analytic(agent: &Agent, mb: &Minibatch, c: Coefs) -> (LossTerms, Tensor) 
     })
 }
 
-fn to_vec(t: &Tensor) -> Vec<f32> {
+/// A float tensor's values, flat.
+pub(crate) fn to_vec(t: &Tensor) -> Vec<f32> {
     Vec::<f32>::try_from(t.flatten(0, -1)).expect("float tensor")
 }
 

@@ -21,7 +21,7 @@ use super::agent::{Agent, AgentShape};
 use super::checkpoint::{self, CheckpointError, RngState, TrainState, FORMAT_VERSION};
 use super::gae::gae;
 use super::logger::RunLogger;
-use super::loss;
+use super::loss::{self, to_vec};
 use super::normalize::{RewardScaler, RunningMeanStd};
 use crate::env::{EnvConfig, EnvError, VecEnv, ACT_DIM, OBS_DIM};
 use crate::physics::WorldParams;
@@ -69,7 +69,7 @@ pub struct PpoConfig {
     pub gradients: Gradients,
 }
 
-/// `ppo.gradients`: `analytic` (default: the chain rule written out, about 3x
+/// `ppo.gradients`: `analytic` (default: the chain rule written out, about 2.5x
 /// faster on these small MLPs) or `autograd` (torch's backward, for a loss
 /// you change). The two agree to float rounding, so runs differ in the last bits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -228,10 +228,6 @@ pub struct TrainSummary {
 
 fn to_tensor(v: &[f32], dims: &[i64]) -> Tensor {
     Tensor::from_slice(v).view(dims)
-}
-
-fn to_vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.flatten(0, -1)).expect("float tensor")
 }
 
 /// Loads a checkpoint's agent and observation statistics (for eval and transfer).
