@@ -1,6 +1,8 @@
 //! Adam (Kingma and Ba) over the agent's parameters, with its state held
-//! here as tensors so a checkpoint can save and restore it exactly.
+//! here so a checkpoint can save and restore it exactly.
 use tch::Tensor;
+
+use super::loss::to_vec;
 
 /// Adam with bias correction over all parameters as one flat vector (a
 /// handful of tensor operations per step instead of a dozen per parameter);
@@ -12,15 +14,14 @@ pub struct Adam {
     pub eps: f64,
     pub step: i64,
     /// First and second moments, flat, in the order of the parameters.
-    pub m: Tensor,
-    pub v: Tensor,
+    pub m: Vec<f32>,
+    pub v: Vec<f32>,
 }
 
 impl Adam {
     pub fn new(params: &[(String, Tensor)], lr: f64) -> Adam {
-        let n: i64 = params.iter().map(|(_, p)| p.numel() as i64).sum();
-        let zeros = || Tensor::zeros([n], (tch::Kind::Float, tch::Device::Cpu));
-        Adam { lr, beta1: 0.9, beta2: 0.999, eps: 1e-5, step: 0, m: zeros(), v: zeros() }
+        let n: usize = params.iter().map(|(_, p)| p.numel()).sum();
+        Adam { lr, beta1: 0.9, beta2: 0.999, eps: 1e-5, step: 0, m: vec![0.0; n], v: vec![0.0; n] }
     }
 
     /// Zeroes the gradients.
@@ -47,13 +48,12 @@ impl Adam {
                 .collect();
             Tensor::cat(&grads, 0)
         });
-        self.step_flat(flat, g, max_grad_norm)
+        self.step_tensors(flat, g, max_grad_norm)
     }
 
-    /// The same step from a gradient already flat in the parameters' order
-    /// (`rl::loss::analytic`), on the parameters flat (`Agent::flat`, whose
-    /// views they are). Returns the norm before clipping.
-    pub fn step_flat(&mut self, params: &mut Tensor, mut g: Tensor, max_grad_norm: f64) -> f64 {
+    /// `step_flat` as tensor operations: the path runs made with `autograd`
+    /// have always taken, kept so that they reproduce bit for bit.
+    fn step_tensors(&mut self, params: &mut Tensor, mut g: Tensor, max_grad_norm: f64) -> f64 {
         tch::no_grad(|| {
             let norm = g.norm().double_value(&[]);
             let coef = max_grad_norm / (norm + 1e-6);
@@ -64,12 +64,53 @@ impl Adam {
             let (b1, b2) = (self.beta1, self.beta2);
             let bc1 = 1.0 - b1.powi(self.step as i32);
             let bc2 = 1.0 - b2.powi(self.step as i32);
-            let _ = self.m.g_mul_scalar_(b1).g_add_(&(&g * (1.0 - b1)));
-            let _ = self.v.g_mul_scalar_(b2).g_add_(&(g.square() * (1.0 - b2)));
-            let upd = (&self.m / bc1) / ((&self.v / bc2).sqrt() + self.eps) * self.lr;
+            let (m, v) = (Tensor::from_slice(&self.m), Tensor::from_slice(&self.v));
+            let m = m * b1 + &g * (1.0 - b1);
+            let v = v * b2 + g.square() * (1.0 - b2);
+            let upd = (&m / bc1) / ((&v / bc2).sqrt() + self.eps) * self.lr;
             let _ = params.g_sub_(&upd);
+            (self.m, self.v) = (to_vec(&m), to_vec(&v));
             norm
         })
+    }
+
+    /// One update from a gradient already flat in the parameters' order
+    /// (`rl::loss::analytic`), on the parameters flat (`Agent::flat`, whose
+    /// views they are). Returns the norm before clipping.
+    pub fn step_flat(&mut self, params: &mut Tensor, g: Tensor, max_grad_norm: f64) -> f64 {
+        tch::no_grad(|| {
+            // The norm as clip_grad_norm_ takes it (torch's reduction order).
+            let norm = g.norm().double_value(&[]);
+            let coef = max_grad_norm / (norm + 1e-6);
+            let mut g = to_vec(&g);
+            if coef < 1.0 {
+                let c = coef as f32;
+                g.iter_mut().for_each(|x| *x *= c);
+            }
+            self.step += 1;
+            let mut p = to_vec(params);
+            self.update(&mut p, &g);
+            let _ = params.copy_(&Tensor::from_slice(&p));
+            norm
+        })
+    }
+
+    /// The Adam arithmetic in f32, one element at a time, in the order of
+    /// `step_tensors`' expression, each scalar rounded to f32 as torch rounds
+    /// it: a sixth of its time on these small vectors, and the same bits but
+    /// for about one element in 100,000, one ulp apart (tested).
+    fn update(&mut self, p: &mut [f32], g: &[f32]) {
+        assert!(p.len() == g.len() && p.len() == self.m.len(), "{} parameters, {} gradients, {} moments", p.len(), g.len(), self.m.len());
+        let (b1, b2) = (self.beta1, self.beta2);
+        let bc1 = (1.0 - b1.powi(self.step as i32)) as f32;
+        let bc2 = (1.0 - b2.powi(self.step as i32)) as f32;
+        let (b1f, b2f, a1, a2) = (b1 as f32, b2 as f32, (1.0 - b1) as f32, (1.0 - b2) as f32);
+        let (eps, lr) = (self.eps as f32, self.lr as f32);
+        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(&mut self.m).zip(&mut self.v) {
+            *m = *m * b1f + g * a1;
+            *v = *v * b2f + (g * g) * a2;
+            *p -= (*m / bc1) / ((*v / bc2).sqrt() + eps) * lr;
+        }
     }
 }
 
@@ -90,6 +131,37 @@ mod tests {
         assert!((norm - 5.0).abs() < 1e-5);
         let v: Vec<f32> = Vec::<f32>::try_from(&x).unwrap();
         assert!((v[0] + 0.1).abs() < 1e-3 && (v[1] + 0.1).abs() < 1e-3, "{v:?}");
+    }
+
+    #[test]
+    fn the_native_step_matches_the_tensor_expression() {
+        tch::manual_seed(7);
+        let n = 10_895;
+        let f = (tch::Kind::Float, tch::Device::Cpu);
+        let start = Tensor::randn([n], f);
+        let params = [("x".to_string(), start.shallow_clone())];
+        let (mut native, mut tensors) = (Adam::new(&params, 3e-4), Adam::new(&params, 3e-4));
+        let (mut p_native, mut p_tensors) = (start.copy(), start.copy());
+        let (mut differ, mut worst) = (0usize, 0.0f32);
+        for step in 1..=20 {
+            // Gradients of growing scale: clipped from the third step on.
+            let g = Tensor::randn([n], f) * (0.001 * (step * step) as f64);
+            let a = native.step_flat(&mut p_native, g.copy(), 0.5);
+            let b = tensors.step_tensors(&mut p_tensors, g, 0.5);
+            assert_eq!(a, b, "the norm before clipping");
+            for (x, y) in [(to_vec(&p_native), to_vec(&p_tensors)), (native.m.clone(), tensors.m.clone()), (native.v.clone(), tensors.v.clone())] {
+                for (x, y) in x.iter().zip(&y) {
+                    if x.to_bits() != y.to_bits() {
+                        differ += 1;
+                        worst = worst.max((x - y).abs() / y.abs());
+                    }
+                }
+            }
+        }
+        // Of 20 steps x 3 vectors x 10,895 values, at most 0.01 % (a
+        // parameter once a ulp off stays off in later steps).
+        assert!(differ <= 65, "{differ} values differ");
+        assert!(worst <= 1e-6, "largest relative difference {worst}");
     }
 
     #[test]

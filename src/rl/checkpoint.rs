@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
 use super::adam::Adam;
+use super::loss::to_vec;
 use super::agent::{Agent, AgentShape};
 use super::normalize::{RewardScaler, RunningMeanStd};
 
@@ -82,7 +83,8 @@ pub fn save(dir: &Path, name: &str, agent: &Agent, adam: &Adam, state: &TrainSta
     std::fs::create_dir_all(&tmp).map_err(|e| io("create the temporary", e))?;
     let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
     agent.vs.save(tmp.join(MODEL)).map_err(torch)?;
-    let named: Vec<(String, &Tensor)> = vec![("m".to_string(), &adam.m), ("v".to_string(), &adam.v)];
+    let (m, v) = (Tensor::from_slice(&adam.m), Tensor::from_slice(&adam.v));
+    let named: Vec<(String, &Tensor)> = vec![("m".to_string(), &m), ("v".to_string(), &v)];
     Tensor::write_safetensors(&named, tmp.join(OPTIM)).map_err(torch)?;
     let json = serde_json::to_string_pretty(state).expect("state serializes");
     std::fs::write(tmp.join(STATE), json).map_err(|e| io("write state.json", e))?;
@@ -153,10 +155,10 @@ pub fn load_optimizer(dir: &Path, adam: &mut Adam, state: &TrainState) -> Result
             "v" => &mut adam.v,
             _ => return Err(CheckpointError::Invalid { path: p.clone(), reason: format!("unexpected tensor {name}") }),
         };
-        if slot.size() != t.size() {
-            return Err(CheckpointError::Invalid { path: p.clone(), reason: format!("{name} has shape {:?}, expected {:?}", t.size(), slot.size()) });
+        if t.size() != [slot.len() as i64] || t.kind() != tch::Kind::Float {
+            return Err(CheckpointError::Invalid { path: p.clone(), reason: format!("{name} has shape {:?} ({:?}), expected [{}] (Float)", t.size(), t.kind(), slot.len()) });
         }
-        *slot = t;
+        *slot = to_vec(&t);
     }
     adam.step = state.adam_step;
     Ok(())
