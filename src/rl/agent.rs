@@ -62,6 +62,85 @@ impl Mlp {
     }
 }
 
+/// One linear layer's parameters as plain vectors, the weight transposed
+/// ([in][out]) so that the inner loop runs over the outputs.
+struct Dense {
+    inputs: usize,
+    outputs: usize,
+    w_t: Vec<f32>,
+    b: Vec<f32>,
+}
+
+impl Dense {
+    fn of(l: &nn::Linear) -> Dense {
+        let (outputs, inputs) = (l.ws.size()[0] as usize, l.ws.size()[1] as usize);
+        let w = Vec::<f32>::try_from(l.ws.flatten(0, -1)).expect("float weight");
+        let w_t = (0..inputs * outputs).map(|i| w[(i % outputs) * inputs + i / outputs]).collect();
+        let b = match &l.bs {
+            Some(b) => Vec::<f32>::try_from(b.shallow_clone()).expect("float bias"),
+            None => vec![0.0; outputs],
+        };
+        Dense { inputs, outputs, w_t, b }
+    }
+
+    /// y = x W^T + b for one row, then ReLU when `relu`.
+    fn row(&self, x: &[f32], y: &mut [f32], relu: bool) {
+        y.fill(0.0);
+        for (k, &xk) in x.iter().enumerate() {
+            for (yj, &w) in y.iter_mut().zip(&self.w_t[k * self.outputs..(k + 1) * self.outputs]) {
+                *yj += xk * w;
+            }
+        }
+        for (yj, &b) in y.iter_mut().zip(&self.b) {
+            *yj += b;
+            if relu {
+                *yj = yj.max(0.0);
+            }
+        }
+    }
+}
+
+/// The actor's and the critic's forward pass in plain Rust, on a copy of
+/// the weights: the rollout's forward passes (a few rows each) without
+/// torch's per-operation cost. Equal to the torch forward within float
+/// rounding (f32 sums in input order; tested).
+pub struct PolicySnapshot {
+    actor: [Dense; 3],
+    critic: [Dense; 3],
+}
+
+impl PolicySnapshot {
+    /// Runs an MLP on `rows` rows of `obs` into `out` (rows x outputs).
+    fn mlp(layers: &[Dense; 3], tanh_out: bool, obs: &[f32], out: &mut [f32]) {
+        let [l0, l1, l2] = layers;
+        let rows = obs.len() / l0.inputs;
+        assert_eq!(out.len(), rows * l2.outputs, "output buffer of {rows} rows");
+        let (mut h0, mut h1) = (vec![0.0f32; l0.outputs], vec![0.0f32; l1.outputs]);
+        for (x, y) in obs.chunks_exact(l0.inputs).zip(out.chunks_exact_mut(l2.outputs)) {
+            l0.row(x, &mut h0, true);
+            l1.row(&h0, &mut h1, true);
+            l2.row(&h1, y, false);
+            if tanh_out {
+                y.iter_mut().for_each(|v| *v = v.tanh());
+            }
+        }
+    }
+
+    /// Mean actions (rows x act_dim) for the observations (rows x obs_dim).
+    pub fn mean(&self, obs: &[f32]) -> Vec<f32> {
+        let mut out = vec![0.0; obs.len() / self.actor[0].inputs * self.actor[2].outputs];
+        Self::mlp(&self.actor, true, obs, &mut out);
+        out
+    }
+
+    /// State values, one per row.
+    pub fn value(&self, obs: &[f32]) -> Vec<f32> {
+        let mut out = vec![0.0; obs.len() / self.critic[0].inputs];
+        Self::mlp(&self.critic, false, obs, &mut out);
+        out
+    }
+}
+
 /// Actor and critic over one VarStore.
 pub struct Agent {
     pub vs: nn::VarStore,
@@ -120,6 +199,12 @@ impl Agent {
             }
         });
         flat
+    }
+
+    /// The networks' weights as they are now, for `PolicySnapshot`'s forward.
+    pub fn snapshot(&self) -> PolicySnapshot {
+        let dense = |m: &Mlp| m.layers.each_ref().map(Dense::of);
+        PolicySnapshot { actor: dense(&self.actor), critic: dense(&self.critic) }
     }
 
     /// Mean action (tanh-bounded) for a batch of observations.
@@ -181,6 +266,39 @@ mod tests {
         let ent_expect = 2.0 * (-0.5 + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln()));
         assert!((ent.double_value(&[0]) - ent_expect).abs() < 1e-5);
         assert!(mean.abs().max().double_value(&[]) < 1.0, "tanh-bounded mean");
+    }
+
+    #[test]
+    fn the_snapshot_forward_equals_torch() {
+        tch::manual_seed(5);
+        let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, 0.0);
+        // Weights and biases off their initial values, so every term counts.
+        tch::no_grad(|| {
+            for (_, mut p) in agent.parameters() {
+                let _ = p.g_add_(&(p.randn_like() * 0.2));
+            }
+        });
+        let snap = agent.snapshot();
+        for rows in [1i64, 3, 16, 256] {
+            let obs = Tensor::randn([rows, 15], (Kind::Float, tch::Device::Cpu)) * 2.0;
+            let flat = Vec::<f32>::try_from(obs.flatten(0, -1)).unwrap();
+            let (mean, value) = tch::no_grad(|| (agent.mean(&obs), agent.value(&obs)));
+            for (ours, torch) in [(snap.mean(&flat), mean), (snap.value(&flat), value)] {
+                let torch = Vec::<f32>::try_from(torch.flatten(0, -1)).unwrap();
+                assert_eq!(ours.len(), torch.len());
+                let scale = torch.iter().fold(0.0f32, |a, v| a.max(v.abs()));
+                let diff = ours.iter().zip(&torch).fold(0.0f32, |a, (x, y)| a.max((x - y).abs()));
+                assert!(scale > 0.1 && diff <= 1e-5 * scale, "{rows} rows: max difference {diff}, scale {scale}");
+            }
+        }
+        // A snapshot does not follow later changes to the weights.
+        let obs = vec![0.5f32; 15];
+        let before = snap.mean(&obs);
+        tch::no_grad(|| {
+            let _ = agent.flat.shallow_clone().g_add_scalar_(0.1);
+        });
+        assert_eq!(snap.mean(&obs), before);
+        assert_ne!(agent.snapshot().mean(&obs), before);
     }
 
     #[test]

@@ -324,6 +324,25 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         }
         let t_env = Instant::now();
         let mut physics_s = 0.0;
+        // The rollout's forward passes: by hand on a copy of the weights with
+        // `analytic`, through torch as cleanrl with `autograd`.
+        let snapshot = (ppo.gradients == Gradients::Analytic).then(|| agent.snapshot());
+        let forward_mean_value = |obs: &[f32]| -> (Vec<f32>, Vec<f32>) {
+            match &snapshot {
+                Some(s) => (s.mean(obs), s.value(obs)),
+                None => {
+                    let t = to_tensor(obs, &[(obs.len() / OBS_DIM) as i64, OBS_DIM as i64]);
+                    tch::no_grad(|| (to_vec(&agent.mean(&t)), to_vec(&agent.value(&t))))
+                }
+            }
+        };
+        let forward_value = |obs: &[f32]| -> Vec<f32> {
+            match &snapshot {
+                Some(s) => s.value(obs),
+                None => tch::no_grad(|| to_vec(&agent.value(&to_tensor(obs, &[(obs.len() / OBS_DIM) as i64, OBS_DIM as i64])))),
+            }
+        };
+        let std: Vec<f32> = to_vec(&agent.log_std.exp());
         let (mut ended, mut successes, mut collisions, mut ret_sum, mut len_sum) = (0usize, 0usize, 0usize, 0.0, 0.0);
         // ROLLOUT
         for t in 0..t_len {
@@ -333,9 +352,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 rms.update(&raw);
                 rms.normalize(&mut obs_n, ppo.clip_obs);
             }
-            let obs_t = to_tensor(&obs_n, &[n as i64, OBS_DIM as i64]);
-            let (mean, value) = tch::no_grad(|| (to_vec(&agent.mean(&obs_t)), to_vec(&agent.value(&obs_t))));
-            let std: Vec<f32> = to_vec(&agent.log_std.exp());
+            let (mean, value) = forward_mean_value(&obs_n);
             for z in noise.iter_mut() {
                 let s: f64 = StandardNormal.sample(&mut rng);
                 *z = s as f32;
@@ -374,7 +391,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 if let Some(rms) = &obs_rms {
                     rms.normalize(&mut fo, ppo.clip_obs);
                 }
-                let v = tch::no_grad(|| to_vec(&agent.value(&to_tensor(&fo, &[truncated.len() as i64, OBS_DIM as i64]))));
+                let v = forward_value(&fo);
                 for (j, &e) in truncated.iter().enumerate() {
                     b_trunc_values[row + e] = v[j];
                 }
@@ -392,7 +409,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         if let Some(rms) = &obs_rms {
             rms.normalize(&mut last, ppo.clip_obs);
         }
-        let last_values = tch::no_grad(|| to_vec(&agent.value(&to_tensor(&last, &[n as i64, OBS_DIM as i64]))));
+        let last_values = forward_value(&last);
         let env_s = t_env.elapsed().as_secs_f64();
 
         // GAE
