@@ -201,6 +201,12 @@ pub struct EvalReport {
     pub collision_rate: f64,
     pub mean_time_to_reach_s: Option<f64>,
     pub mean_error_at_success_m: Option<f64>,
+    /// Mean gripper position minus grasp point when the zone was reached,
+    /// world frame (m; the belt runs along +y): where the policy comes from.
+    pub mean_offset_at_reach_m: Option<[f64; 3]>,
+    /// Mean and largest tilt of the gripper from straight down at the reach (deg).
+    pub mean_tilt_at_reach_deg: Option<f64>,
+    pub max_tilt_at_reach_deg: Option<f64>,
     pub speed_mps: Range,
     pub objects: Vec<String>,
     /// Collisions by kind (belt, table, bin, object, other).
@@ -270,7 +276,7 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
     let (mut reached, mut succeeded, mut placed, mut collided, mut truncated) = (0usize, 0usize, 0usize, 0usize, 0usize);
     let mut kinds = std::collections::BTreeMap::new();
     let mut grasp_misses = std::collections::BTreeMap::new();
-    let (mut reach_times, mut errors) = (Vec::new(), Vec::new());
+    let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
     let std: Vec<f32> = Vec::<f32>::try_from(agent.log_std.exp()).unwrap_or_default();
     for ep in 0..a.episodes {
         let (mut obs, _) = env.reset(crate::env::vec_env::episode_seed(seed, usize::MAX, ep as u64))?;
@@ -294,6 +300,8 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
                     reached += 1;
                     reach_times.push(s.info.time_s);
                     errors.push(s.info.distance_m);
+                    offsets.push(s.info.offset_m);
+                    tilts.push(s.info.tilt_deg);
                     if s.info.lifted == Some(true) {
                         succeeded += 1;
                     }
@@ -328,6 +336,9 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
         collision_rate: collided as f64 / n,
         mean_time_to_reach_s: mean(&reach_times),
         mean_error_at_success_m: mean(&errors),
+        mean_offset_at_reach_m: (!offsets.is_empty()).then(|| [0, 1, 2].map(|k| offsets.iter().map(|o| o[k]).sum::<f64>() / offsets.len() as f64)),
+        mean_tilt_at_reach_deg: mean(&tilts),
+        max_tilt_at_reach_deg: tilts.iter().copied().reduce(f64::max),
         speed_mps: scene.speed_mps,
         objects: scene.objects.iter().map(|o| o.name().to_string()).collect(),
         collisions_by_kind: kinds,

@@ -111,6 +111,11 @@ impl Config {
             field: format!("ppo.{}", e.field),
             reason: e.reason,
         })?;
+        config.pick_place.validate().map_err(|e| ConfigError::Field {
+            path: path.to_path_buf(),
+            field: format!("pick_place.{}", e.field),
+            reason: e.reason,
+        })?;
         config.dataset.validate().map_err(|e| ConfigError::Parse { path: path.to_path_buf(), message: format!("dataset: {e}") })?;
         config.render.validate().map_err(|e| ConfigError::Field {
             path: path.to_path_buf(),
@@ -147,6 +152,10 @@ mod tests {
         assert!(err.contains("my.toml") && err.contains("solver_iters"), "{err}");
         let err = Config::parse(p, "[render]\nwidth_px = 0\n").unwrap_err().to_string();
         assert!(err.contains("my.toml") && err.contains("render.width_px"), "{err}");
+        let err = Config::parse(p, "[pick_place]\nclose_time_s = -0.35\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml") && err.contains("pick_place.close_time_s"), "{err}");
+        let err = Config::parse(p, "[pick_place]\nmax_grasp_tilt_deg = 120.0\n").unwrap_err().to_string();
+        assert!(err.contains("pick_place.max_grasp_tilt_deg"), "{err}");
         let err = Config::parse(p, "[physics\n").unwrap_err().to_string();
         assert!(err.contains("my.toml"), "{err}");
     }

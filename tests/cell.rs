@@ -242,3 +242,64 @@ fn same_seed_gives_a_bit_identical_cycle() {
     // Every joint angle and object coordinate, compared bit for bit.
     assert!(a.iter().zip(&b).all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())));
 }
+
+/// Drives the gripper to `offset` from the can's moving grasp point with the
+/// orientation `rotation` (IK every step, fingers open), then hands over to
+/// the scripted cycle as a learned approach would.
+fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset: Vector3<f64>) -> beltgrasp::task::CycleReport {
+    let params = PickPlaceParams::default();
+    let mut cell = cell_with(panda, ObjectKind::Can, 0.05, 3);
+    let base = cell.panda.base_pose;
+    let mut q = READY_Q;
+    let from = panda.grasp_pose(&base, &q).translation.vector;
+    let ik = IkParams { max_iterations: 50, ..IkParams::default() };
+    for k in 0..360 {
+        let t = k as f64 / 240.0;
+        let s = cell.object_state().unwrap().unwrap();
+        let goal = beltgrasp::task::pick_place::grasp_point(&s, &params).coords + offset;
+        // From the ready pose to 6 cm above the goal, then down onto it.
+        let target = if t < 1.0 { from + (goal + Vector3::new(0.0, 0.0, 0.06) - from) * t } else { goal + Vector3::new(0.0, 0.0, 0.06 * (1.5 - t) / 0.5) };
+        let rot = down_with_yaw(0.0).slerp(&rotation, t.min(1.0));
+        let sol = panda.solve_grasp_ik(&base, &q, Point3::from(target), Some(rot), &ik);
+        let next: [f64; 7] = std::array::from_fn(|i| sol.q[panda.arm[i]]);
+        let qd: [f64; 7] = std::array::from_fn(|i| ((next[i] - q[i]) * 240.0).clamp(-2.0, 2.0));
+        q = next;
+        cell.panda.command_arm_tracking(&mut cell.world, &q, &qd).unwrap();
+        cell.panda.command_fingers(&mut cell.world, 0.04, 20.0).unwrap();
+        cell.step().unwrap();
+    }
+    let s = cell.object_state().unwrap().unwrap();
+    let g = panda.grasp_pose(&base, &cell.panda.arm_q(&cell.world).unwrap());
+    let d = (Point3::from(g.translation.vector) - beltgrasp::task::pick_place::grasp_point(&s, &params)).norm();
+    assert!(d < params.zone_m, "the set-up did not reach the zone: {d} m");
+    let mut contacts: Vec<Contact> = Vec::new();
+    cell.contacts(&mut contacts).unwrap();
+    assert!(classify(&contacts, |r| cell.role_of(r), true).is_none(), "the set-up collided");
+    let up = cell.world.body_pose(cell.object().unwrap().body).unwrap().rotation * Vector3::z();
+    assert!(up.z > 0.99, "the set-up tipped the can");
+    let t0 = cell.time_s();
+    let mut pp = beltgrasp::task::PickPlace::from_zone(params, panda, &mut cell).unwrap();
+    loop {
+        if let Some(r) = pp.control(panda, &mut cell).unwrap() {
+            assert_eq!(r.reached_s, Some(t0), "the reach is the learned approach's");
+            return r;
+        }
+        cell.step().unwrap();
+    }
+}
+
+#[test]
+fn a_tilted_entry_backs_out_turns_down_and_still_places_the_can() {
+    use beltgrasp::task::pick_place::Phase;
+    let panda = panda();
+    let offset = Vector3::new(-0.012, 0.008, 0.024);
+    let tilted = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 40f64.to_radians()) * down_with_yaw(0.0);
+    let r = take_over_from(&panda, tilted, offset);
+    let phases: Vec<Phase> = r.phases.iter().map(|e| e.phase).collect();
+    assert_eq!(&phases[..4], &[Phase::Retreat, Phase::Approach, Phase::Descend, Phase::Grasp], "{r:?}");
+    assert_eq!(r.outcome, Outcome::Placed, "{r:?}");
+    // Pointing down within max_grasp_tilt_deg, the grasp starts where the policy left off.
+    let r = take_over_from(&panda, down_with_yaw(0.0), offset);
+    assert_eq!(r.phases[0].phase, Phase::Grasp, "{r:?}");
+    assert_eq!(r.outcome, Outcome::Placed, "{r:?}");
+}

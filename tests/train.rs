@@ -89,6 +89,14 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     assert!(misses.keys().all(|k| known.contains(&k.as_str())), "{misses:?}");
     let missed: u64 = misses.values().map(|n| n.as_u64().unwrap()).sum();
     assert!(missed as f64 <= v["reach_rate"].as_f64().unwrap() * 2.0 + 1e-9);
+    // Where the zone was entered from: given exactly when it was entered.
+    let reached = v["reach_rate"].as_f64().unwrap() > 0.0;
+    assert_eq!(v["mean_offset_at_reach_m"].is_array(), reached, "{v}");
+    assert_eq!(v["mean_tilt_at_reach_deg"].is_f64(), reached, "{v}");
+    if reached {
+        let tilt = v["max_tilt_at_reach_deg"].as_f64().unwrap();
+        assert!((0.0..=180.0).contains(&tilt), "{tilt}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -69,6 +69,11 @@ pub struct StepInfo {
     pub collision: Option<Collision>,
     /// Gripper to the object's true grasp point (m).
     pub distance_m: f64,
+    /// The gripper's position minus the grasp point's, world frame (m):
+    /// where in the zone a success came from.
+    pub offset_m: [f64; 3],
+    /// Angle between the gripper's approach axis and straight down (deg).
+    pub tilt_deg: f64,
     /// |gripper yaw - object yaw| modulo 180 deg, in [0, 90] (deg).
     pub yaw_error_deg: f64,
     pub speed_mps: f64,
@@ -304,6 +309,8 @@ impl GraspEnv {
             success,
             collision,
             distance_m,
+            offset_m: (g - target).into(),
+            tilt_deg: crate::task::pick_place::tilt_deg(&self.panda.grasp_pose(&self.cell.panda.base_pose, &q).rotation),
             yaw_error_deg: yaw_err,
             speed_mps: self.cell.conveyor.speed_mps(),
             object: kind,

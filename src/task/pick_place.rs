@@ -54,6 +54,16 @@ pub struct PickPlaceParams {
     pub settle_time_s: f64,
     /// Approach phases give up after this long.
     pub approach_timeout_s: f64,
+    /// The fingers close only with the gripper pointing down within this
+    /// (deg). A learned approach that enters the zone more tilted hands over
+    /// to the scripted approach first: up to the hover point, turned down,
+    /// then the descent (PAPER.md is silent on the gripper's orientation).
+    pub max_grasp_tilt_deg: f64,
+    /// Fastest turn of the commanded gripper orientation (rad/s).
+    pub max_turn_rate_rad_s: f64,
+    /// How far a too-tilted gripper backs out along its axis before it turns
+    /// down and re-approaches.
+    pub retreat_m: f64,
 }
 
 impl Default for PickPlaceParams {
@@ -77,7 +87,58 @@ impl Default for PickPlaceParams {
             release_time_s: 0.4,
             settle_time_s: 0.8,
             approach_timeout_s: 8.0,
+            max_grasp_tilt_deg: 15.0,
+            max_turn_rate_rad_s: 3.0,
+            retreat_m: 0.05,
         }
+    }
+}
+
+/// A `[pick_place]` value out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct PickPlaceParamsError {
+    pub field: String,
+    pub reason: String,
+}
+
+impl PickPlaceParams {
+    /// Every length, time, force and rate must be finite and positive
+    /// (clearances may be zero); the tilt is an angle in (0, 90].
+    pub fn validate(&self) -> Result<(), PickPlaceParamsError> {
+        let positive = [
+            ("zone_m", self.zone_m),
+            ("hover_m", self.hover_m),
+            ("align_tolerance_m", self.align_tolerance_m),
+            ("max_speed_mps", self.max_speed_mps),
+            ("descend_speed_mps", self.descend_speed_mps),
+            ("close_force_n", self.close_force_n),
+            ("close_time_s", self.close_time_s),
+            ("lift_m", self.lift_m),
+            ("lift_time_s", self.lift_time_s),
+            ("carry_height_m", self.carry_height_m),
+            ("carry_time_s", self.carry_time_s),
+            ("lower_time_s", self.lower_time_s),
+            ("release_time_s", self.release_time_s),
+            ("settle_time_s", self.settle_time_s),
+            ("approach_timeout_s", self.approach_timeout_s),
+            ("max_turn_rate_rad_s", self.max_turn_rate_rad_s),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(PickPlaceParamsError { field: field.into(), reason: format!("{v} must be a positive number") });
+            }
+        }
+        let non_negative = [("grasp_below_top_m", self.grasp_below_top_m), ("min_clearance_m", self.min_clearance_m), ("release_clearance_m", self.release_clearance_m), ("retreat_m", self.retreat_m)];
+        for (field, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(PickPlaceParamsError { field: field.into(), reason: format!("{v} must be zero or more") });
+            }
+        }
+        if !(self.max_grasp_tilt_deg > 0.0 && self.max_grasp_tilt_deg <= 90.0) {
+            return Err(PickPlaceParamsError { field: "max_grasp_tilt_deg".into(), reason: format!("{} is not in (0, 90]", self.max_grasp_tilt_deg) });
+        }
+        Ok(())
     }
 }
 
@@ -85,6 +146,9 @@ impl Default for PickPlaceParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
+    /// After a learned approach that entered the zone too tilted to grasp:
+    /// back out along the gripper's own axis, orientation held.
+    Retreat,
     /// Scripted approach: follow a hover point over the object.
     Approach,
     /// Scripted approach: descend onto the grasp point.
@@ -101,6 +165,7 @@ pub enum Phase {
 impl Phase {
     pub fn name(self) -> &'static str {
         match self {
+            Phase::Retreat => "retreat",
             Phase::Approach => "approach",
             Phase::Descend => "descend",
             Phase::Grasp => "grasp",
@@ -171,15 +236,19 @@ pub struct PickPlace {
     phase: Phase,
     phase_start_s: f64,
     phases: Vec<PhaseEvent>,
-    /// Last commanded gripper point and the arm solution for it.
+    /// Last commanded gripper point and orientation (turning towards
+    /// "down with `yaw`" at most `max_turn_rate_rad_s`), and the arm solution.
     point: Point3<f64>,
     yaw: f64,
+    rotation: UnitQuaternion<f64>,
     q_des: [f64; 7],
     reached_s: Option<f64>,
     /// Set when the grasp closes: grasp point height above the object's bottom.
     hold_offset_m: f64,
     object_z_at_grasp: f64,
     carry_from: Point3<f64>,
+    /// Where the retreat ends, relative to the moving grasp point.
+    retreat_offset: Vector3<f64>,
     done: Option<(Outcome, Option<MissReason>)>,
 }
 
@@ -188,6 +257,11 @@ pub struct PickPlace {
 pub fn gripper_yaw(rotation: &UnitQuaternion<f64>) -> f64 {
     let x = rotation * Vector3::x();
     x.y.atan2(x.x)
+}
+
+/// Angle between a gripper orientation's approach axis (its z) and straight down (deg).
+pub fn tilt_deg(rotation: &UnitQuaternion<f64>) -> f64 {
+    (-(rotation * Vector3::z()).z).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 /// Gripper orientation pointing down with a yaw: Rz(yaw) * Rx(pi).
@@ -227,9 +301,21 @@ impl PickPlace {
         PickPlace::starting_at(params, panda, cell, Phase::Approach)
     }
 
-    /// A controller taking over in the zone (after a learned approach).
+    /// A controller taking over in the zone (after a learned approach): it
+    /// grasps from there, or, with the gripper tilted more than
+    /// `max_grasp_tilt_deg`, backs out along the gripper's axis and
+    /// re-approaches from the hover point first.
     pub fn from_zone(params: PickPlaceParams, panda: &Panda, cell: &mut Cell) -> Result<PickPlace, SceneError> {
-        PickPlace::starting_at(params, panda, cell, Phase::Grasp)
+        let q = cell.panda.arm_q(&cell.world)?;
+        let grasp = panda.grasp_pose(&cell.panda.base_pose, &q);
+        let phase = if tilt_deg(&grasp.rotation) <= params.max_grasp_tilt_deg { Phase::Grasp } else { Phase::Retreat };
+        let mut pp = PickPlace::starting_at(params, panda, cell, phase)?;
+        pp.reached_s = Some(cell.time_s());
+        if phase == Phase::Retreat {
+            let s = cell.object_state()?.ok_or(SceneError::NoObject)?;
+            pp.retreat_offset = Point3::from(grasp.translation.vector) - grasp_point(&s, &params) - grasp.rotation * Vector3::z() * params.retreat_m;
+        }
+        Ok(pp)
     }
 
     fn starting_at(params: PickPlaceParams, panda: &Panda, cell: &mut Cell, phase: Phase) -> Result<PickPlace, SceneError> {
@@ -244,11 +330,13 @@ impl PickPlace {
             phases: vec![PhaseEvent { phase, time_s: t }],
             point: Point3::from(grasp.translation.vector),
             yaw: gripper_yaw(&grasp.rotation),
+            rotation: grasp.rotation,
             q_des: q,
             reached_s: if phase == Phase::Grasp { Some(t) } else { None },
             hold_offset_m: 0.0,
             object_z_at_grasp: 0.0,
             carry_from: Point3::origin(),
+            retreat_offset: Vector3::zeros(),
             done: None,
         };
         if phase == Phase::Grasp {
@@ -318,23 +406,32 @@ impl PickPlace {
         let state = cell.object_state()?;
 
         // Collisions end the cycle until the object is held.
-        if matches!(self.phase, Phase::Approach | Phase::Descend | Phase::Grasp) && cell.time_s() > 0.0 {
+        if matches!(self.phase, Phase::Retreat | Phase::Approach | Phase::Descend | Phase::Grasp) && cell.time_s() > 0.0 {
             let mut contacts = Vec::new();
             cell.contacts(&mut contacts)?;
             let in_zone = state.map(|s| (gripper - self.grasp_point(&s)).norm() < p.zone_m).unwrap_or(false);
-            let allowed = in_zone || self.phase == Phase::Grasp;
+            let allowed = in_zone || matches!(self.phase, Phase::Retreat | Phase::Grasp);
             if let Some(c) = classify(&contacts, |r| cell.role_of(r), allowed) {
                 self.finish(Outcome::Missed, Some(MissReason::Collision(c)));
                 return self.control(panda, cell);
             }
         }
-        if matches!(self.phase, Phase::Approach | Phase::Descend | Phase::Grasp) && cell.object_lost()? {
+        if matches!(self.phase, Phase::Retreat | Phase::Approach | Phase::Descend | Phase::Grasp) && cell.object_lost()? {
             self.finish(Outcome::Missed, Some(MissReason::ObjectLost));
             return self.control(panda, cell);
         }
 
         let mut fingers = FINGERS_OPEN_M;
         match self.phase {
+            Phase::Retreat => {
+                let s = state.ok_or(SceneError::NoObject)?;
+                let goal = self.grasp_point(&s) + self.retreat_offset;
+                self.steer(goal, s.velocity_mps, dt, p.descend_speed_mps);
+                let done = (gripper - goal).norm() < 0.005 || in_phase > p.retreat_m / p.descend_speed_mps + 0.2;
+                if done {
+                    self.set_phase(Phase::Approach, t);
+                }
+            }
             Phase::Approach | Phase::Descend => {
                 let s = state.ok_or(SceneError::NoObject)?;
                 if in_phase > p.approach_timeout_s {
@@ -356,8 +453,8 @@ impl PickPlace {
                 } else {
                     self.steer(target, s.velocity_mps, dt, p.descend_speed_mps);
                 }
-                if (gripper - target).norm() < p.zone_m {
-                    self.reached_s = Some(t);
+                if (gripper - target).norm() < p.zone_m && tilt_deg(&grasp_now.rotation) <= p.max_grasp_tilt_deg {
+                    self.reached_s.get_or_insert(t);
                     self.set_phase(Phase::Grasp, t);
                     self.begin_grasp(cell)?;
                 }
@@ -437,9 +534,14 @@ impl PickPlace {
     /// IK for the commanded point and yaw, then the arm and finger commands.
     fn command(&mut self, panda: &Panda, cell: &mut Cell, fingers: f64) -> Result<(), SceneError> {
         let base = cell.panda.base_pose;
-        let sol = panda.solve_grasp_ik(&base, &self.q_des, self.point, Some(down_with_yaw(self.yaw)), &self.ik);
-        let q: [f64; 7] = std::array::from_fn(|k| sol.q[panda.arm[k]]);
         let dt = cell.world.dt_s();
+        // The orientation holds while backing out, then turns down.
+        let goal = if self.phase == Phase::Retreat { self.rotation } else { down_with_yaw(self.yaw) };
+        let max_turn = self.params.max_turn_rate_rad_s * dt;
+        let angle = self.rotation.angle_to(&goal);
+        self.rotation = if angle <= max_turn { goal } else { self.rotation.slerp(&goal, max_turn / angle) };
+        let sol = panda.solve_grasp_ik(&base, &self.q_des, self.point, Some(self.rotation), &self.ik);
+        let q: [f64; 7] = std::array::from_fn(|k| sol.q[panda.arm[k]]);
         let qd: [f64; 7] = std::array::from_fn(|k| ((q[k] - self.q_des[k]) / dt).clamp(-2.0, 2.0));
         self.q_des = q;
         cell.panda.command_arm_tracking(&mut cell.world, &q, &qd)?;
@@ -449,7 +551,7 @@ impl PickPlace {
 
     /// Where the gripper is asked to be (world).
     pub fn commanded_point(&self) -> Isometry3<f64> {
-        Isometry3::from_parts(nalgebra::Translation3::from(self.point.coords), down_with_yaw(self.yaw))
+        Isometry3::from_parts(nalgebra::Translation3::from(self.point.coords), self.rotation)
     }
 }
 
