@@ -428,13 +428,14 @@ pub fn bench_ppo(config: &Config, seed: u64, a: &PpoBenchArgs) -> anyhow::Result
     let dir = std::env::temp_dir().join(format!("beltgrasp-bench-ppo-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let panda = Arc::new(load_panda(&config)?);
-    let (mut env_s, mut physics_s, mut update_s, mut steps) = (0.0, 0.0, 0.0, 0u64);
+    let (mut env_s, mut physics_s, mut forward_s, mut update_s, mut steps) = (0.0, 0.0, 0.0, 0.0, 0u64);
     let mut first = true;
     let mut on_update = |s: &UpdateStats| {
         // The first update warms caches up; it is not timed.
         if !first {
             env_s += s.env_s;
             physics_s += s.physics_s;
+            forward_s += s.forward_s;
             update_s += s.update_s;
             steps += config.ppo.steps_per_update as u64;
         }
@@ -452,9 +453,11 @@ pub fn bench_ppo(config: &Config, seed: u64, a: &PpoBenchArgs) -> anyhow::Result
         env_steps_per_s: f64,
         updates_timed: u64,
         env_steps_timed: u64,
-        /// Rollout time, of which stepping the vectorized env (physics + env logic).
+        /// Rollout time, of which stepping the vectorized env (physics + env logic)
+        /// and the policy's forward passes; the rest is bookkeeping.
         rollout_s: f64,
         env_step_s: f64,
+        policy_forward_s: f64,
         update_s: f64,
         rollout_share: f64,
         envs: usize,
@@ -472,6 +475,7 @@ pub fn bench_ppo(config: &Config, seed: u64, a: &PpoBenchArgs) -> anyhow::Result
             env_steps_timed: steps,
             rollout_s: env_s,
             env_step_s: physics_s,
+            policy_forward_s: forward_s,
             update_s,
             rollout_share: env_s / (env_s + update_s),
             envs: a.envs,

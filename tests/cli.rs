@@ -34,6 +34,32 @@ fn bench_physics_prints_one_json_line_with_its_figures() {
 }
 
 #[test]
+fn bench_env_and_bench_ppo_print_their_breakdown_at_60_hz() {
+    let (code, out, err) = beltgrasp(&["bench", "env", "--json", "--envs", "4", "--steps", "20", "--substeps", "4"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["bench"], "env");
+    assert_eq!(v["control_hz"], 60.0);
+    assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
+
+    let (code, out, err) = beltgrasp(&["bench", "ppo", "--json", "--envs", "4", "--updates", "2", "--substeps", "4"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out.lines().count(), 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["bench"], "ppo");
+    assert_eq!((v["substeps"].as_u64(), v["control_hz"].as_f64()), (Some(4), Some(60.0)));
+    // One update timed after the warm-up one: 2048 steps.
+    assert_eq!(v["env_steps_timed"], 2048);
+    let f = |k: &str| v[k].as_f64().unwrap();
+    assert!(f("env_steps_per_s") > 0.0);
+    assert!(f("env_step_s") > 0.0 && f("policy_forward_s") > 0.0 && f("update_s") > 0.0);
+    assert!(f("env_step_s") + f("policy_forward_s") <= f("rollout_s"), "{v}");
+    let (code, _, err) = beltgrasp(&["bench", "ppo", "--json", "--updates", "1"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--updates"), "{err}");
+}
+
+#[test]
 fn bench_physics_runs_several_worlds_in_parallel() {
     let (code, out, err) = beltgrasp(&["bench", "physics", "--json", "--threads", "2", "--runs", "1", "--steps", "100", "--warmup", "10"]);
     assert_eq!(code, 0, "{err}");

@@ -214,6 +214,8 @@ pub struct UpdateStats {
     /// vectorized env's step) and in the update.
     pub env_s: f64,
     pub physics_s: f64,
+    /// Seconds of the rollout's policy forward passes (actions, values, bootstrap values).
+    pub forward_s: f64,
     pub update_s: f64,
 }
 
@@ -323,7 +325,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             adam.lr = ppo.learning_rate * (1.0 - update as f64 / num_updates as f64);
         }
         let t_env = Instant::now();
-        let mut physics_s = 0.0;
+        let (mut physics_s, mut forward_s) = (0.0, 0.0);
         // The rollout's forward passes: by hand on a copy of the weights with
         // `analytic`, through torch as cleanrl with `autograd`.
         let snapshot = (ppo.gradients == Gradients::Analytic).then(|| agent.snapshot());
@@ -352,7 +354,9 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 rms.update(&raw);
                 rms.normalize(&mut obs_n, ppo.clip_obs);
             }
+            let t_fwd = Instant::now();
             let (mean, value) = forward_mean_value(&obs_n);
+            forward_s += t_fwd.elapsed().as_secs_f64();
             for z in noise.iter_mut() {
                 let s: f64 = StandardNormal.sample(&mut rng);
                 *z = s as f32;
@@ -391,7 +395,9 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 if let Some(rms) = &obs_rms {
                     rms.normalize(&mut fo, ppo.clip_obs);
                 }
+                let t_fwd = Instant::now();
                 let v = forward_value(&fo);
+                forward_s += t_fwd.elapsed().as_secs_f64();
                 for (j, &e) in truncated.iter().enumerate() {
                     b_trunc_values[row + e] = v[j];
                 }
@@ -478,6 +484,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             explained_variance,
             env_s,
             physics_s,
+            forward_s,
             update_s,
         };
         let row = [
