@@ -95,21 +95,55 @@ impl Adam {
         })
     }
 
-    /// The Adam arithmetic in f32, one element at a time, in the order of
-    /// `step_tensors`' expression, each scalar rounded to f32 as torch rounds
-    /// it: a sixth of its time on these small vectors, and the same bits but
-    /// for about one element in 100,000, one ulp apart (tested).
+    /// The f32 constants of step number `step` (1-based).
+    pub fn constants(&self, step: i64) -> AdamStep {
+        let (b1, b2) = (self.beta1, self.beta2);
+        AdamStep {
+            b1: b1 as f32,
+            b2: b2 as f32,
+            a1: (1.0 - b1) as f32,
+            a2: (1.0 - b2) as f32,
+            bc1: (1.0 - b1.powi(step as i32)) as f32,
+            bc2: (1.0 - b2.powi(step as i32)) as f32,
+            eps: self.eps as f32,
+            lr: self.lr as f32,
+        }
+    }
+
     fn update(&mut self, p: &mut [f32], g: &[f32]) {
         assert!(p.len() == g.len() && p.len() == self.m.len(), "{} parameters, {} gradients, {} moments", p.len(), g.len(), self.m.len());
-        let (b1, b2) = (self.beta1, self.beta2);
-        let bc1 = (1.0 - b1.powi(self.step as i32)) as f32;
-        let bc2 = (1.0 - b2.powi(self.step as i32)) as f32;
-        let (b1f, b2f, a1, a2) = (b1 as f32, b2 as f32, (1.0 - b1) as f32, (1.0 - b2) as f32);
-        let (eps, lr) = (self.eps as f32, self.lr as f32);
-        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(&mut self.m).zip(&mut self.v) {
-            *m = *m * b1f + g * a1;
-            *v = *v * b2f + (g * g) * a2;
-            *p -= (*m / bc1) / ((*v / bc2).sqrt() + eps) * lr;
+        let k = self.constants(self.step);
+        k.apply(p, g, &mut self.m, &mut self.v);
+    }
+}
+
+/// One Adam step's constants, each rounded to f32 as torch rounds a Python
+/// scalar against a float tensor.
+#[derive(Debug, Clone, Copy)]
+pub struct AdamStep {
+    b1: f32,
+    b2: f32,
+    a1: f32,
+    a2: f32,
+    bc1: f32,
+    bc2: f32,
+    eps: f32,
+    lr: f32,
+}
+
+impl AdamStep {
+    /// The Adam arithmetic in f32, one element at a time, in the order of
+    /// `Adam::step_tensors`' expression (`m = m * b1 + g * (1 - b1)`, ...):
+    /// a sixth of its time on these small vectors, and the same bits but
+    /// for about one element in 100,000, one ulp apart (tested). Any slice
+    /// of the parameters with its moments can be stepped on its own.
+    pub fn apply(&self, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
+        assert!(p.len() == g.len() && p.len() == m.len() && p.len() == v.len(), "mismatched Adam slices");
+        let k = *self;
+        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+            *m = *m * k.b1 + g * k.a1;
+            *v = *v * k.b2 + (g * g) * k.a2;
+            *p -= (*m / k.bc1) / ((*v / k.bc2).sqrt() + k.eps) * k.lr;
         }
     }
 }

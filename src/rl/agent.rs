@@ -34,6 +34,13 @@ pub struct MlpTrace {
 }
 
 impl Mlp {
+    /// The same network, sharing its parameters (tensors are Send, not Sync:
+    /// another thread gets its own handles).
+    pub fn shallow_clone(&self) -> Mlp {
+        let layer = |l: &nn::Linear| nn::Linear { ws: l.ws.shallow_clone(), bs: l.bs.as_ref().map(Tensor::shallow_clone) };
+        Mlp { layers: self.layers.each_ref().map(layer), tanh_out: self.tanh_out }
+    }
+
     pub fn forward(&self, x: &Tensor) -> Tensor {
         self.trace(x).out
     }

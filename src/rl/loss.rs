@@ -14,7 +14,7 @@
 //! gradients (tests below hold them to 1e-5 relative).
 use tch::{Kind, Tensor};
 
-use super::agent::{Agent, LOG_2PI};
+use super::agent::{Agent, Mlp, LOG_2PI};
 
 /// One minibatch gathered from the rollout: the observations as a tensor
 /// (the networks' input), the rest as plain rows.
@@ -113,24 +113,10 @@ pub fn autograd(agent: &Agent, mb: &Minibatch, c: Coefs) -> LossTerms {
 /// The same loss and its gradient by hand, flat in `Agent::parameters` order
 /// (actor, critic, log_std). No autograd graph is built.
 pub fn analytic(agent: &Agent, mb: &Minibatch, c: Coefs) -> (LossTerms, Tensor) {
-    tch::no_grad(|| {
-        let b = mb.rows();
-        let actor = agent.actor.trace(&mb.obs);
-        let critic = agent.critic.trace(&mb.obs);
-        let mean = to_vec(&actor.out);
-        let value = to_vec(&critic.out);
-        let log_std = to_vec(&agent.log_std);
-        let rows = Rows { mean: &mean, value: &value, log_std: &log_std, mb };
-        let g = rows.gradient(c);
-        let act_dim = log_std.len() as i64;
-        let d_pre = Tensor::from_slice(&g.d_mean_pre).view([b as i64, act_dim]);
-        let d_value = Tensor::from_slice(&g.d_value).view([b as i64, 1]);
-        let g_actor = agent.actor.backward(&mb.obs, &actor, &d_pre);
-        let g_critic = agent.critic.backward(&mb.obs, &critic, &d_value);
-        let d_log_std = Tensor::from_slice(&g.d_log_std);
-        let flat: Vec<Tensor> = g_actor.iter().chain(&g_critic).map(|t| t.reshape([-1])).chain(std::iter::once(d_log_std)).collect();
-        (g.terms, Tensor::cat(&flat, 0))
-    })
+    let a = actor_gradient(&agent.actor, &agent.log_std, &mb.obs, &mb.actions, &mb.old_logp, &mb.advantages, c);
+    let (v_loss, g_critic) = critic_gradient(&agent.critic, &mb.obs, &mb.returns, c);
+    let flat: Vec<f32> = a.weights.iter().chain(&g_critic).chain(&a.log_std).copied().collect();
+    (LossTerms { v_loss, ..a.terms }, Tensor::from_slice(&flat))
 }
 
 /// A float tensor's values, flat.
@@ -138,31 +124,28 @@ pub(crate) fn to_vec(t: &Tensor) -> Vec<f32> {
     Vec::<f32>::try_from(t.flatten(0, -1)).expect("float tensor")
 }
 
-/// The per-sample terms of the loss, on plain rows.
-struct Rows<'a> {
-    /// The actor's tanh mean, rows x act_dim; the critic's values; the log-std.
-    mean: &'a [f32],
-    value: &'a [f32],
-    log_std: &'a [f32],
-    mb: &'a Minibatch,
+/// The actor's half of the analytic gradient.
+pub(crate) struct ActorGradient {
+    /// Every term but `v_loss` (zero here).
+    pub terms: LossTerms,
+    /// The actor MLP's parameters' gradient, flat in their name order.
+    pub weights: Vec<f32>,
+    pub log_std: Vec<f32>,
 }
 
-struct RowGradient {
-    terms: LossTerms,
-    /// dL/d(pre-tanh mean), rows x act_dim.
-    d_mean_pre: Vec<f32>,
-    /// dL/d(value), rows.
-    d_value: Vec<f32>,
-    d_log_std: Vec<f32>,
-}
-
-impl Rows<'_> {
-    fn gradient(&self, c: Coefs) -> RowGradient {
-        let (b, a) = (self.mb.rows(), self.log_std.len());
+/// The surrogate, KL, clip fraction and entropy over a minibatch (rows of
+/// `obs`, with their actions, old log-probabilities and advantages) and their
+/// gradient with respect to the actor and the log-std.
+pub(crate) fn actor_gradient(actor: &Mlp, log_std: &Tensor, obs: &Tensor, actions: &[f32], old_logp: &[f32], advantages: &[f32], c: Coefs) -> ActorGradient {
+    tch::no_grad(|| {
+        let trace = actor.trace(obs);
+        let mean = to_vec(&trace.out);
+        let log_std = to_vec(log_std);
+        let (b, a) = (old_logp.len(), log_std.len());
         let bf = b as f64;
-        let std: Vec<f64> = self.log_std.iter().map(|&s| f64::from(s).exp()).collect();
-        let sum_log_std: f64 = self.log_std.iter().map(|&s| f64::from(s)).sum();
-        let adv = normalized_rows(&self.mb.advantages);
+        let std: Vec<f64> = log_std.iter().map(|&s| f64::from(s).exp()).collect();
+        let sum_log_std: f64 = log_std.iter().map(|&s| f64::from(s)).sum();
+        let adv = normalized_rows(advantages);
         let (mut kl, mut clipped, mut pg_sum) = (0.0, 0.0, 0.0);
         let mut d_mean_pre = vec![0.0f32; b * a];
         let mut d_log_std = vec![0.0f64; a];
@@ -171,10 +154,10 @@ impl Rows<'_> {
             // logp = sum(-z^2 / 2 - log_std - ln(2 pi) / 2), z = (a - mean) / std.
             let mut logp = -sum_log_std - 0.5 * LOG_2PI * a as f64;
             for k in 0..a {
-                z[k] = (f64::from(self.mb.actions[i * a + k]) - f64::from(self.mean[i * a + k])) / std[k];
+                z[k] = (f64::from(actions[i * a + k]) - f64::from(mean[i * a + k])) / std[k];
                 logp -= 0.5 * z[k] * z[k];
             }
-            let logratio = logp - f64::from(self.mb.old_logp[i]);
+            let logratio = logp - f64::from(old_logp[i]);
             let ratio = logratio.exp();
             kl += (ratio - 1.0) - logratio;
             clipped += f64::from(u8::from((ratio - 1.0).abs() > c.clip));
@@ -187,27 +170,40 @@ impl Rows<'_> {
             // active: zero. dlogp/dmean = z / std, dlogp/dlog_std = z^2 - 1.
             let d_logp = if pg1 >= pg2 { -adv[i] * ratio / bf } else { 0.0 };
             for k in 0..a {
-                let m = f64::from(self.mean[i * a + k]);
+                let m = f64::from(mean[i * a + k]);
                 d_mean_pre[i * a + k] = (d_logp * z[k] / std[k] * (1.0 - m * m)) as f32;
                 d_log_std[k] += d_logp * (z[k] * z[k] - 1.0);
             }
         }
-        // Critic: 0.5 * mean((v - ret)^2), weighted by vf_coef.
-        let (mut v_sum, mut d_value) = (0.0, vec![0.0f32; b]);
-        for i in 0..b {
-            let err = f64::from(self.value[i]) - f64::from(self.mb.returns[i]);
+        let d_pre = Tensor::from_slice(&d_mean_pre).view([b as i64, a as i64]);
+        let weights = actor.backward(obs, &trace, &d_pre).iter().flat_map(to_vec).collect();
+        // The entropy, sum(log_std) + const, adds -ent_coef to each log-std's gradient.
+        let entropy = sum_log_std + 0.5 * (1.0 + LOG_2PI) * a as f64;
+        ActorGradient {
+            terms: LossTerms { pg_loss: pg_sum / bf, v_loss: 0.0, entropy, approx_kl: kl / bf, clipfrac: clipped / bf },
+            weights,
+            log_std: d_log_std.iter().map(|g| (g - c.ent) as f32).collect(),
+        }
+    })
+}
+
+/// The value loss, 0.5 * mean((v - ret)^2), and its gradient with respect to
+/// the critic (weighted by vf_coef), flat in the parameters' name order.
+pub(crate) fn critic_gradient(critic: &Mlp, obs: &Tensor, returns: &[f32], c: Coefs) -> (f64, Vec<f32>) {
+    tch::no_grad(|| {
+        let trace = critic.trace(obs);
+        let value = to_vec(&trace.out);
+        let bf = returns.len() as f64;
+        let (mut v_sum, mut d_value) = (0.0, vec![0.0f32; returns.len()]);
+        for i in 0..returns.len() {
+            let err = f64::from(value[i]) - f64::from(returns[i]);
             v_sum += err * err;
             d_value[i] = (c.vf * err / bf) as f32;
         }
-        // The entropy, sum(log_std) + const, adds -ent_coef to each log-std's gradient.
-        let entropy = sum_log_std + 0.5 * (1.0 + LOG_2PI) * a as f64;
-        RowGradient {
-            terms: LossTerms { pg_loss: pg_sum / bf, v_loss: 0.5 * v_sum / bf, entropy, approx_kl: kl / bf, clipfrac: clipped / bf },
-            d_mean_pre,
-            d_value,
-            d_log_std: d_log_std.iter().map(|g| (g - c.ent) as f32).collect(),
-        }
-    }
+        let d_value = Tensor::from_slice(&d_value).view([returns.len() as i64, 1]);
+        let g = critic.backward(obs, &trace, &d_value).iter().flat_map(to_vec).collect();
+        (0.5 * v_sum / bf, g)
+    })
 }
 
 /// Advantages normalized over the minibatch as `normalized` does (unbiased std).

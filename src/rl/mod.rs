@@ -11,5 +11,6 @@ pub mod logger;
 pub mod loss;
 pub mod normalize;
 pub mod ppo;
+pub mod update;
 
 pub use ppo::{load_policy, policy_action, train, PpoConfig, TrainError, TrainSetup, TrainSummary, UpdateStats};

@@ -23,6 +23,7 @@ use super::gae::gae;
 use super::logger::RunLogger;
 use super::loss::{self, to_vec};
 use super::normalize::{RewardScaler, RunningMeanStd};
+use super::update;
 use crate::env::{EnvConfig, EnvError, VecEnv, ACT_DIM, OBS_DIM};
 use crate::physics::WorldParams;
 use crate::robot::Panda;
@@ -427,32 +428,39 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         let mut order: Vec<i64> = (0..rows as i64).collect();
         let coefs = loss::Coefs { clip: ppo.clip_coef, ent: ppo.ent_coef, vf: ppo.vf_coef };
         let (mut pg_sum, mut v_sum, mut ent_sum, mut kl_sum, mut clip_sum, mut batches) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        'epochs: for _ in 0..ppo.epochs {
-            order.shuffle(&mut rng);
-            for mb in order.chunks(ppo.minibatch_size) {
-                let batch = loss::Minibatch::gather(&obs_all, &b_actions, &b_logprobs, &advantages, &returns, mb);
-                let terms = match ppo.gradients {
-                    Gradients::Analytic => {
-                        let (terms, grad) = loss::analytic(&agent, &batch, coefs);
-                        adam.step_flat(&mut agent.flat, grad, ppo.max_grad_norm);
-                        terms
-                    }
-                    Gradients::Autograd => {
+        match ppo.gradients {
+            Gradients::Analytic => {
+                // Every epoch's order is drawn first (the same draws as one
+                // shuffle per epoch, unless target_kl stops the update early).
+                let epochs: Vec<Vec<Vec<i64>>> = (0..ppo.epochs)
+                    .map(|_| {
+                        order.shuffle(&mut rng);
+                        order.chunks(ppo.minibatch_size).map(<[i64]>::to_vec).collect()
+                    })
+                    .collect();
+                let batch = update::Batch { obs: &obs_all, actions: &b_actions, logprobs: &b_logprobs, advantages: &advantages, returns: &returns };
+                let settings = update::Settings { coefs, max_grad_norm: ppo.max_grad_norm, target_kl: ppo.target_kl, two_threads: ppo.threads > 1 };
+                let s = update::analytic(&mut agent, &mut adam, &batch, &epochs, settings);
+                (pg_sum, v_sum, ent_sum, kl_sum, clip_sum, batches) = (s.pg_loss, s.v_loss, s.entropy, s.approx_kl, s.clipfrac, s.minibatches as f64);
+            }
+            Gradients::Autograd => {
+                'epochs: for _ in 0..ppo.epochs {
+                    order.shuffle(&mut rng);
+                    for mb in order.chunks(ppo.minibatch_size) {
+                        let batch = loss::Minibatch::gather(&obs_all, &b_actions, &b_logprobs, &advantages, &returns, mb);
                         Adam::zero_grad(&params);
                         let terms = loss::autograd(&agent, &batch, coefs);
                         adam.step_clipped(&params, &mut agent.flat, ppo.max_grad_norm);
-                        terms
+                        pg_sum += terms.pg_loss;
+                        v_sum += terms.v_loss;
+                        ent_sum += terms.entropy;
+                        kl_sum += terms.approx_kl;
+                        clip_sum += terms.clipfrac;
+                        batches += 1.0;
+                        if ppo.target_kl.is_some_and(|t| terms.approx_kl > t) {
+                            break 'epochs;
+                        }
                     }
-                };
-                let approx_kl = terms.approx_kl;
-                pg_sum += terms.pg_loss;
-                v_sum += terms.v_loss;
-                ent_sum += terms.entropy;
-                kl_sum += approx_kl;
-                clip_sum += terms.clipfrac;
-                batches += 1.0;
-                if ppo.target_kl.is_some_and(|t| approx_kl > t) {
-                    break 'epochs;
                 }
             }
         }
