@@ -92,6 +92,7 @@ pub fn analytic(agent: &mut Agent, adam: &mut Adam, batch: &Batch, epochs: &[Vec
         let exchange = Exchange::default();
         std::thread::scope(|scope| {
             let helper = scope.spawn(|| {
+                let _flag = exchange.flag_panic(1);
                 tch::set_num_threads(1);
                 for (k, idx) in minibatches.iter().enumerate() {
                     let own = critic.gradient(idx);
@@ -102,6 +103,7 @@ pub fn analytic(agent: &mut Agent, adam: &mut Adam, batch: &Batch, epochs: &[Vec
                     }
                 }
             });
+            let _flag = exchange.flag_panic(0);
             let mut done = 0;
             for (k, idx) in minibatches.iter().enumerate() {
                 let (own, stop) = actor.gradient(idx);
@@ -260,9 +262,26 @@ struct Exchange {
     round: [AtomicU64; 2],
     value: [[AtomicU64; 2]; 2],
     stop: [AtomicBool; 2],
+    /// A thread that panics says so, so that the other stops waiting for it.
+    panicked: [AtomicBool; 2],
+}
+
+/// Sets `Exchange::panicked[me]` if dropped while its thread panics.
+struct PanicFlag<'a>(&'a Exchange, usize);
+
+impl Drop for PanicFlag<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.panicked[self.1].store(true, Ordering::Release);
+        }
+    }
 }
 
 impl Exchange {
+    fn flag_panic(&self, me: usize) -> PanicFlag<'_> {
+        PanicFlag(self, me)
+    }
+
     /// Publishes `own` as thread `me`'s value of round `k` and returns the
     /// other thread's, with the stop flag of the round.
     fn trade(&self, me: usize, k: usize, own: f64, stop: bool) -> (f64, bool) {
@@ -275,6 +294,7 @@ impl Exchange {
         let other = 1 - me;
         let mut spins = 0u32;
         while self.round[other].load(Ordering::Acquire) < k as u64 + 1 {
+            assert!(!self.panicked[other].load(Ordering::Acquire), "the other half of the update panicked");
             spins += 1;
             if spins < 2_000 {
                 std::hint::spin_loop();
@@ -342,6 +362,39 @@ mod tests {
         let s = Settings { coefs: COEFS, max_grad_norm: 0.5, target_kl, two_threads };
         let sums = analytic(&mut a, &mut adam, &batch, &epochs(256, 3), s);
         (to_vec(&a.flat), adam, sums)
+    }
+
+    #[test]
+    fn the_exchange_hands_each_round_its_own_values() {
+        let ex = Exchange::default();
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                for k in 0..2000 {
+                    let (v, stop) = ex.trade(1, k, -(k as f64), false);
+                    assert_eq!((v, stop), (k as f64, k % 7 == 0), "round {k}");
+                }
+            });
+            for k in 0..2000 {
+                let (v, _) = ex.trade(0, k, k as f64, k % 7 == 0);
+                assert_eq!(v, -(k as f64), "round {k}");
+            }
+        });
+    }
+
+    #[test]
+    fn a_panicking_half_does_not_leave_the_other_waiting() {
+        let ex = Exchange::default();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            std::thread::scope(|s| {
+                s.spawn(|| {
+                    let _flag = ex.flag_panic(1);
+                    panic!("a failing critic half");
+                });
+                let _flag = ex.flag_panic(0);
+                ex.trade(0, 0, 1.0, false);
+            })
+        }));
+        assert!(r.is_err());
     }
 
     #[test]
