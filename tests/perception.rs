@@ -212,6 +212,33 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
     let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--occlusion", "0.2"]);
     assert_ne!(code, 0);
     assert!(err.contains("--perception full"), "{err}");
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--no-track"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--perception full"), "{err}");
+}
+
+#[test]
+fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
+    // With D435i-like depth the hand hides the can's top in the last frames of
+    // the approach and the located point sinks by up to ~1-2 cm; the track's
+    // gate refuses it, and the policy reaches the zone without touching the can.
+    let eval = |extra: &[&str]| {
+        let mut args = vec!["eval", "--checkpoint", "models/stage1-camera", "--episodes", "2", "--perception", "full", "--calibration", "models/calibration-d435i", "--json"];
+        args.extend_from_slice(extra);
+        let (code, out, err) = beltgrasp(&args);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()
+    };
+    let tracked = eval(&[]);
+    let p = &tracked["pipeline"];
+    assert!(p["refused_by_track"].as_u64().unwrap() > 0, "{p}");
+    assert!(p["max_error_m"].as_f64().unwrap() < p["located_max_error_m"].as_f64().unwrap(), "{p}");
+    assert_eq!(tracked["success_rate"], 1.0, "{tracked}");
+    let raw = eval(&["--no-track"]);
+    let p = &raw["pipeline"];
+    assert_eq!(p["refused_by_track"], 0, "{p}");
+    assert_eq!(p["max_error_m"], p["located_max_error_m"], "{p}");
+    assert!(raw["collision_rate"].as_f64().unwrap() > 0.0, "{raw}");
 }
 
 #[test]

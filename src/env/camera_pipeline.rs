@@ -14,6 +14,10 @@
 //! The frames get the D435i-like depth noise exactly when the calibration
 //! was made with it (`Calibration::depth_noise`).
 //!
+//! The located grasp points pass through a track (`perception::track`: a
+//! level constant-velocity filter with an innovation gate) unless it is
+//! switched off; the policy sees the track's estimate.
+//!
 //! Occlusion: an optional camera-facing plate, drawn only (no physics),
 //! follows the object on the camera's side; its height is set on each
 //! episode's first frame so that the asked share of the object's pixels is
@@ -44,9 +48,14 @@ pub struct PipelineStats {
     pub detected: usize,
     /// Frames whose best detection was of the wrong class.
     pub misclassified: usize,
-    /// |corrected grasp point - true grasp point| over detected frames (m).
+    /// |grasp point the policy sees - true grasp point| over detected frames (m).
     pub mean_error_m: f64,
     pub max_error_m: f64,
+    /// The same for the located points before the track.
+    pub located_mean_error_m: f64,
+    pub located_max_error_m: f64,
+    /// Located points the track's gate refused (its prediction was used).
+    pub refused_by_track: usize,
     /// Hidden share of the object's pixels asked for and achieved (mean over episodes).
     pub occlusion_asked: f64,
     pub occlusion_achieved: f64,
@@ -70,6 +79,8 @@ pub struct CameraPipeline {
     object: Option<BodyHandle>,
     held: Option<(u8, Point3<f64>, f64)>,
     occlusion: f64,
+    track: Option<crate::perception::track::Track>,
+    located_error_sum: f64,
     plate_height_m: f64,
     occlusion_sum: f64,
     episodes: usize,
@@ -94,7 +105,8 @@ fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams
 }
 
 impl CameraPipeline {
-    pub fn new(config: &Config, panda: &Panda, calibration: Calibration, detector: Detector, pick: PickPlaceParams, occlusion: f64) -> anyhow::Result<CameraPipeline> {
+    /// `track`: the track's settings, or None to pass each located point through as it is.
+    pub fn new(config: &Config, panda: &Panda, calibration: Calibration, detector: Detector, pick: PickPlaceParams, occlusion: f64, track: Option<crate::perception::track::TrackParams>) -> anyhow::Result<CameraPipeline> {
         if !(0.0..0.95).contains(&occlusion) {
             anyhow::bail!("occlusion {occlusion}: the hidden share must be in [0, 0.95)");
         }
@@ -120,6 +132,8 @@ impl CameraPipeline {
             object: None,
             held: None,
             occlusion,
+            track: track.map(crate::perception::track::Track::new),
+            located_error_sum: 0.0,
             plate_height_m: 0.0,
             occlusion_sum: 0.0,
             episodes: 0,
@@ -206,6 +220,9 @@ impl CameraPipeline {
             self.object = current;
             self.next_frame_s = 0.0;
             self.held = None;
+            if let Some(track) = &mut self.track {
+                track.reset();
+            }
             self.episodes += 1;
             if self.occlusion > 0.0 {
                 self.fit_occluder(cell)?;
@@ -265,16 +282,28 @@ impl CameraPipeline {
         self.ms[2] += (t3 - t2).as_secs_f64() * 1e3;
         let n = self.stats.frames as f64;
         (self.stats.render_ms, self.stats.detect_ms, self.stats.localize_ms) = (self.ms[0] / n, self.ms[1] / n, self.ms[2] / n);
-        if let Some((kind, p, yaw)) = localized {
+        if let Some((kind, located, yaw)) = localized {
             self.stats.detected += 1;
             if Some(kind) != cell.object().map(|o| o.spec.kind) {
                 self.stats.misclassified += 1;
             }
+            let p = match &mut self.track {
+                Some(track) => {
+                    let p = track.update(cell.time_s(), located);
+                    self.stats.refused_by_track = track.refused_total;
+                    p
+                }
+                None => located,
+            };
             if let Some(truth) = truth_grasp {
-                let e = (p - truth).norm();
+                let n = self.stats.detected as f64;
+                let (e, e_located) = ((p - truth).norm(), (located - truth).norm());
                 self.error_sum += e;
-                self.stats.mean_error_m = self.error_sum / self.stats.detected as f64;
+                self.located_error_sum += e_located;
+                self.stats.mean_error_m = self.error_sum / n;
                 self.stats.max_error_m = self.stats.max_error_m.max(e);
+                self.stats.located_mean_error_m = self.located_error_sum / n;
+                self.stats.located_max_error_m = self.stats.located_max_error_m.max(e_located);
             }
             self.held = Some((kind.class_id(), p, yaw));
         }

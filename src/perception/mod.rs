@@ -18,6 +18,7 @@ pub mod figures;
 pub mod handeye;
 pub mod letterbox;
 pub mod localize;
+pub mod track;
 
 pub use calibration::{Calibration, ErrorModel};
 pub use correction::{AxisStats, BiasCorrection};
