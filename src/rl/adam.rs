@@ -169,6 +169,7 @@ mod tests {
 
     #[test]
     fn the_native_step_matches_the_tensor_expression() {
+        let _rng = crate::rl::agent::torch_rng();
         tch::manual_seed(7);
         let n = 10_895;
         let f = (tch::Kind::Float, tch::Device::Cpu);

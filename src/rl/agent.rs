@@ -7,6 +7,15 @@
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
+/// Torch's random generator is global to the process. Whoever seeds it and
+/// draws from it (weight initialisation, tests) holds this lock, so that
+/// concurrent users (tests of one binary, two runs in one process) do not
+/// interleave their draws and each gets what its seed says.
+pub fn torch_rng() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// ln(2 pi), as `(2.0 * PI).ln()` gives it.
 pub(crate) const LOG_2PI: f64 = 1.837_877_066_409_345_3;
 
@@ -166,7 +175,8 @@ fn linear(p: nn::Path, i: i64, o: i64, gain: f64) -> nn::Linear {
 }
 
 impl Agent {
-    /// A freshly initialised agent (torch's RNG must be seeded before).
+    /// A freshly initialised agent (torch's RNG must be seeded before, under
+    /// `torch_rng()`).
     pub fn new(shape: AgentShape, log_std_init: f64) -> Agent {
         let vs = nn::VarStore::new(tch::Device::Cpu);
         let root = vs.root();
@@ -259,6 +269,7 @@ mod tests {
 
     #[test]
     fn log_prob_matches_the_gaussian_density() {
+        let _rng = torch_rng();
         tch::manual_seed(0);
         let agent = Agent::new(AgentShape { obs_dim: 3, act_dim: 2, hidden: 8 }, -0.5);
         let obs = Tensor::from_slice(&[0.1f32, -0.2, 0.3]).view([1, 3]);
@@ -277,6 +288,7 @@ mod tests {
 
     #[test]
     fn the_snapshot_forward_equals_torch() {
+        let _rng = torch_rng();
         tch::manual_seed(5);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, 0.0);
         // Weights and biases off their initial values, so every term counts.
@@ -315,6 +327,7 @@ mod tests {
 
     #[test]
     fn parameters_are_views_of_the_flat_tensor() {
+        let _rng = torch_rng();
         tch::manual_seed(1);
         let mut agent = Agent::new(AgentShape { obs_dim: 4, act_dim: 2, hidden: 8 }, -0.5);
         let params = agent.parameters();

@@ -257,6 +257,7 @@ mod tests {
 
     #[test]
     fn analytic_gradient_equals_autograd() {
+        let _rng = crate::rl::agent::torch_rng();
         tch::manual_seed(3);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.3);
         // Move the initial weights off SB3's near-zero actor head so every
@@ -293,6 +294,7 @@ mod tests {
 
     #[test]
     fn a_single_row_minibatch_skips_advantage_normalization() {
+        let _rng = crate::rl::agent::torch_rng();
         tch::manual_seed(4);
         let agent = Agent::new(AgentShape { obs_dim: 3, act_dim: 2, hidden: 8 }, 0.0);
         let mb = minibatch(1, 3, 2, &agent, 0.1);

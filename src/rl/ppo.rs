@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
 use super::adam::Adam;
-use super::agent::{Agent, AgentShape};
+use super::agent::{self, Agent, AgentShape};
 use super::checkpoint::{self, CheckpointError, RngState, TrainState, FORMAT_VERSION};
 use super::gae::gae;
 use super::logger::RunLogger;
@@ -243,7 +243,11 @@ pub fn load_policy(path: &Path) -> Result<(Agent, Option<RunningMeanStd>, TrainS
             reason: format!("observation/action sizes {}/{} differ from this build's {OBS_DIM}/{ACT_DIM}", state.shape.obs_dim, state.shape.act_dim),
         });
     }
-    let mut agent = Agent::new(state.shape, 0.0);
+    // Initialised, then overwritten: its draws still take torch's generator.
+    let mut agent = {
+        let _rng = agent::torch_rng();
+        Agent::new(state.shape, 0.0)
+    };
     checkpoint::load_weights(&dir, &mut agent, &state)?;
     Ok((agent, state.obs_rms.clone(), state, dir))
 }
@@ -252,11 +256,14 @@ pub fn load_policy(path: &Path) -> Result<(Agent, Option<RunningMeanStd>, TrainS
 pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let TrainSetup { panda, physics, scene, env, pick, ppo, seed, run_dir, config_toml, resume, init, on_update } = setup;
     tch::set_num_threads(1);
-    tch::manual_seed(seed as i64);
     let n = ppo.num_envs;
     let t_len = ppo.steps_per_update / n;
     let shape = AgentShape { obs_dim: OBS_DIM as i64, act_dim: ACT_DIM as i64, hidden: ppo.hidden };
-    let mut agent = Agent::new(shape, ppo.log_std_init);
+    let mut agent = {
+        let _rng = agent::torch_rng();
+        tch::manual_seed(seed as i64);
+        Agent::new(shape, ppo.log_std_init)
+    };
     let params = agent.parameters();
     let mut adam = Adam::new(&params, ppo.learning_rate);
     let mut obs_rms = ppo.norm_obs.then(|| RunningMeanStd::new(OBS_DIM));

@@ -324,8 +324,7 @@ mod tests {
     /// global and tests run in parallel: the draws hold a lock, and every run
     /// starts from a copy of these.
     fn setup() -> (Agent, Rollout) {
-        static TORCH_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = TORCH_RNG.lock().unwrap();
+        let _rng = crate::rl::agent::torch_rng();
         tch::manual_seed(9);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.3);
         tch::no_grad(|| {
@@ -344,7 +343,10 @@ mod tests {
     }
 
     fn copy_of(agent: &Agent) -> Agent {
-        let mut a = Agent::new(agent.shape, 0.0);
+        let mut a = {
+            let _rng = crate::rl::agent::torch_rng();
+            Agent::new(agent.shape, 0.0)
+        };
         a.vs.copy(&agent.vs).unwrap();
         a
     }
