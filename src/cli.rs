@@ -130,9 +130,10 @@ pub struct EvalArgs {
     /// Share of the object hidden from the camera by an occluder (--perception full), e.g. 0.2 or 0.5.
     #[arg(long, default_value_t = 0.0)]
     pub occlusion: f64,
-    /// Pass each located point to the policy as it is, without the track (--perception full).
+    /// Pass the located points through the gated track (perception/track.rs) before the
+    /// policy sees them (--perception full).
     #[arg(long)]
-    pub no_track: bool,
+    pub track: bool,
     /// Print one JSON line.
     #[arg(long)]
     pub json: bool,

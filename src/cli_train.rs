@@ -247,8 +247,8 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
     if a.occlusion != 0.0 && a.perception != PerceptionMode::Full {
         bail!("--occlusion needs --perception full (the occluder hides the object from the camera)");
     }
-    if a.no_track && a.perception != PerceptionMode::Full {
-        bail!("--no-track needs --perception full (the track follows the camera's located points)");
+    if a.track && a.perception != PerceptionMode::Full {
+        bail!("--track needs --perception full (the track follows the camera's located points)");
     }
     let mut pipeline = None;
     match a.perception {
@@ -262,7 +262,7 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
             let cal = crate::perception::Calibration::load(&a.calibration)?;
             let det = crate::perception::Detector::load(&a.detector, &crate::scene::objects::DETECTOR_LABELS)?;
             env_cfg.perception = crate::env::PerceptionConfig::default();
-            pipeline = Some(crate::env::camera_pipeline::CameraPipeline::new(config, &panda, cal, det, run_config.pick_place, a.occlusion, (!a.no_track).then(crate::perception::track::TrackParams::default))?);
+            pipeline = Some(crate::env::camera_pipeline::CameraPipeline::new(config, &panda, cal, det, run_config.pick_place, a.occlusion, a.track.then(crate::perception::track::TrackParams::default))?);
         }
     }
     let pick = run_config.pick_place;

@@ -212,7 +212,7 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
     let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--occlusion", "0.2"]);
     assert_ne!(code, 0);
     assert!(err.contains("--perception full"), "{err}");
-    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--no-track"]);
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--track"]);
     assert_ne!(code, 0);
     assert!(err.contains("--perception full"), "{err}");
 }
@@ -229,12 +229,12 @@ fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
         assert_eq!(code, 0, "{err}");
         serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()
     };
-    let tracked = eval(&[]);
+    let tracked = eval(&["--track"]);
     let p = &tracked["pipeline"];
     assert!(p["refused_by_track"].as_u64().unwrap() > 0, "{p}");
     assert!(p["max_error_m"].as_f64().unwrap() < p["located_max_error_m"].as_f64().unwrap(), "{p}");
     assert_eq!(tracked["success_rate"], 1.0, "{tracked}");
-    let raw = eval(&["--no-track"]);
+    let raw = eval(&[]);
     let p = &raw["pipeline"];
     assert_eq!(p["refused_by_track"], 0, "{p}");
     assert_eq!(p["max_error_m"], p["located_max_error_m"], "{p}");

@@ -14,9 +14,9 @@
 //! The frames get the D435i-like depth noise exactly when the calibration
 //! was made with it (`Calibration::depth_noise`).
 //!
-//! The located grasp points pass through a track (`perception::track`: a
-//! level constant-velocity filter with an innovation gate) unless it is
-//! switched off; the policy sees the track's estimate.
+//! With a track (`perception::track`: a level constant-velocity filter with
+//! an innovation gate), the located grasp points pass through it and the
+//! policy sees its estimate.
 //!
 //! Occlusion: an optional camera-facing plate, drawn only (no physics),
 //! follows the object on the camera's side; its height is set on each
