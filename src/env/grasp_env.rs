@@ -22,7 +22,7 @@ use crate::robot::collision::{classify, Collision};
 use crate::robot::panda::READY_Q;
 use crate::robot::Panda;
 use crate::scene::{Cell, ObjectKind, ObjectState, SceneConfig, SceneError};
-use crate::task::pick_place::{grasp_point, gripper_yaw, MissReason};
+use crate::task::pick_place::{grasp_point, gripper_yaw, tilt_deg, MissReason};
 use crate::task::{Outcome, PickPlace, PickPlaceParams};
 
 /// Observation and action sizes.
@@ -100,6 +100,13 @@ pub struct ResetInfo {
     pub seed: u64,
     pub speed_mps: f64,
     pub object: ObjectKind,
+}
+
+/// Where the gripper is, from the arm angles.
+struct Gripper {
+    point: Point3<f64>,
+    yaw_rad: f64,
+    tilt_deg: f64,
 }
 
 /// One transition.
@@ -209,19 +216,20 @@ impl GraspEnv {
         self.done = false;
         let state = self.cell.object_state()?.ok_or(SceneError::NoObject)?;
         let q = self.cell.panda.arm_q(&self.cell.world)?;
-        self.last_distance_m = (self.gripper(&q).0 - grasp_point(&state, &self.pick)).norm();
-        let obs = self.observe(&q, &state)?;
+        let gripper = self.gripper(&q);
+        self.last_distance_m = (gripper.point - grasp_point(&state, &self.pick)).norm();
+        let obs = self.observe(&q, &gripper.point, &state)?;
         Ok((obs, ResetInfo { seed, speed_mps: episode.speed_mps, object: episode.object.kind }))
     }
 
-    /// Gripper point and yaw from the measured arm angles.
-    fn gripper(&self, q: &[f64; 7]) -> (Point3<f64>, f64) {
+    /// The gripper's point, yaw and tilt from the measured arm angles (one
+    /// forward kinematics per step serves the reward, `info` and the observation).
+    fn gripper(&self, q: &[f64; 7]) -> Gripper {
         let g = self.panda.grasp_pose(&self.cell.panda.base_pose, q);
-        (Point3::from(g.translation.vector), gripper_yaw(&g.rotation))
+        Gripper { point: Point3::from(g.translation.vector), yaw_rad: gripper_yaw(&g.rotation), tilt_deg: tilt_deg(&g.rotation) }
     }
 
-    fn observe(&mut self, q: &[f64; 7], state: &ObjectState) -> Result<[f32; OBS_DIM], EnvError> {
-        let (g, _) = self.gripper(q);
+    fn observe(&mut self, q: &[f64; 7], g: &Point3<f64>, state: &ObjectState) -> Result<[f32; OBS_DIM], EnvError> {
         // Observation-mode vibration moves what the camera sees.
         let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
         let yaw_rad = if kind.is_round() && !self.cfg.perception.yaw_of_round_objects { 0.0 } else { state.yaw_rad };
@@ -275,7 +283,8 @@ impl GraspEnv {
         self.steps += 1;
         let state = self.cell.object_state()?.ok_or(SceneError::NoObject)?;
         let q = self.cell.panda.arm_q(&self.cell.world)?;
-        let (g, g_yaw) = self.gripper(&q);
+        let gripper = self.gripper(&q);
+        let (g, g_yaw) = (gripper.point, gripper.yaw_rad);
         let target = grasp_point(&state, &self.pick);
         let distance_m = (g - target).norm();
         let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
@@ -310,7 +319,7 @@ impl GraspEnv {
             collision,
             distance_m,
             offset_m: (g - target).into(),
-            tilt_deg: crate::task::pick_place::tilt_deg(&self.panda.grasp_pose(&self.cell.panda.base_pose, &q).rotation),
+            tilt_deg: gripper.tilt_deg,
             yaw_error_deg: yaw_err,
             speed_mps: self.cell.conveyor.speed_mps(),
             object: kind,
@@ -338,7 +347,7 @@ impl GraspEnv {
         let terminated = success || collision.is_some();
         let truncated = !terminated && (self.steps >= self.cfg.max_steps || object_lost);
         self.done = terminated || truncated;
-        let obs = self.observe(&q, &state)?;
+        let obs = self.observe(&q, &g, &state)?;
         Ok(Step { obs, reward, terminated, truncated, info })
     }
 
