@@ -51,8 +51,8 @@ impl Adam {
         self.step_tensors(flat, g, max_grad_norm)
     }
 
-    /// `step_flat` as tensor operations: the path runs made with `autograd`
-    /// have always taken, kept so that they reproduce bit for bit.
+    /// The step as tensor operations: the path runs made with `autograd` have
+    /// always taken, kept so that they reproduce bit for bit.
     fn step_tensors(&mut self, params: &mut Tensor, mut g: Tensor, max_grad_norm: f64) -> f64 {
         tch::no_grad(|| {
             let norm = g.norm().double_value(&[]);
@@ -76,8 +76,11 @@ impl Adam {
 
     /// One update from a gradient already flat in the parameters' order
     /// (`rl::loss::analytic`), on the parameters flat (`Agent::flat`, whose
-    /// views they are). Returns the norm before clipping.
-    pub fn step_flat(&mut self, params: &mut Tensor, g: Tensor, max_grad_norm: f64) -> f64 {
+    /// views they are), by `AdamStep::apply`. Returns the norm before
+    /// clipping. Training steps Adam by halves (`rl::update`); this whole-vector
+    /// step is the reference the tests hold both to.
+    #[cfg(test)]
+    pub(crate) fn step_flat(&mut self, params: &mut Tensor, g: Tensor, max_grad_norm: f64) -> f64 {
         tch::no_grad(|| {
             // The norm as clip_grad_norm_ takes it (torch's reduction order).
             let norm = g.norm().double_value(&[]);
@@ -89,8 +92,8 @@ impl Adam {
             }
             self.step += 1;
             let mut p = to_vec(params);
-            self.update(&mut p, &g);
-            let _ = params.copy_(&Tensor::from_slice(&p));
+            self.constants(self.step).apply(&mut p, &g, &mut self.m, &mut self.v);
+            params.copy_(&Tensor::from_slice(&p));
             norm
         })
     }
@@ -108,12 +111,6 @@ impl Adam {
             eps: self.eps as f32,
             lr: self.lr as f32,
         }
-    }
-
-    fn update(&mut self, p: &mut [f32], g: &[f32]) {
-        assert!(p.len() == g.len() && p.len() == self.m.len(), "{} parameters, {} gradients, {} moments", p.len(), g.len(), self.m.len());
-        let k = self.constants(self.step);
-        k.apply(p, g, &mut self.m, &mut self.v);
     }
 }
 

@@ -32,13 +32,12 @@ impl Minibatch {
     /// The rows `idx` of a rollout (`obs_all` is its [rows, obs_dim] tensor).
     pub fn gather(obs_all: &Tensor, actions: &[f32], logp: &[f32], advantages: &[f32], returns: &[f32], idx: &[i64]) -> Minibatch {
         let act_dim = actions.len() / logp.len();
-        let rows = |v: &[f32]| idx.iter().map(|&i| v[i as usize]).collect::<Vec<f32>>();
         Minibatch {
             obs: obs_all.index_select(0, &Tensor::from_slice(idx)),
-            actions: idx.iter().flat_map(|&i| actions[i as usize * act_dim..(i as usize + 1) * act_dim].iter().copied()).collect(),
-            old_logp: rows(logp),
-            advantages: rows(advantages),
-            returns: rows(returns),
+            actions: gather_rows(actions, idx, act_dim),
+            old_logp: gather_rows(logp, idx, 1),
+            advantages: gather_rows(advantages, idx, 1),
+            returns: gather_rows(returns, idx, 1),
         }
     }
 
@@ -117,6 +116,11 @@ pub fn analytic(agent: &Agent, mb: &Minibatch, c: Coefs) -> (LossTerms, Tensor) 
     let (v_loss, g_critic) = critic_gradient(&agent.critic, &mb.obs, &mb.returns, c);
     let flat: Vec<f32> = a.weights.iter().chain(&g_critic).chain(&a.log_std).copied().collect();
     (LossTerms { v_loss, ..a.terms }, Tensor::from_slice(&flat))
+}
+
+/// The rows `idx` of row-major data `width` values wide, in that order.
+pub(crate) fn gather_rows(v: &[f32], idx: &[i64], width: usize) -> Vec<f32> {
+    idx.iter().flat_map(|&i| v[i as usize * width..(i as usize + 1) * width].iter().copied()).collect()
 }
 
 /// A float tensor's values, flat.

@@ -17,7 +17,7 @@ use tch::Tensor;
 
 use super::adam::Adam;
 use super::agent::{Agent, Mlp};
-use super::loss::{actor_gradient, critic_gradient, to_vec, Coefs, LossTerms};
+use super::loss::{actor_gradient, critic_gradient, gather_rows, to_vec, ActorGradient, Coefs, LossTerms};
 
 /// The rollout, flat, as the update reads it.
 pub struct Batch<'a> {
@@ -73,7 +73,6 @@ pub fn analytic(agent: &mut Agent, adam: &mut Adam, batch: &Batch, epochs: &[Vec
         coefs: s.coefs,
         target_kl: s.target_kl,
         sums: Sums::default(),
-        grad: None,
     };
     let mut critic = CriticHalf {
         mlp: agent.critic.shallow_clone(),
@@ -82,7 +81,6 @@ pub fn analytic(agent: &mut Agent, adam: &mut Adam, batch: &Batch, epochs: &[Vec
         params: Slot::new(flat, na, nc, m_critic, v_critic),
         coefs: s.coefs,
         v_loss: 0.0,
-        grad: None,
     };
     let coef = |norm2: f64| {
         let coef = s.max_grad_norm / (norm2.sqrt() + 1e-6);
@@ -95,9 +93,9 @@ pub fn analytic(agent: &mut Agent, adam: &mut Adam, batch: &Batch, epochs: &[Vec
                 let _flag = exchange.flag_panic(1);
                 tch::set_num_threads(1);
                 for (k, idx) in minibatches.iter().enumerate() {
-                    let own = critic.gradient(idx);
+                    let (g, own) = critic.gradient(idx);
                     let (other, stop) = exchange.trade(1, k, own, false);
-                    critic.apply(&consts[k], coef(other + own));
+                    critic.apply(&consts[k], g, coef(other + own));
                     if stop {
                         break;
                     }
@@ -106,9 +104,9 @@ pub fn analytic(agent: &mut Agent, adam: &mut Adam, batch: &Batch, epochs: &[Vec
             let _flag = exchange.flag_panic(0);
             let mut done = 0;
             for (k, idx) in minibatches.iter().enumerate() {
-                let (own, stop) = actor.gradient(idx);
+                let (g, own, stop) = actor.gradient(idx);
                 let (other, _) = exchange.trade(0, k, own, stop);
-                actor.apply(&consts[k], coef(own + other));
+                actor.apply(&consts[k], g, coef(own + other));
                 done = k + 1;
                 if stop {
                     break;
@@ -120,10 +118,10 @@ pub fn analytic(agent: &mut Agent, adam: &mut Adam, batch: &Batch, epochs: &[Vec
     } else {
         let mut done = 0;
         for (k, idx) in minibatches.iter().enumerate() {
-            let (a, stop) = actor.gradient(idx);
-            let c = critic.gradient(idx);
-            actor.apply(&consts[k], coef(a + c));
-            critic.apply(&consts[k], coef(a + c));
+            let (ga, a, stop) = actor.gradient(idx);
+            let (gc, c) = critic.gradient(idx);
+            actor.apply(&consts[k], ga, coef(a + c));
+            critic.apply(&consts[k], gc, coef(a + c));
             done = k + 1;
             if stop {
                 break;
@@ -176,17 +174,13 @@ impl<'a> Slot<'a> {
         }
         k.apply(&mut self.values, g, self.m, self.v);
         tch::no_grad(|| {
-            let _ = self.view.copy_(&Tensor::from_slice(&self.values));
+            self.view.copy_(&Tensor::from_slice(&self.values));
         });
     }
 }
 
 fn norm2(g: &[f32]) -> f64 {
     g.iter().map(|&x| f64::from(x) * f64::from(x)).sum()
-}
-
-fn rows(v: &[f32], idx: &[i64], width: usize) -> Vec<f32> {
-    idx.iter().flat_map(|&i| v[i as usize * width..(i as usize + 1) * width].iter().copied()).collect()
 }
 
 struct ActorHalf<'a> {
@@ -200,31 +194,28 @@ struct ActorHalf<'a> {
     coefs: Coefs,
     target_kl: Option<f64>,
     sums: Sums,
-    grad: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl ActorHalf<'_> {
-    /// The minibatch's gradient (kept for `apply`), its squared norm, and
-    /// whether the KL calls for a stop after this step.
-    fn gradient(&mut self, idx: &[i64]) -> (f64, bool) {
+    /// The minibatch's gradient, its squared norm, and whether the KL calls
+    /// for a stop after this step.
+    fn gradient(&mut self, idx: &[i64]) -> (ActorGradient, f64, bool) {
         let (actions, logp, adv) = self.batch;
         let act_dim = actions.len() / logp.len();
         let obs = self.obs.index_select(0, &Tensor::from_slice(idx));
-        let g = actor_gradient(&self.mlp, &self.log_std, &obs, &rows(actions, idx, act_dim), &rows(logp, idx, 1), &rows(adv, idx, 1), self.coefs);
+        let g = actor_gradient(&self.mlp, &self.log_std, &obs, &gather_rows(actions, idx, act_dim), &gather_rows(logp, idx, 1), &gather_rows(adv, idx, 1), self.coefs);
         let LossTerms { pg_loss, entropy, approx_kl, clipfrac, .. } = g.terms;
         self.sums.pg_loss += pg_loss;
         self.sums.entropy += entropy;
         self.sums.approx_kl += approx_kl;
         self.sums.clipfrac += clipfrac;
         let n2 = norm2(&g.weights) + norm2(&g.log_std);
-        self.grad = Some((g.weights, g.log_std));
-        (n2, self.target_kl.is_some_and(|t| approx_kl > t))
+        (g, n2, self.target_kl.is_some_and(|t| approx_kl > t))
     }
 
-    fn apply(&mut self, k: &super::adam::AdamStep, coef: Option<f32>) {
-        let (mut w, mut l) = self.grad.take().expect("gradient before apply");
-        self.params.step(k, &mut w, coef);
-        self.log_std_params.step(k, &mut l, coef);
+    fn apply(&mut self, k: &super::adam::AdamStep, mut g: ActorGradient, coef: Option<f32>) {
+        self.params.step(k, &mut g.weights, coef);
+        self.log_std_params.step(k, &mut g.log_std, coef);
     }
 }
 
@@ -235,21 +226,19 @@ struct CriticHalf<'a> {
     params: Slot<'a>,
     coefs: Coefs,
     v_loss: f64,
-    grad: Option<Vec<f32>>,
 }
 
 impl CriticHalf<'_> {
-    fn gradient(&mut self, idx: &[i64]) -> f64 {
+    /// The minibatch's gradient and its squared norm.
+    fn gradient(&mut self, idx: &[i64]) -> (Vec<f32>, f64) {
         let obs = self.obs.index_select(0, &Tensor::from_slice(idx));
-        let (v_loss, g) = critic_gradient(&self.mlp, &obs, &rows(self.returns, idx, 1), self.coefs);
+        let (v_loss, g) = critic_gradient(&self.mlp, &obs, &gather_rows(self.returns, idx, 1), self.coefs);
         self.v_loss += v_loss;
         let n2 = norm2(&g);
-        self.grad = Some(g);
-        n2
+        (g, n2)
     }
 
-    fn apply(&mut self, k: &super::adam::AdamStep, coef: Option<f32>) {
-        let mut g = self.grad.take().expect("gradient before apply");
+    fn apply(&mut self, k: &super::adam::AdamStep, mut g: Vec<f32>, coef: Option<f32>) {
         self.params.step(k, &mut g, coef);
     }
 }
