@@ -96,6 +96,19 @@ fn a_sideways_push_decays_by_belt_friction_while_the_belt_keeps_carrying() {
     assert!((s.velocity_mps.y - speed).abs() < 0.01 * speed, "belt speed afterwards {}", s.velocity_mps.y);
 }
 
+/// One physics step with the arm tracking the IK solution for the grasp
+/// point `target` and orientation `rot` (from `q`, which it updates), the
+/// fingers commanded to `fingers` m.
+fn ik_step(panda: &Panda, cell: &mut Cell, q: &mut [f64; 7], target: Point3<f64>, rot: nalgebra::UnitQuaternion<f64>, ik: &IkParams, fingers: f64) {
+    let sol = panda.solve_grasp_ik(&cell.panda.base_pose, q, target, Some(rot), ik);
+    let next: [f64; 7] = std::array::from_fn(|i| sol.q[panda.arm[i]]);
+    let qd: [f64; 7] = std::array::from_fn(|i| ((next[i] - q[i]) * 240.0).clamp(-2.0, 2.0));
+    *q = next;
+    cell.panda.command_arm_tracking(&mut cell.world, q, &qd).unwrap();
+    cell.panda.command_fingers(&mut cell.world, fingers, 20.0).unwrap();
+    cell.step().unwrap();
+}
+
 #[test]
 fn the_arm_can_push_a_can_across_the_belt() {
     let panda = panda();
@@ -122,13 +135,7 @@ fn the_arm_can_push_a_can_across_the_belt() {
         } else {
             beside + Vector3::new(0.08 * ((t - 1.5) / 1.0).min(1.0), 0.0, 0.0)
         };
-        let sol = panda.solve_grasp_ik(&base, &q, Point3::from(target), Some(down), &ik);
-        let next: [f64; 7] = std::array::from_fn(|i| sol.q[panda.arm[i]]);
-        let qd: [f64; 7] = std::array::from_fn(|i| ((next[i] - q[i]) * 240.0).clamp(-2.0, 2.0));
-        q = next;
-        cell.panda.command_arm_tracking(&mut cell.world, &q, &qd).unwrap();
-        cell.panda.command_fingers(&mut cell.world, 0.0, 20.0).unwrap();
-        cell.step().unwrap();
+        ik_step(&panda, &mut cell, &mut q, Point3::from(target), down, &ik, 0.0);
     }
     let end = cell.object_state().unwrap().unwrap();
     // Pushed away from the robot (the paddle's face ends ~1.5 cm past where
@@ -260,13 +267,7 @@ fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset
         // From the ready pose to 6 cm above the goal, then down onto it.
         let target = if t < 1.0 { from + (goal + Vector3::new(0.0, 0.0, 0.06) - from) * t } else { goal + Vector3::new(0.0, 0.0, 0.06 * (1.5 - t) / 0.5) };
         let rot = down_with_yaw(0.0).slerp(&rotation, t.min(1.0));
-        let sol = panda.solve_grasp_ik(&base, &q, Point3::from(target), Some(rot), &ik);
-        let next: [f64; 7] = std::array::from_fn(|i| sol.q[panda.arm[i]]);
-        let qd: [f64; 7] = std::array::from_fn(|i| ((next[i] - q[i]) * 240.0).clamp(-2.0, 2.0));
-        q = next;
-        cell.panda.command_arm_tracking(&mut cell.world, &q, &qd).unwrap();
-        cell.panda.command_fingers(&mut cell.world, 0.04, 20.0).unwrap();
-        cell.step().unwrap();
+        ik_step(panda, &mut cell, &mut q, Point3::from(target), rot, &ik, 0.04);
     }
     let s = cell.object_state().unwrap().unwrap();
     let g = panda.grasp_pose(&base, &cell.panda.arm_q(&cell.world).unwrap());

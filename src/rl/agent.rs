@@ -292,11 +292,7 @@ mod tests {
         tch::manual_seed(5);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, 0.0);
         // Weights and biases off their initial values, so every term counts.
-        tch::no_grad(|| {
-            for (_, mut p) in agent.parameters() {
-                let _ = p.g_add_(&(p.randn_like() * 0.2));
-            }
-        });
+        crate::rl::loss::tests::perturb(&agent, 0.2);
         let snap = agent.snapshot();
         for rows in [1i64, 3, 16, 256] {
             let obs = Tensor::randn([rows, 15], (Kind::Float, tch::Device::Cpu)) * 2.0;

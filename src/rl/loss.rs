@@ -223,12 +223,24 @@ fn normalized_rows(adv: &[f32]) -> Vec<f64> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::rl::adam::Adam;
     use crate::rl::agent::AgentShape;
 
-    fn minibatch(rows: i64, obs_dim: i64, act_dim: i64, agent: &Agent, spread: f64) -> Minibatch {
+    /// Moves every parameter by N(0, scale), off SB3's near-zero actor head,
+    /// so that every layer's gradient is non-trivial (the caller holds
+    /// `torch_rng` and has seeded).
+    pub(crate) fn perturb(agent: &Agent, scale: f64) {
+        tch::no_grad(|| {
+            for (_, mut p) in agent.parameters() {
+                let _ = p.g_add_(&(p.randn_like() * scale));
+            }
+        });
+    }
+
+    /// A random minibatch for `agent` (the caller holds `torch_rng`).
+    pub(crate) fn minibatch(rows: i64, obs_dim: i64, act_dim: i64, agent: &Agent, spread: f64) -> Minibatch {
         let f = (Kind::Float, tch::Device::Cpu);
         let obs = Tensor::randn([rows, obs_dim], f);
         // Actions near the mean, old log-probs shifted so that some ratios
@@ -264,13 +276,7 @@ mod tests {
         let _rng = crate::rl::agent::torch_rng();
         tch::manual_seed(3);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.3);
-        // Move the initial weights off SB3's near-zero actor head so every
-        // layer's gradient is non-trivial.
-        tch::no_grad(|| {
-            for (_, mut p) in agent.parameters() {
-                let _ = p.g_add_(&(p.randn_like() * 0.3));
-            }
-        });
+        perturb(&agent, 0.3);
         for (spread, ent) in [(0.05, 0.0), (0.5, 0.01), (2.0, 0.1)] {
             let c = Coefs { clip: 0.2, ent, vf: 0.5 };
             let mb = minibatch(256, 15, 7, &agent, spread);

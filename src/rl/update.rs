@@ -299,35 +299,18 @@ impl Exchange {
 mod tests {
     use super::*;
     use crate::rl::agent::AgentShape;
+    use crate::rl::loss::tests::{minibatch, perturb};
     use crate::rl::loss::{analytic as analytic_loss, Minibatch};
-
-    struct Rollout {
-        obs: Tensor,
-        actions: Vec<f32>,
-        logprobs: Vec<f32>,
-        advantages: Vec<f32>,
-        returns: Vec<f32>,
-    }
 
     /// An agent off its initial weights and a rollout for it. Torch's RNG is
     /// global and tests run in parallel: the draws hold a lock, and every run
     /// starts from a copy of these.
-    fn setup() -> (Agent, Rollout) {
+    fn setup() -> (Agent, Minibatch) {
         let _rng = crate::rl::agent::torch_rng();
         tch::manual_seed(9);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.3);
-        tch::no_grad(|| {
-            for (_, mut p) in agent.parameters() {
-                let _ = p.g_add_(&(p.randn_like() * 0.3));
-            }
-        });
-        let f = (tch::Kind::Float, tch::Device::Cpu);
-        let rows = 256;
-        let obs = Tensor::randn([rows, 15], f);
-        let actions = tch::no_grad(|| agent.mean(&obs) + Tensor::randn([rows, 7], f) * 0.7);
-        let (logp, _) = tch::no_grad(|| agent.log_prob_entropy(&obs, &actions));
-        let logprobs = to_vec(&(&logp + Tensor::randn([rows], f) * 0.3));
-        let r = Rollout { actions: to_vec(&actions), logprobs, advantages: to_vec(&Tensor::randn([rows], f)), returns: to_vec(&Tensor::randn([rows], f)), obs };
+        perturb(&agent, 0.3);
+        let r = minibatch(256, 15, 7, &agent, 0.3);
         (agent, r)
     }
 
@@ -346,10 +329,10 @@ mod tests {
 
     const COEFS: Coefs = Coefs { clip: 0.2, ent: 0.01, vf: 0.5 };
 
-    fn run(start: &Agent, r: &Rollout, two_threads: bool, target_kl: Option<f64>) -> (Vec<f32>, Adam, Sums) {
+    fn run(start: &Agent, r: &Minibatch, two_threads: bool, target_kl: Option<f64>) -> (Vec<f32>, Adam, Sums) {
         let mut a = copy_of(start);
         let mut adam = Adam::new(&a.parameters(), 3e-4);
-        let batch = Batch { obs: &r.obs, actions: &r.actions, logprobs: &r.logprobs, advantages: &r.advantages, returns: &r.returns };
+        let batch = Batch { obs: &r.obs, actions: &r.actions, logprobs: &r.old_logp, advantages: &r.advantages, returns: &r.returns };
         let s = Settings { coefs: COEFS, max_grad_norm: 0.5, target_kl, two_threads };
         let sums = analytic(&mut a, &mut adam, &batch, &epochs(256, 3), s);
         (to_vec(&a.flat), adam, sums)
@@ -415,7 +398,7 @@ mod tests {
         let c = COEFS;
         let mut v_sum = 0.0;
         for mb in epochs(256, 3).iter().flatten() {
-            let batch = Minibatch::gather(&r.obs, &r.actions, &r.logprobs, &r.advantages, &r.returns, mb);
+            let batch = Minibatch::gather(&r.obs, &r.actions, &r.old_logp, &r.advantages, &r.returns, mb);
             let (terms, g) = analytic_loss(&a, &batch, c);
             v_sum += terms.v_loss;
             adam.step_flat(&mut a.flat, g, 0.5);
