@@ -163,6 +163,12 @@ pub enum Phase {
 }
 
 impl Phase {
+    /// From the lift on the object is held: until then collisions end the
+    /// cycle and a lost object is a miss.
+    pub fn holds(self) -> bool {
+        !matches!(self, Phase::Retreat | Phase::Approach | Phase::Descend | Phase::Grasp)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Phase::Retreat => "retreat",
@@ -406,7 +412,7 @@ impl PickPlace {
         let state = cell.object_state()?;
 
         // Collisions end the cycle until the object is held.
-        if matches!(self.phase, Phase::Retreat | Phase::Approach | Phase::Descend | Phase::Grasp) && cell.time_s() > 0.0 {
+        if !self.phase.holds() && cell.time_s() > 0.0 {
             let mut contacts = Vec::new();
             cell.contacts(&mut contacts)?;
             let in_zone = state.map(|s| (gripper - self.grasp_point(&s)).norm() < p.zone_m).unwrap_or(false);
@@ -416,7 +422,7 @@ impl PickPlace {
                 return self.control(panda, cell);
             }
         }
-        if matches!(self.phase, Phase::Retreat | Phase::Approach | Phase::Descend | Phase::Grasp) && cell.object_lost()? {
+        if !self.phase.holds() && cell.object_lost()? {
             self.finish(Outcome::Missed, Some(MissReason::ObjectLost));
             return self.control(panda, cell);
         }
