@@ -9,7 +9,8 @@ use std::path::PathBuf;
 use std::process::Command;
 
 /// The OSMesa functions the renderer calls; nothing else is bound.
-const OSMESA_FUNCTIONS: &str = "OSMesaCreateContextAttribs|OSMesaDestroyContext|OSMesaMakeCurrent|OSMesaGetProcAddress|OSMesaGetCurrentContext";
+const OSMESA_FUNCTIONS: &str =
+    "OSMesaCreateContextAttribs|OSMesaDestroyContext|OSMesaMakeCurrent|OSMesaGetProcAddress|OSMesaGetCurrentContext";
 
 fn main() {
     let rev = Command::new("git")
@@ -41,10 +42,7 @@ fn main() {
 }
 
 fn osmesa_bindings() {
-    let header = ["/usr/include/GL/osmesa.h"]
-        .into_iter()
-        .map(PathBuf::from)
-        .find(|p| p.is_file());
+    let header = ["/usr/include/GL/osmesa.h"].into_iter().map(PathBuf::from).find(|p| p.is_file());
     let Some(header) = header else {
         println!("cargo:warning=GL/osmesa.h not found: install Debian's libosmesa6-dev (tools/setup.sh does it)");
         panic!("GL/osmesa.h not found: apt-get install libosmesa6-dev");

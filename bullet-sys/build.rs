@@ -4,19 +4,10 @@
 use std::env;
 use std::path::PathBuf;
 
-const SHIM_SOURCES: [&str; 5] = [
-    "shim/world.cpp",
-    "shim/shapes.cpp",
-    "shim/bodies.cpp",
-    "shim/multibody.cpp",
-    "shim/queries.cpp",
-];
+const SHIM_SOURCES: [&str; 5] = ["shim/world.cpp", "shim/shapes.cpp", "shim/bodies.cpp", "shim/multibody.cpp", "shim/queries.cpp"];
 
 fn main() {
-    let bullet = match pkg_config::Config::new()
-        .cargo_metadata(false)
-        .probe("bullet-float64")
-    {
+    let bullet = match pkg_config::Config::new().cargo_metadata(false).probe("bullet-float64") {
         Ok(lib) => lib,
         Err(err) => {
             println!(

@@ -115,8 +115,7 @@ pub fn physics(panda: &Panda, opts: &PhysicsBenchOptions) -> Result<PhysicsBench
         per_thread.push(r?);
     }
     // Each run ends when its slowest thread ends.
-    let mut runs_us: Vec<f64> =
-        (0..runs).map(|k| per_thread.iter().map(|(r, _)| r[k]).fold(0.0, f64::max)).collect();
+    let mut runs_us: Vec<f64> = (0..runs).map(|k| per_thread.iter().map(|(r, _)| r[k]).fold(0.0, f64::max)).collect();
     let reported = runs_us.clone();
     let us = median(&mut runs_us);
     Ok(PhysicsBenchReport {
@@ -157,11 +156,7 @@ pub struct MemoryBenchReport {
 pub fn rss_kib() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmRSS:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
-        })
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok())))
         .unwrap_or(0)
 }
 
@@ -307,7 +302,8 @@ fn render_run(
     use crate::render::{reference_scene, ContextOptions, Frame, Renderer};
     let (mut world, scene) = ReferenceScene::new_world(panda, params)?;
     let spec = reference_scene(&scene, visuals)?;
-    let mut renderer = Renderer::new(opts.render.camera()?, opts.render.lighting.clone(), opts.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer =
+        Renderer::new(opts.render.camera()?, opts.render.lighting.clone(), opts.render.background_rgb, &ContextOptions::default())?;
     renderer.set_scene(&spec)?;
     let mut frame = Frame::default();
     let (mut total, mut draw, mut read) = (Vec::new(), Vec::new(), Vec::new());
@@ -329,7 +325,15 @@ fn render_run(
             read.push((t2 - t1).as_secs_f64() * 1e3);
         }
     }
-    Ok(RenderRun { total, draw, read, triangles: renderer.triangles(), width: frame.width, height: frame.height, info: renderer.context_info().clone() })
+    Ok(RenderRun {
+        total,
+        draw,
+        read,
+        triangles: renderer.triangles(),
+        width: frame.width,
+        height: frame.height,
+        info: renderer.context_info().clone(),
+    })
 }
 
 /// Renders the reference scene with `threads` renderers at once.

@@ -174,8 +174,17 @@ fn find_marker(frame: &Frame) -> Option<(f64, f64, usize, f64)> {
     Some((su / n as f64, sv / n as f64, n, depths[n / 2] as f64))
 }
 
-fn hand_eye(config: &Config, panda: &Panda, cell: &mut Cell, visuals: &RobotVisuals, renderer: &mut Renderer, poses: usize, rng: &mut ChaCha8Rng) -> anyhow::Result<(Isometry3<f64>, HandEyeReport)> {
-    let hand = panda.model.links.iter().position(|l| l.name == "panda_hand").context("the robot model has no panda_hand link for the marker")?;
+fn hand_eye(
+    config: &Config,
+    panda: &Panda,
+    cell: &mut Cell,
+    visuals: &RobotVisuals,
+    renderer: &mut Renderer,
+    poses: usize,
+    rng: &mut ChaCha8Rng,
+) -> anyhow::Result<(Isometry3<f64>, HandEyeReport)> {
+    let hand =
+        panda.model.links.iter().position(|l| l.name == "panda_hand").context("the robot model has no panda_hand link for the marker")?;
     let base = cell.panda.base_pose;
     let marker_at = |q: &[f64; 7]| panda.grasp_pose(&base, q) * Point3::new(0.0, 0.0, MARKER_BEYOND_M);
     let frames = link_frames(&panda.model, &base, &panda.full_q(&READY_Q, FINGERS_OPEN_M));
@@ -210,7 +219,14 @@ fn hand_eye(config: &Config, panda: &Panda, cell: &mut Cell, visuals: &RobotVisu
         cell.panda.reset(&mut cell.world, &q, FINGERS_OPEN_M)?;
         cell.world.forward_kinematics(cell.panda.spawned.handle)?;
         renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
-        crate::render::noise::apply_depth_noise(&mut frame.depth_m, frame.width as usize, frame.height as usize, &k, &config.render.depth_noise, rng);
+        crate::render::noise::apply_depth_noise(
+            &mut frame.depth_m,
+            frame.width as usize,
+            frame.height as usize,
+            &k,
+            &config.render.depth_noise,
+            rng,
+        );
         let Some((u, v, n, d)) = find_marker(&frame) else {
             rejected += 1;
             continue;
@@ -223,10 +239,18 @@ fn hand_eye(config: &Config, panda: &Panda, cell: &mut Cell, visuals: &RobotVisu
         cam.push(k.deproject(u, v, d + MARKER_RADIUS_M / std::f64::consts::SQRT_2));
         rob.push(marker_at(&q));
     }
-    let fit = kabsch(&cam, &rob).with_context(|| format!("hand-eye: {} usable marker views of {poses}: too few or degenerate", cam.len()))?;
+    let fit =
+        kabsch(&cam, &rob).with_context(|| format!("hand-eye: {} usable marker views of {poses}: too few or degenerate", cam.len()))?;
     let truth = config.render.camera()?.world_from_camera;
     let (dt, dr) = pose_error(&fit.transform, &truth);
-    let report = HandEyeReport { poses_used: cam.len(), poses_rejected: rejected, fit_rms_m: fit.rms_m, fit_max_m: fit.max_m, translation_error_m: dt, rotation_error_deg: dr };
+    let report = HandEyeReport {
+        poses_used: cam.len(),
+        poses_rejected: rejected,
+        fit_rms_m: fit.rms_m,
+        fit_max_m: fit.max_m,
+        translation_error_m: dt,
+        rotation_error_deg: dr,
+    };
     Ok((fit.transform, report))
 }
 
@@ -249,7 +273,8 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     let mut cell = Cell::new(panda, &config.physics)?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let (robot_from_camera, hand_eye) = hand_eye(config, panda, &mut cell, &visuals, &mut renderer, opts.poses, &mut rng)?;
-    let localizer = Localizer { intrinsics: camera.intrinsics, robot_from_camera, belt_z_m: crate::scene::conveyor::BELT_TOP_Z_M, method: opts.method };
+    let localizer =
+        Localizer { intrinsics: camera.intrinsics, robot_from_camera, belt_z_m: crate::scene::conveyor::BELT_TOP_Z_M, method: opts.method };
     let paper_localizer = Localizer { method: Method::BoxMedian, ..localizer };
 
     let mut scene = config.scene.clone();
@@ -260,12 +285,24 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     scene.vibration = None;
     let cylinder = DETECTOR_LABELS.iter().position(|l| *l == ObjectKind::Cylinder.label()).expect("listed");
     let mut frame = Frame::default();
-    let mut ctx = StudyContext { config, cell: &mut cell, visuals: &visuals, renderer: &mut renderer, detector: &mut detector, frame: &mut frame, rng: &mut rng };
+    let mut ctx = StudyContext {
+        config,
+        cell: &mut cell,
+        visuals: &visuals,
+        renderer: &mut renderer,
+        detector: &mut detector,
+        frame: &mut frame,
+        rng: &mut rng,
+    };
     let mut study: Vec<StudyInstance> = Vec::with_capacity(opts.instances);
     let (mut misses, mut misclassified) = (0, 0);
     while study.len() < opts.instances {
         if misses > opts.instances {
-            anyhow::bail!("the detector missed {misses} of {} frames: is {} trained on this camera?", misses + study.len(), opts.detector.display());
+            anyhow::bail!(
+                "the detector missed {misses} of {} frames: is {} trained on this camera?",
+                misses + study.len(),
+                opts.detector.display()
+            );
         }
         let (episode, state, dets) = ctx.capture_riding(&scene)?;
         let frame = &*ctx.frame;
@@ -273,7 +310,8 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
             misses += 1;
             continue;
         };
-        let (Some(loc), Some(paper)) = (localizer.localize(det, true, &frame.depth_m), paper_localizer.localize(det, true, &frame.depth_m)) else {
+        let (Some(loc), Some(paper)) = (localizer.localize(det, true, &frame.depth_m), paper_localizer.localize(det, true, &frame.depth_m))
+        else {
             misses += 1;
             continue;
         };
@@ -305,7 +343,8 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     let fit = &study[..opts.fit];
     let raw = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw)).collect::<Vec<_>>();
     let truth = |s: &[StudyInstance]| s.iter().map(|i| p3(i.truth)).collect::<Vec<_>>();
-    let correction = BiasCorrection::fit(&raw(fit), &truth(fit)).context("the bias regression is degenerate (the fit instances do not span the belt)")?;
+    let correction = BiasCorrection::fit(&raw(fit), &truth(fit))
+        .context("the bias regression is degenerate (the fit instances do not span the belt)")?;
     let raw_bm = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw_box_median)).collect::<Vec<_>>();
     let correction_bm = BiasCorrection::fit(&raw_bm(fit), &truth(fit)).context("the box-median regression is degenerate")?;
     for s in study.iter_mut() {
@@ -401,7 +440,14 @@ impl StudyContext<'_> {
         self.renderer.render(&self.cell.world, self.cell.conveyor.travel_m(), self.frame)?;
         let k = self.renderer.camera().intrinsics;
         let f = &mut *self.frame;
-        crate::render::noise::apply_depth_noise(&mut f.depth_m, f.width as usize, f.height as usize, &k, &self.config.render.depth_noise, self.rng);
+        crate::render::noise::apply_depth_noise(
+            &mut f.depth_m,
+            f.width as usize,
+            f.height as usize,
+            &k,
+            &self.config.render.depth_noise,
+            self.rng,
+        );
         let dets = self.detector.detect(&f.rgb, f.width, f.height)?;
         Ok((episode, state, dets))
     }
@@ -443,7 +489,8 @@ fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationRepo
     let tmp = PathBuf::from(format!("{}.tmp-{}", out.display(), std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let w = |name: &str, text: String| std::fs::write(tmp.join(name), text).with_context(|| format!("writing {}", tmp.join(name).display()));
+    let w =
+        |name: &str, text: String| std::fs::write(tmp.join(name), text).with_context(|| format!("writing {}", tmp.join(name).display()));
     w("calibration.json", serde_json::to_string_pretty(calibration)? + "\n")?;
     w("report.json", serde_json::to_string_pretty(report)? + "\n")?;
     let mut csv = String::from("set,truth_x,truth_y,truth_z,raw_x,raw_y,raw_z,corrected_x,corrected_y,corrected_z,box_median_raw_x,box_median_raw_y,box_median_raw_z,box_median_corrected_x,box_median_corrected_y,box_median_corrected_z,class,confidence,speed_mps,radius_m,height_m,box_w_px,box_h_px,box_angle_rad,depth_m\n");

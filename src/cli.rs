@@ -9,8 +9,8 @@ use crate::bench::{self, PhysicsBenchOptions};
 use crate::config::Config;
 use crate::robot::Panda;
 use crate::scene::{Cell, ObjectKind, Range};
-use crate::task::trials::{run_plan, TrialPlan, PAPER_SPEED_BINS};
 use crate::task::run_scripted_cycle;
+use crate::task::trials::{run_plan, TrialPlan, PAPER_SPEED_BINS};
 
 #[derive(Debug, Parser)]
 #[command(name = "beltgrasp", version, about = "Vision-based grasping of moving objects on a conveyor: simulator and trainer")]
@@ -349,9 +349,8 @@ fn load_config(path: Option<&PathBuf>) -> anyhow::Result<Config> {
 
 pub(crate) fn load_panda(config: &Config) -> anyhow::Result<Panda> {
     let path = config.assets.panda_urdf_path();
-    Panda::load(&path).with_context(|| {
-        format!("loading the Panda (run tools/setup.sh to install the assets; assets.panda_urdf = {})", path.display())
-    })
+    Panda::load(&path)
+        .with_context(|| format!("loading the Panda (run tools/setup.sh to install the assets; assets.panda_urdf = {})", path.display()))
 }
 
 pub(crate) fn print_json<T: serde::Serialize>(value: &T, one_line: bool) -> anyhow::Result<()> {
@@ -407,7 +406,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             if a.threads == 0 || a.threads > 64 {
                 anyhow::bail!("--threads must be in 1..=64, got {}", a.threads);
             }
-            let opts = bench::RenderBenchOptions { frames: a.frames, warmup_frames: a.warmup, threads: a.threads, render: config.render.clone() };
+            let opts =
+                bench::RenderBenchOptions { frames: a.frames, warmup_frames: a.warmup, threads: a.threads, render: config.render.clone() };
             let report = bench::render(&panda, &config.physics, &opts)?;
             print_json(&report, a.json)
         }
@@ -441,7 +441,13 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 anyhow::bail!("--sources must be at least 1");
             }
             let panda = load_panda(&config)?;
-            let opts = crate::gen_dataset::GenOptions { sources: a.sources, out: &a.out, overwrite: a.overwrite, preview: a.preview, seed: cli.seed };
+            let opts = crate::gen_dataset::GenOptions {
+                sources: a.sources,
+                out: &a.out,
+                overwrite: a.overwrite,
+                preview: a.preview,
+                seed: cli.seed,
+            };
             let report = crate::gen_dataset::generate(&config, &panda, &opts)?;
             print_json(&report, true)
         }
@@ -508,12 +514,16 @@ fn render(config: &Config, seed: u64, a: &RenderArgs) -> anyhow::Result<()> {
     };
     let mut noise = config.render.depth_noise.clone();
     noise.enabled |= a.noise;
-    crate::render::noise::apply_depth_noise(&mut frame.depth_m, frame.width as usize, frame.height as usize, &camera.intrinsics, &noise, &mut rng);
+    crate::render::noise::apply_depth_noise(
+        &mut frame.depth_m,
+        frame.width as usize,
+        frame.height as usize,
+        &camera.intrinsics,
+        &noise,
+        &mut rng,
+    );
     let legend = spec.legend()?;
-    let extra = [
-        ("scene.json", serde_json::to_vec_pretty(&scene_json)?),
-        ("config.toml", config.to_toml().into_bytes()),
-    ];
+    let extra = [("scene.json", serde_json::to_vec_pretty(&scene_json)?), ("config.toml", config.to_toml().into_bytes())];
     let files = crate::render::output::write_frame_dir(&a.out, &frame, &camera, config.render.frame_rate_hz, &legend, &extra)?;
     println!(
         "{} x {} px, {} triangles, {} segmentation ids -> {}",
@@ -530,9 +540,8 @@ fn render(config: &Config, seed: u64, a: &RenderArgs) -> anyhow::Result<()> {
 }
 
 pub(crate) fn parse_object(name: &str) -> anyhow::Result<ObjectKind> {
-    ObjectKind::from_name(name.trim()).ok_or_else(|| {
-        anyhow::anyhow!("unknown object {name:?}: expected one of can, carton, apple, prism, cylinder")
-    })
+    ObjectKind::from_name(name.trim())
+        .ok_or_else(|| anyhow::anyhow!("unknown object {name:?}: expected one of can, carton, apple, prism, cylinder"))
 }
 
 fn demo(config: &Config, seed: u64, a: &DemoArgs) -> anyhow::Result<()> {
@@ -597,7 +606,11 @@ fn eval_scripted(config: &Config, seed: u64, a: &ScriptedArgs) -> anyhow::Result
         }
         vec![(v, v)]
     };
-    let yaw: Vec<f64> = a.carton_yaw.split(',').map(|v| v.trim().parse::<f64>()).collect::<Result<_, _>>()
+    let yaw: Vec<f64> = a
+        .carton_yaw
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
         .map_err(|_| anyhow::anyhow!("--carton-yaw: expected \"min,max\" in degrees, got {:?}", a.carton_yaw))?;
     if yaw.len() != 2 || yaw[0] > yaw[1] {
         anyhow::bail!("--carton-yaw: expected \"min,max\" with min <= max, got {:?}", a.carton_yaw);
@@ -636,11 +649,21 @@ fn eval_scripted(config: &Config, seed: u64, a: &ScriptedArgs) -> anyhow::Result
         return Ok(());
     }
     println!("scripted approach + grasp-lift-place, {} trials per cell, seed {seed}", plan.trials_per_cell);
-    println!("{:<8} {:>11} {:>8} {:>7} {:>8} {:>7} {:>8} {:>9}", "object", "speed m/s", "success", "placed", "dropped", "missed", "reached", "paper(RL)");
+    println!(
+        "{:<8} {:>11} {:>8} {:>7} {:>8} {:>7} {:>8} {:>9}",
+        "object", "speed m/s", "success", "placed", "dropped", "missed", "reached", "paper(RL)"
+    );
     for c in &table {
         println!(
             "{:<8} {:>5.2}-{:<5.2} {:>7.1}% {:>7} {:>8} {:>7} {:>8} {:>9}",
-            c.object.name(), c.speed_min_mps, c.speed_max_mps, c.success_pct, c.placed, c.dropped, c.missed, c.reached,
+            c.object.name(),
+            c.speed_min_mps,
+            c.speed_max_mps,
+            c.success_pct,
+            c.placed,
+            c.dropped,
+            c.missed,
+            c.reached,
             c.paper_pct.map(|p| format!("{p:.0}%")).unwrap_or_else(|| "-".into())
         );
     }

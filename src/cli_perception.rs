@@ -207,7 +207,8 @@ pub fn bench_perception(config: &crate::config::Config, seed: u64, a: &Perceptio
     let clip_obs = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?.ppo.clip_obs;
     let localizer = cal.localizer();
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
-    let mut renderer = Renderer::new(config.render.camera()?, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer =
+        Renderer::new(config.render.camera()?, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
     let mut cell = crate::scene::Cell::new(&panda, &config.physics)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let episode = config.scene.sample(&mut rng);

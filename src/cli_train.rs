@@ -127,11 +127,7 @@ pub fn train(config: &Config, config_path: Option<&Path>, seed: u64, a: &TrainAr
         if s.success_rate.is_finite() {
             smoothed = Some(smoothed.map_or(s.success_rate, |m| 0.8 * m + 0.2 * s.success_rate));
         }
-        bar.set_message(format!(
-            "{:>6.0} steps/s  success {:>5.1}%",
-            s.sps,
-            100.0 * smoothed.unwrap_or(0.0)
-        ));
+        bar.set_message(format!("{:>6.0} steps/s  success {:>5.1}%", s.sps, 100.0 * smoothed.unwrap_or(0.0)));
     };
     let summary = rl::train(train_setup(&config, panda, seed, run_dir.clone(), a.resume, a.init.clone(), &mut on_update))?;
     bar.finish_and_clear();
@@ -230,8 +226,8 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
         bail!("--episodes must be at least 1");
     }
     let (agent, rms, state, dir) = rl::load_policy(ckpt)?;
-    let run_config = Config::parse(&dir.join("state.json"), &state.config_toml)
-        .with_context(|| format!("the config saved in {}", dir.display()))?;
+    let run_config =
+        Config::parse(&dir.join("state.json"), &state.config_toml).with_context(|| format!("the config saved in {}", dir.display()))?;
     let mut scene = run_config.scene.clone();
     if let Some(s) = &a.speed {
         scene.speed_mps = parse_speed(s)?;
@@ -262,7 +258,15 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
             let cal = crate::perception::Calibration::load(&a.calibration)?;
             let det = crate::perception::Detector::load(&a.detector, &crate::scene::objects::DETECTOR_LABELS)?;
             env_cfg.perception = crate::env::PerceptionConfig::default();
-            pipeline = Some(crate::env::camera_pipeline::CameraPipeline::new(config, &panda, cal, det, run_config.pick_place, a.occlusion, a.track.then(crate::perception::track::TrackParams::default))?);
+            pipeline = Some(crate::env::camera_pipeline::CameraPipeline::new(
+                config,
+                &panda,
+                cal,
+                det,
+                run_config.pick_place,
+                a.occlusion,
+                a.track.then(crate::perception::track::TrackParams::default),
+            )?);
         }
     }
     let pick = run_config.pick_place;
@@ -339,7 +343,8 @@ pub fn eval_policy(config: &Config, seed: u64, a: &EvalArgs) -> anyhow::Result<(
         collision_rate: collided as f64 / n,
         mean_time_to_reach_s: mean(&reach_times),
         mean_error_at_success_m: mean(&errors),
-        mean_offset_at_reach_m: (!offsets.is_empty()).then(|| [0, 1, 2].map(|k| offsets.iter().map(|o| o[k]).sum::<f64>() / offsets.len() as f64)),
+        mean_offset_at_reach_m: (!offsets.is_empty())
+            .then(|| [0, 1, 2].map(|k| offsets.iter().map(|o| o[k]).sum::<f64>() / offsets.len() as f64)),
         mean_tilt_at_reach_deg: mean(&tilts),
         max_tilt_at_reach_deg: tilts.iter().copied().reduce(f64::max),
         speed_mps: scene.speed_mps,

@@ -51,7 +51,8 @@ fn sample_object(kind: ObjectKind, scene: &SceneConfig, rng: &mut ChaCha8Rng) ->
 pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow::Result<DatasetReport> {
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
     let base_camera = config.render.camera()?;
-    let mut renderer = Renderer::new(base_camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer =
+        Renderer::new(base_camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let mut scene_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5CE4E);
     let mut frame = Frame::default();
@@ -87,8 +88,18 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
             // Half the time the arm reaches over the belt.
             let mut arm = READY_Q;
             if scene_rng.random::<f64>() < 0.5 {
-                let target = belt_to_world(scene_rng.random_range(-0.4..0.4), scene_rng.random_range(-0.15..0.15), scene_rng.random_range(0.12..0.35));
-                let sol = panda.solve_grasp_ik(&cell.panda.base_pose, &READY_Q, target, Some(down_with_yaw(scene_rng.random_range(-1.5..1.5))), &IkParams::default());
+                let target = belt_to_world(
+                    scene_rng.random_range(-0.4..0.4),
+                    scene_rng.random_range(-0.15..0.15),
+                    scene_rng.random_range(0.12..0.35),
+                );
+                let sol = panda.solve_grasp_ik(
+                    &cell.panda.base_pose,
+                    &READY_Q,
+                    target,
+                    Some(down_with_yaw(scene_rng.random_range(-1.5..1.5))),
+                    &IkParams::default(),
+                );
                 arm = std::array::from_fn(|k| sol.q[panda.arm[k]]);
             }
             cell.panda.reset(&mut cell.world, &arm, FINGERS_OPEN_M)?;

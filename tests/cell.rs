@@ -99,7 +99,15 @@ fn a_sideways_push_decays_by_belt_friction_while_the_belt_keeps_carrying() {
 /// One physics step with the arm tracking the IK solution for the grasp
 /// point `target` and orientation `rot` (from `q`, which it updates), the
 /// fingers commanded to `fingers` m.
-fn ik_step(panda: &Panda, cell: &mut Cell, q: &mut [f64; 7], target: Point3<f64>, rot: nalgebra::UnitQuaternion<f64>, ik: &IkParams, fingers: f64) {
+fn ik_step(
+    panda: &Panda,
+    cell: &mut Cell,
+    q: &mut [f64; 7],
+    target: Point3<f64>,
+    rot: nalgebra::UnitQuaternion<f64>,
+    ik: &IkParams,
+    fingers: f64,
+) {
     let sol = panda.solve_grasp_ik(&cell.panda.base_pose, q, target, Some(rot), ik);
     let next: [f64; 7] = std::array::from_fn(|i| sol.q[panda.arm[i]]);
     let qd: [f64; 7] = std::array::from_fn(|i| ((next[i] - q[i]) * 240.0).clamp(-2.0, 2.0));
@@ -190,7 +198,8 @@ fn observation_vibration_moves_what_is_seen_and_body_vibration_moves_the_object(
             true_z.push(cell.object_state().unwrap().unwrap().position.z);
             seen_z.push(cell.observed_object_position().unwrap().unwrap().z);
         }
-        let span = |v: &[f64]| v[120..].iter().cloned().fold(f64::NEG_INFINITY, f64::max) - v[120..].iter().cloned().fold(f64::INFINITY, f64::min);
+        let span =
+            |v: &[f64]| v[120..].iter().cloned().fold(f64::NEG_INFINITY, f64::max) - v[120..].iter().cloned().fold(f64::INFINITY, f64::min);
         match mode {
             VibrationMode::Observation => {
                 assert!(span(&true_z) < 1e-4, "the body moved {} m", span(&true_z));
@@ -265,7 +274,11 @@ fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset
         let s = cell.object_state().unwrap().unwrap();
         let goal = beltgrasp::task::pick_place::grasp_point(&s, &params).coords + offset;
         // From the ready pose to 6 cm above the goal, then down onto it.
-        let target = if t < 1.0 { from + (goal + Vector3::new(0.0, 0.0, 0.06) - from) * t } else { goal + Vector3::new(0.0, 0.0, 0.06 * (1.5 - t) / 0.5) };
+        let target = if t < 1.0 {
+            from + (goal + Vector3::new(0.0, 0.0, 0.06) - from) * t
+        } else {
+            goal + Vector3::new(0.0, 0.0, 0.06 * (1.5 - t) / 0.5)
+        };
         let rot = down_with_yaw(0.0).slerp(&rotation, t.min(1.0));
         ik_step(panda, &mut cell, &mut q, Point3::from(target), rot, &ik, 0.04);
     }

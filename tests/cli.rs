@@ -4,11 +4,7 @@ use std::process::Command;
 
 fn beltgrasp(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args).output().expect("run beltgrasp");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
@@ -151,7 +147,8 @@ fn gen_dataset_renders_scenes_into_an_ultralytics_tree_and_refuses_to_clobber_it
     let dir = std::env::temp_dir().join(format!("beltgrasp-gen-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("ds");
-    let (code, stdout, err) = beltgrasp(&["--seed", "4", "gen-dataset", "--sources", "4", "--out", out.to_str().unwrap(), "--preview", "1"]);
+    let (code, stdout, err) =
+        beltgrasp(&["--seed", "4", "gen-dataset", "--sources", "4", "--out", out.to_str().unwrap(), "--preview", "1"]);
     assert_eq!(code, 0, "{err}");
     let report: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     let images: u64 = ["train", "val", "test"].iter().map(|s| report["images"][s].as_u64().unwrap()).sum();

@@ -90,7 +90,12 @@ fn synthetic_source(index: usize, rng: &mut ChaCha8Rng) -> Synthetic {
         let center = PixelPoint::new(rng.random_range(60.0..260.0), rng.random_range(50.0..190.0));
         let shape = match kind {
             ObjectKind::Apple | ObjectKind::Can => Shape::Disc { center_px: center, radius_px: rng.random_range(16.0..30.0) },
-            _ => Shape::Rect(OrientedRect::new(center, rng.random_range(40.0..80.0), rng.random_range(20.0..40.0), rng.random_range(0.0..3.1))),
+            _ => Shape::Rect(OrientedRect::new(
+                center,
+                rng.random_range(40.0..80.0),
+                rng.random_range(20.0..40.0),
+                rng.random_range(0.0..3.1),
+            )),
         };
         let color = Rgb([(140 + 40 * k) as u8, (110 - 20 * (index % 4)) as u8, 70]);
         let mut total = 0u32;
@@ -151,7 +156,8 @@ fn synthetic_export_has_the_ultralytics_tree_valid_labels_and_a_leak_free_split(
 
     // the tree
     let top = files(&out);
-    for name in ["data.yaml", "images", "labels", "detect", "README.md", "report.json", "manifest.jsonl", "dataset_config.toml", "preview"] {
+    for name in ["data.yaml", "images", "labels", "detect", "README.md", "report.json", "manifest.jsonl", "dataset_config.toml", "preview"]
+    {
         assert!(top.contains(name), "{name} missing from {top:?}");
     }
     assert!(!top.contains("staging"));
@@ -162,7 +168,8 @@ fn synthetic_export_has_the_ultralytics_tree_valid_labels_and_a_leak_free_split(
     assert!(yaml.contains(&format!("path: '{}'", out.display())));
     assert!(yaml.contains("names:\n  0: apple\n  1: cuboid\n  2: cylinder\n  3: soda_can_top\n  4: triangular_prism\n"));
     assert!(std::fs::read_to_string(out.join("detect/data.yaml")).unwrap().contains(&format!("path: '{}'", out.join("detect").display())));
-    let saved = DatasetConfig::from_toml("dataset_config.toml", &std::fs::read_to_string(out.join("dataset_config.toml")).unwrap()).unwrap();
+    let saved =
+        DatasetConfig::from_toml("dataset_config.toml", &std::fs::read_to_string(out.join("dataset_config.toml")).unwrap()).unwrap();
     assert_eq!(saved, cfg, "the resolved config is saved");
 
     // the split: by source, 12 -> 6 / 2 (2.4 rounds down) / 4, 3 images each
@@ -182,7 +189,10 @@ fn synthetic_export_has_the_ultralytics_tree_valid_labels_and_a_leak_free_split(
             split_of_source.entry(stem[..8].to_string()).or_default().insert(split.dir_name());
             // the detect tree holds the same image (a hard link or a copy)
             let detect_image = out.join("detect/images").join(split.dir_name()).join(image);
-            assert_eq!(std::fs::read(&detect_image).unwrap(), std::fs::read(out.join("images").join(split.dir_name()).join(image)).unwrap());
+            assert_eq!(
+                std::fs::read(&detect_image).unwrap(),
+                std::fs::read(out.join("images").join(split.dir_name()).join(image)).unwrap()
+            );
             let decoded = image::open(out.join("images").join(split.dir_name()).join(image)).unwrap();
             let (w, h) = (decoded.width(), decoded.height());
             assert!((w, h) == (WIDTH_PX, HEIGHT_PX) || (w, h) == (HEIGHT_PX, WIDTH_PX), "{image}: {w} x {h}");
@@ -249,11 +259,13 @@ fn a_bad_source_fails_with_its_index_and_leaves_nothing() {
     let out = dir.join("broken");
     let mut sources: Vec<SourceImage> = synthetic_sources(3, 2).into_iter().map(|s| s.source).collect();
     sources[2].seg_ids.pop();
-    let err = build_dataset(sources, &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(1), &out).unwrap_err();
+    let err =
+        build_dataset(sources, &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(1), &out).unwrap_err();
     assert!(matches!(err, DatasetError::Source { index: 2, .. }), "{err}");
     assert!(err.to_string().starts_with("source image 2: seg_ids has 76799 entries"), "{err}");
     assert!(files(&dir).is_empty(), "left behind: {:?}", files(&dir));
-    let err = build_dataset(Vec::new(), &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(1), &out).unwrap_err();
+    let err = build_dataset(Vec::new(), &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(1), &out)
+        .unwrap_err();
     assert!(matches!(err, DatasetError::NoSources));
     assert!(files(&dir).is_empty());
 }
@@ -287,7 +299,8 @@ fn augmented_labels_stay_on_their_objects() {
             let (w, h) = (copy.rgb.width(), copy.rgb.height());
             for label in &copy.labels.kept {
                 let shape = &synthetic.shapes[&label.instance_id];
-                let mask: BTreeSet<usize> = copy.seg_ids.iter().enumerate().filter(|(_, id)| **id == label.instance_id).map(|(i, _)| i).collect();
+                let mask: BTreeSet<usize> =
+                    copy.seg_ids.iter().enumerate().filter(|(_, id)| **id == label.instance_id).map(|(i, _)| i).collect();
                 let boxed = box_pixels(&label.obb, w, h);
                 // the label covers the instance's pixels in the copy
                 let cover = mask.intersection(&boxed).count() as f64 / mask.len() as f64;
@@ -296,15 +309,25 @@ fn augmented_labels_stay_on_their_objects() {
                 let ideal_iou = iou(&boxed, &box_pixels(&ideal, w, h));
                 let mask_iou = iou(&boxed, &mask);
                 assert!(cover >= 0.98, "instance {}: box covers {cover:.3} of its mask; params {:?}", label.instance_id, copy.params);
-                let unoccluded = source.instances.iter().find(|i| i.id == label.instance_id).and_then(|i| i.total_pixels_unoccluded) == Some(labels.kept.iter().find(|l| l.instance_id == label.instance_id).map_or(0, |l| l.visible_pixels));
+                let unoccluded = source.instances.iter().find(|i| i.id == label.instance_id).and_then(|i| i.total_pixels_unoccluded)
+                    == Some(labels.kept.iter().find(|l| l.instance_id == label.instance_id).map_or(0, |l| l.visible_pixels));
                 match shape {
                     _ if !unoccluded => {} // the exact outline is not what is visible
-                    Shape::Rect(_) => assert!(ideal_iou > 0.9, "instance {}: IoU with the exact box {ideal_iou:.3}; params {:?}", label.instance_id, copy.params),
+                    Shape::Rect(_) => assert!(
+                        ideal_iou > 0.9,
+                        "instance {}: IoU with the exact box {ideal_iou:.3}; params {:?}",
+                        label.instance_id,
+                        copy.params
+                    ),
                     // a disc's box has no defined angle (any square fits a circle): compare centre and area
                     Shape::Disc { .. } => {
                         let moved = (label.obb.center_px - ideal.center_px).norm();
                         let area_ratio = label.obb.area_px2() / ideal.area_px2();
-                        assert!(moved < 1.0 && (area_ratio - 1.0).abs() < 0.08, "instance {}: centre off by {moved:.2} px, area ratio {area_ratio:.3}", label.instance_id);
+                        assert!(
+                            moved < 1.0 && (area_ratio - 1.0).abs() < 0.08,
+                            "instance {}: centre off by {moved:.2} px, area ratio {area_ratio:.3}",
+                            label.instance_id
+                        );
                     }
                 }
                 if unoccluded {
@@ -342,7 +365,8 @@ fn paper_sized_dataset_has_570_images_split_285_114_171() {
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let sources: Vec<SourceImage> = (0..190).map(|i| synthetic_source_sized(i, &mut rng, 4.0)).collect();
     let start = std::time::Instant::now();
-    let report = build_dataset(sources, &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(8), &out).unwrap();
+    let report =
+        build_dataset(sources, &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(8), &out).unwrap();
     let seconds = start.elapsed().as_secs_f64();
     eprintln!("570 images at 1280 x 960 in {seconds:.1} s ({:.1} images/s) on {} threads", 570.0 / seconds, rayon::current_num_threads());
     eprintln!("{}", std::fs::read_to_string(out.join("README.md")).unwrap().split("## Layout").next().unwrap());

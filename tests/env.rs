@@ -168,7 +168,17 @@ fn the_time_limit_truncates() {
 fn vec_env_is_deterministic_for_a_seed_and_n_whatever_the_threads() {
     let panda = panda();
     let run = |threads: usize| {
-        let mut v = VecEnv::new(panda.clone(), &WorldParams::default(), &SceneConfig::default(), &EnvConfig { max_steps: 30, ..EnvConfig::default() }, &PickPlaceParams::default(), 4, threads, 11).unwrap();
+        let mut v = VecEnv::new(
+            panda.clone(),
+            &WorldParams::default(),
+            &SceneConfig::default(),
+            &EnvConfig { max_steps: 30, ..EnvConfig::default() },
+            &PickPlaceParams::default(),
+            4,
+            threads,
+            11,
+        )
+        .unwrap();
         v.reset().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let mut trace = Vec::new();

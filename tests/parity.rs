@@ -45,9 +45,7 @@ fn static_box(world: &mut World, half: Vector3<f64>, center: Vector3<f64>) -> Bo
 
 fn can(world: &mut World, center: Vector3<f64>) -> BodyHandle {
     let s = world.add_shape(&ShapeDesc::CylinderZ { radius_m: 0.0225, height_m: 0.107 }).unwrap();
-    world
-        .add_body(&RigidBodyDesc::new(s, BodyKind::Dynamic, 0.3, Isometry3::translation(center.x, center.y, center.z)))
-        .unwrap()
+    world.add_body(&RigidBodyDesc::new(s, BodyKind::Dynamic, 0.3, Isometry3::translation(center.x, center.y, center.z))).unwrap()
 }
 
 fn belt(world: &mut World) -> BodyHandle {
@@ -287,10 +285,13 @@ fn hand_pushed_into_belt_reports_finger_contacts_and_forces_like_pybullet() {
             .filter(|ct| ct.a.is_part_of(p.spawned.handle) && ct.b == ColliderRef::Body(b))
             .collect();
         forces.push(mine.iter().map(|ct| ct.normal_force_n).sum());
-        let mut links: Vec<i64> = mine.iter().map(|ct| match ct.a {
-            ColliderRef::Link(_, l) => l as i64,
-            ColliderRef::Body(_) => -2,
-        }).collect();
+        let mut links: Vec<i64> = mine
+            .iter()
+            .map(|ct| match ct.a {
+                ColliderRef::Link(_, l) => l as i64,
+                ColliderRef::Body(_) => -2,
+            })
+            .collect();
         links.sort();
         links.dedup();
         link_sets.push(links);

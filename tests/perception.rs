@@ -51,7 +51,13 @@ fn letterbox_resize_is_bit_identical_to_opencv() {
     for img in imgs.iter().take(2) {
         let rgb = image::open(img).unwrap().to_rgb8();
         let lb = Letterbox::new(rgb.width(), rgb.height(), 416);
-        let ours = beltgrasp::perception::letterbox::resize_linear_u8c3(rgb.as_raw(), rgb.width() as usize, rgb.height() as usize, lb.new_w as usize, lb.new_h as usize);
+        let ours = beltgrasp::perception::letterbox::resize_linear_u8c3(
+            rgb.as_raw(),
+            rgb.width() as usize,
+            rgb.height() as usize,
+            lb.new_w as usize,
+            lb.new_h as usize,
+        );
         let cv = dir.join("cv.png");
         python(&[
             "-c",
@@ -112,7 +118,13 @@ fn rust_detections_match_ultralytics_predict() {
             for (p, q, what) in [(x.cx, y.cx, "cx"), (x.cy, y.cy, "cy"), (x.w, y.w, "w"), (x.h, y.h, "h")] {
                 assert!((p - q).abs() <= 1.0, "{}: {what} {p} vs {q}", a.image.display());
             }
-            assert!((x.angle_rad - y.angle_rad).abs().to_degrees() <= 1.0, "{}: angle {} vs {}", a.image.display(), x.angle_rad, y.angle_rad);
+            assert!(
+                (x.angle_rad - y.angle_rad).abs().to_degrees() <= 1.0,
+                "{}: angle {} vs {}",
+                a.image.display(),
+                x.angle_rad,
+                y.angle_rad
+            );
             assert!((x.confidence - y.confidence).abs() <= 1e-3, "{}: confidence {} vs {}", a.image.display(), x.confidence, y.confidence);
         }
     }
@@ -166,7 +178,20 @@ fn bad_detector_files_get_one_clear_error() {
 fn calibrate_finds_the_camera_and_the_regression_beats_raw() {
     let dir = scratch("calibrate");
     let out = dir.join("cal");
-    let (code, stdout, err) = beltgrasp(&["calibrate", "--out", out.to_str().unwrap(), "--instances", "40", "--fit", "20", "--poses", "24", "--json", "--seed", "3"]);
+    let (code, stdout, err) = beltgrasp(&[
+        "calibrate",
+        "--out",
+        out.to_str().unwrap(),
+        "--instances",
+        "40",
+        "--fit",
+        "20",
+        "--poses",
+        "24",
+        "--json",
+        "--seed",
+        "3",
+    ]);
     assert_eq!(code, 0, "{err}");
     let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     let he = &r["hand_eye"];
@@ -194,7 +219,8 @@ fn calibrate_finds_the_camera_and_the_regression_beats_raw() {
 
 #[test]
 fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
-    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--episodes", "2", "--perception", "full", "--json"]);
+    let (code, out, err) =
+        beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--episodes", "2", "--perception", "full", "--json"]);
     assert_eq!(code, 0, "{err}");
     let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let p = &r["pipeline"];
@@ -203,7 +229,18 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
     assert!(p["mean_error_m"].as_f64().unwrap() < 0.02, "{p}");
     assert_eq!(r["perception"], "full");
     // Occlusion: the plate hides the asked share of the object.
-    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--episodes", "1", "--perception", "full", "--occlusion", "0.5", "--json"]);
+    let (code, out, err) = beltgrasp(&[
+        "eval",
+        "--checkpoint",
+        "models/stage1-camera",
+        "--episodes",
+        "1",
+        "--perception",
+        "full",
+        "--occlusion",
+        "0.5",
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let achieved = r["pipeline"]["occlusion_achieved"].as_f64().unwrap();
@@ -223,7 +260,18 @@ fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     // the approach and the located point sinks by up to ~1-2 cm; the track's
     // gate refuses it, and the policy reaches the zone without touching the can.
     let eval = |extra: &[&str]| {
-        let mut args = vec!["eval", "--checkpoint", "models/stage1-camera", "--episodes", "2", "--perception", "full", "--calibration", "models/calibration-d435i", "--json"];
+        let mut args = vec![
+            "eval",
+            "--checkpoint",
+            "models/stage1-camera",
+            "--episodes",
+            "2",
+            "--perception",
+            "full",
+            "--calibration",
+            "models/calibration-d435i",
+            "--json",
+        ];
         args.extend_from_slice(extra);
         let (code, out, err) = beltgrasp(&args);
         assert_eq!(code, 0, "{err}");
@@ -248,7 +296,17 @@ fn missing_perception_files_are_named_in_the_error() {
     let (code, _, err) = beltgrasp(&["calibrate", "--out", dir.join("cal").to_str().unwrap(), "--detector", nothing.to_str().unwrap()]);
     assert_ne!(code, 0);
     assert!(err.contains("nothing") && err.contains("no such file"), "{err}");
-    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--perception", "noise", "--calibration", nothing.to_str().unwrap()]);
+    let (code, _, err) = beltgrasp(&[
+        "eval",
+        "--checkpoint",
+        "models/stage1",
+        "--episodes",
+        "1",
+        "--perception",
+        "noise",
+        "--calibration",
+        nothing.to_str().unwrap(),
+    ]);
     assert_ne!(code, 0);
     assert!(err.contains("nothing") && err.contains("cannot read the calibration"), "{err}");
     let (code, _, err) = beltgrasp(&["train-detector", "--dataset", nothing.to_str().unwrap(), "--out", dir.join("det").to_str().unwrap()]);

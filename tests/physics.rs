@@ -3,9 +3,7 @@
 //! kinematics against Bullet, determinism, memory.
 use std::path::Path;
 
-use beltgrasp::physics::{
-    BodyKind, ColliderRef, ControlMode, MotorCommand, PhysicsError, RigidBodyDesc, ShapeDesc, World, WorldParams,
-};
+use beltgrasp::physics::{BodyKind, ColliderRef, ControlMode, MotorCommand, PhysicsError, RigidBodyDesc, ShapeDesc, World, WorldParams};
 use beltgrasp::robot::kinematics::{jacobian, link_frames, IkParams};
 use beltgrasp::robot::panda::READY_Q;
 use beltgrasp::robot::{Panda, RobotError, RobotModel};
@@ -295,9 +293,7 @@ fn self_contacts(self_collision: bool) -> Vec<(i32, i32)> {
     let mut pairs: Vec<(i32, i32)> = contacts
         .iter()
         .filter_map(|c| match (c.a, c.b) {
-            (ColliderRef::Link(a, la), ColliderRef::Link(b, lb)) if a == r.handle && b == r.handle => {
-                Some((la.min(lb), la.max(lb)))
-            }
+            (ColliderRef::Link(a, la), ColliderRef::Link(b, lb)) if a == r.handle && b == r.handle => Some((la.min(lb), la.max(lb))),
             _ => None,
         })
         .collect();

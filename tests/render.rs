@@ -67,7 +67,8 @@ fn sphere_centre_renders_within_half_a_pixel_of_its_pinhole_projection_and_depth
     for c in centres {
         let mut world = World::with_defaults().unwrap();
         let body = static_body(&mut world, ShapeDesc::Sphere { radius_m: 0.02 }, Isometry3::translation(c.x, c.y, c.z));
-        let spec = SceneSpec { parts: vec![primitive_spec("sphere", &Geometry::Sphere { radius_m: 0.02 }, [0.8, 0.2, 0.2, 1.0], body).unwrap()] };
+        let spec =
+            SceneSpec { parts: vec![primitive_spec("sphere", &Geometry::Sphere { radius_m: 0.02 }, [0.8, 0.2, 0.2, 1.0], body).unwrap()] };
         r.set_scene(&spec).unwrap();
         r.render(&world, 0.0, &mut frame).unwrap();
         let id = encode(ColliderRef::Body(body)).unwrap();
@@ -110,10 +111,14 @@ fn convex_area(mut pts: Vec<Point2<f64>>) -> f64 {
         hull.push(*p);
     }
     hull.pop();
-    (0..hull.len()).map(|i| {
-        let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
-        a.x * b.y - b.x * a.y
-    }).sum::<f64>().abs() / 2.0
+    (0..hull.len())
+        .map(|i| {
+            let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum::<f64>()
+        .abs()
+        / 2.0
 }
 
 #[test]
@@ -357,8 +362,11 @@ fn belt_cleats_move_with_the_travel_and_repeat_every_period() {
 fn lighting_parameters_change_the_image() {
     let camera = Camera::new(Intrinsics::from_vertical_fov(160, 120, 42.0).unwrap(), default_camera().world_from_camera, 0.1, 6.0).unwrap();
     let mut world = World::with_defaults().unwrap();
-    let body = static_body(&mut world, ShapeDesc::Box { half_extents_m: Vector3::new(0.3, 0.6, 0.05) }, Isometry3::translation(0.5, 0.0, 0.05));
-    let spec = SceneSpec { parts: vec![primitive_spec("box", &Geometry::Box { size_m: Vector3::new(0.6, 1.2, 0.1) }, [0.6, 0.6, 0.6, 1.0], body).unwrap()] };
+    let body =
+        static_body(&mut world, ShapeDesc::Box { half_extents_m: Vector3::new(0.3, 0.6, 0.05) }, Isometry3::translation(0.5, 0.0, 0.05));
+    let spec = SceneSpec {
+        parts: vec![primitive_spec("box", &Geometry::Box { size_m: Vector3::new(0.6, 1.2, 0.1) }, [0.6, 0.6, 0.6, 1.0], body).unwrap()],
+    };
     let mean = |lighting: Lighting| {
         let mut r = Renderer::new(camera, lighting, [0.0; 3], &ContextOptions::default()).unwrap();
         r.set_scene(&spec).unwrap();
@@ -436,9 +444,15 @@ fn temp_dir(name: &str) -> PathBuf {
 fn unreadable_mesh_texture_or_library_are_typed_errors() {
     let dir = temp_dir("assets");
     std::fs::write(dir.join("broken.obj"), "v 0 0 0\nv 1 0 0\nf 1 2 9\n").unwrap();
-    std::fs::write(dir.join("textured.obj"), "mtllib textured.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n").unwrap();
+    std::fs::write(
+        dir.join("textured.obj"),
+        "mtllib textured.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n",
+    )
+    .unwrap();
     std::fs::write(dir.join("textured.mtl"), "newmtl m\nKd 1 1 1\nmap_Kd missing.png\n").unwrap();
-    let urdf = |mesh: &str| format!(r#"<robot name="r"><link name="a"><visual><geometry><mesh filename="{mesh}"/></geometry></visual></link></robot>"#);
+    let urdf = |mesh: &str| {
+        format!(r#"<robot name="r"><link name="a"><visual><geometry><mesh filename="{mesh}"/></geometry></visual></link></robot>"#)
+    };
     let path = dir.join("r.urdf");
     let model = RobotModel::from_str(&path, &urdf("broken.obj")).unwrap();
     match RobotVisuals::load(&model, 0.0) {
@@ -474,7 +488,8 @@ fn render_command_writes_rgb_depth_segmentation_and_camera_files() {
     let out = dir.join("frame");
     let cfg = dir.join("small.toml");
     std::fs::write(&cfg, "[render]\nwidth_px = 320\nheight_px = 240\n[scene]\nobjects = [\"carton\"]\n").unwrap();
-    let (code, stdout, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "5", "render", "--out", out.to_str().unwrap(), "--noise"]);
+    let (code, stdout, err) =
+        beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "5", "render", "--out", out.to_str().unwrap(), "--noise"]);
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("320 x 240"), "{stdout}");
     assert_eq!(png_info(&out.join("rgb.png")), (320, 240, image::ColorType::Rgb8));
@@ -497,7 +512,8 @@ fn render_command_writes_rgb_depth_segmentation_and_camera_files() {
     // No temporary folder is left behind, and a second run replaces the files.
     let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "render", "--out", out.to_str().unwrap(), "--scene", "reference"]);
     assert_eq!(code, 0, "{err}");
-    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    let leftovers: Vec<_> =
+        std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
     assert!(leftovers.is_empty());
 }
 

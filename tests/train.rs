@@ -39,12 +39,22 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     let dir = scratch("run");
     let cfg = tiny_config(&dir);
     let runs = dir.join("runs");
-    let (code, out, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "3", "train", "--name", "t", "--runs-dir", runs.to_str().unwrap()]);
+    let (code, out, err) =
+        beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "3", "train", "--name", "t", "--runs-dir", runs.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
     assert_eq!(summary["global_step"], 512);
     let run = runs.join("t");
-    for f in ["config.toml", "metrics.csv", "learning_curve.png", "checkpoints/latest", "checkpoints/update-000004/model.safetensors", "checkpoints/update-000004/optim.safetensors", "checkpoints/update-000004/state.json", "checkpoints/update-000002/state.json"] {
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "learning_curve.png",
+        "checkpoints/latest",
+        "checkpoints/update-000004/model.safetensors",
+        "checkpoints/update-000004/optim.safetensors",
+        "checkpoints/update-000004/state.json",
+        "checkpoints/update-000002/state.json",
+    ] {
         assert!(run.join(f).exists(), "{f} missing");
     }
     let tb: Vec<_> = std::fs::read_dir(run.join("tb")).unwrap().collect();
@@ -65,7 +75,18 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     let kept: Vec<&str> = text.lines().take(3).collect();
     std::fs::write(run.join("metrics.csv"), kept.join("\n") + "\n").unwrap();
-    let (code, out, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "3", "train", "--name", "t", "--runs-dir", runs.to_str().unwrap(), "--resume"]);
+    let (code, out, err) = beltgrasp(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--seed",
+        "3",
+        "train",
+        "--name",
+        "t",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--resume",
+    ]);
     assert_eq!(code, 0, "{err}");
     let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
     assert_eq!(summary["global_step"], 512);
@@ -106,11 +127,30 @@ fn same_seed_gives_the_same_training_curve() {
     let cfg = tiny_config(&dir);
     let runs = dir.join("runs");
     for name in ["a", "b"] {
-        let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "--seed", "9", "train", "--name", name, "--runs-dir", runs.to_str().unwrap(), "--total-steps", "256"]);
+        let (code, _, err) = beltgrasp(&[
+            "--config",
+            cfg.to_str().unwrap(),
+            "--seed",
+            "9",
+            "train",
+            "--name",
+            name,
+            "--runs-dir",
+            runs.to_str().unwrap(),
+            "--total-steps",
+            "256",
+        ]);
         assert_eq!(code, 0, "{err}");
     }
     // Every metric but the wall-clock rate (charts/SPS, column 7) is identical.
-    let strip = |rows: Vec<Vec<f64>>| rows.into_iter().map(|mut r| { r.remove(7); r.iter().map(|v| v.to_bits()).collect::<Vec<_>>() }).collect::<Vec<_>>();
+    let strip = |rows: Vec<Vec<f64>>| {
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove(7);
+                r.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+    };
     assert_eq!(strip(csv_rows(&runs.join("a"))), strip(csv_rows(&runs.join("b"))));
     let wa = std::fs::read(runs.join("a/checkpoints/update-000002/model.safetensors")).unwrap();
     let wb = std::fs::read(runs.join("b/checkpoints/update-000002/model.safetensors")).unwrap();
@@ -123,7 +163,17 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     let dir = scratch("bad");
     let cfg = tiny_config(&dir);
     let runs = dir.join("runs");
-    let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "c", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "256"]);
+    let (code, _, err) = beltgrasp(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "train",
+        "--name",
+        "c",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--total-steps",
+        "256",
+    ]);
     assert_eq!(code, 0, "{err}");
     let ck = runs.join("c/checkpoints/update-000002");
 
@@ -156,7 +206,8 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     // Resuming with a config that disagrees with the run's.
     let other = dir.join("other.toml");
     std::fs::write(&other, TINY.replace("epochs = 2", "epochs = 3")).unwrap();
-    let (code, _, err) = beltgrasp(&["--config", other.to_str().unwrap(), "train", "--name", "c", "--runs-dir", runs.to_str().unwrap(), "--resume"]);
+    let (code, _, err) =
+        beltgrasp(&["--config", other.to_str().unwrap(), "train", "--name", "c", "--runs-dir", runs.to_str().unwrap(), "--resume"]);
     assert_ne!(code, 0);
     assert!(err.contains("config differs"), "{err}");
 
@@ -172,12 +223,35 @@ fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
     let dir = scratch("init");
     let cfg = tiny_config(&dir);
     let runs = dir.join("runs");
-    let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "s1", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128"]);
+    let (code, _, err) = beltgrasp(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "train",
+        "--name",
+        "s1",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--total-steps",
+        "128",
+    ]);
     assert_eq!(code, 0, "{err}");
     let stage2 = dir.join("stage2.toml");
-    std::fs::write(&stage2, format!("{TINY}\n[scene]\nobjects = [\"can\", \"carton\"]\nspeed_mps = {{ min = 0.03, max = 0.22 }}\n")).unwrap();
+    std::fs::write(&stage2, format!("{TINY}\n[scene]\nobjects = [\"can\", \"carton\"]\nspeed_mps = {{ min = 0.03, max = 0.22 }}\n"))
+        .unwrap();
     let init = runs.join("s1");
-    let (code, _, err) = beltgrasp(&["--config", stage2.to_str().unwrap(), "train", "--name", "s2", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128", "--init", init.to_str().unwrap()]);
+    let (code, _, err) = beltgrasp(&[
+        "--config",
+        stage2.to_str().unwrap(),
+        "train",
+        "--name",
+        "s2",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--total-steps",
+        "128",
+        "--init",
+        init.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     // The transferred run continued the first run's observation statistics:
     // its count is the first run's plus the 128 observations it saw itself.
@@ -189,7 +263,19 @@ fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
     assert!((count("s2") - count("s1") - 128.0).abs() < 1e-6, "{} vs {}", count("s2"), count("s1"));
     let wider = dir.join("wider.toml");
     std::fs::write(&wider, TINY.replace("[ppo]\n", "[ppo]\nhidden = 32\n")).unwrap();
-    let (code, _, err) = beltgrasp(&["--config", wider.to_str().unwrap(), "train", "--name", "s3", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128", "--init", init.to_str().unwrap()]);
+    let (code, _, err) = beltgrasp(&[
+        "--config",
+        wider.to_str().unwrap(),
+        "train",
+        "--name",
+        "s3",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--total-steps",
+        "128",
+        "--init",
+        init.to_str().unwrap(),
+    ]);
     assert_ne!(code, 0);
     assert!(err.contains("differs") || err.contains("shape"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
@@ -201,7 +287,8 @@ fn a_second_run_without_a_name_goes_to_a_new_folder() {
     let cfg = tiny_config(&dir);
     let runs = dir.join("runs");
     for _ in 0..2 {
-        let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128"]);
+        let (code, _, err) =
+            beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "128"]);
         assert_eq!(code, 0, "{err}");
     }
     // Named after the config file: tiny, then tiny-2.

@@ -502,7 +502,13 @@ mod tests {
             // with nearest neighbour more than with the vote
             let vote = footprints(&warped, w)[&9].obb().unwrap();
             let nearest = footprints(&warp_ids_nearest(&seg, w, h, &map, w, h), w)[&9].obb().unwrap();
-            assert!(nearest.area_px2() > vote.area_px2() && vote.area_px2() > after.area_px2(), "{deg} deg: nearest {} vote {} mapped {}", nearest.area_px2(), vote.area_px2(), after.area_px2());
+            assert!(
+                nearest.area_px2() > vote.area_px2() && vote.area_px2() > after.area_px2(),
+                "{deg} deg: nearest {} vote {} mapped {}",
+                nearest.area_px2(),
+                vote.area_px2(),
+                after.area_px2()
+            );
         }
     }
 
@@ -515,7 +521,11 @@ mod tests {
             let a = warp_ids_nearest(&seg, w, h, &map, tw, th);
             assert_eq!(a, warp_ids_bilinear_vote(&seg, w, h, &map, tw, th), "{turn:?}");
             let (back, _, _) = quarter_turn_map(turn, tw, th);
-            let back = if turn == QuarterTurn::Half { back } else { quarter_turn_map(if turn == QuarterTurn::Cw90 { QuarterTurn::Ccw90 } else { QuarterTurn::Cw90 }, tw, th).0 };
+            let back = if turn == QuarterTurn::Half {
+                back
+            } else {
+                quarter_turn_map(if turn == QuarterTurn::Cw90 { QuarterTurn::Ccw90 } else { QuarterTurn::Cw90 }, tw, th).0
+            };
             assert_eq!(warp_ids_nearest(&a, tw, th, &back, w, h), seg, "{turn:?} then back");
         }
         let flipped = warp_ids_bilinear_vote(&seg, w, h, &hflip_map(w), w, h);
@@ -529,7 +539,15 @@ mod tests {
         let inside = |x: u32, y: u32| (20..44).contains(&x) && (15..35).contains(&y);
         let rgb = RgbImage::from_fn(w, h, |x, y| if inside(x, y) { Rgb([250, 0, 0]) } else { Rgb([100, 100, 100]) });
         let seg: Vec<u32> = (0..w * h).map(|i| inside(i % w, i / w) as u32).collect();
-        let source = SourceImage { rgb, seg_ids: seg, instances: vec![crate::dataset::source::Instance { id: 1, kind: crate::scene::ObjectKind::Carton, total_pixels_unoccluded: None }] };
+        let source = SourceImage {
+            rgb,
+            seg_ids: seg,
+            instances: vec![crate::dataset::source::Instance {
+                id: 1,
+                kind: crate::scene::ObjectKind::Carton,
+                total_pixels_unoccluded: None,
+            }],
+        };
         let labels = crate::dataset::labels::label_image(&source.seg_ids, w, h, &source.instances, &LabelConfig::default());
         let mut params = AugmentParams::identity();
         params.hflip = true;

@@ -161,11 +161,15 @@ pub fn readme_text(report: &DatasetReport, config_toml: &str, command: Option<&s
             class.instances.total()
         );
     }
-    let _ = writeln!(t, "\nDropped instances (no label), by reason: {}\n", if report.dropped.is_empty() {
-        "none".to_string()
-    } else {
-        report.dropped.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
-    });
+    let _ = writeln!(
+        t,
+        "\nDropped instances (no label), by reason: {}\n",
+        if report.dropped.is_empty() {
+            "none".to_string()
+        } else {
+            report.dropped.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+        }
+    );
     let _ = writeln!(t, "## Layout\n");
     let _ = writeln!(t, "- `data.yaml`, `images/{{train,val,test}}/*.png`, `labels/{{train,val,test}}/*.txt`: OBB task, lines `class x1 y1 x2 y2 x3 y3 x4 y4` normalised to [0, 1], corners clockwise on screen from the top-most.");
     if detect_tree {

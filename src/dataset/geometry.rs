@@ -51,10 +51,12 @@ pub fn convex_hull(points: &[PixelPoint]) -> Vec<PixelPoint> {
 /// Signed shoelace area, pixels^2: positive for clockwise-on-screen vertices.
 pub fn signed_area_px2(polygon: &[PixelPoint]) -> f64 {
     let n = polygon.len();
-    (0..n).map(|i| {
-        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-        a.x * b.y - b.x * a.y
-    }).sum::<f64>()
+    (0..n)
+        .map(|i| {
+            let (a, b) = (polygon[i], polygon[(i + 1) % n]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum::<f64>()
         * 0.5
 }
 
@@ -330,7 +332,8 @@ mod tests {
                 let v = Vector2::new(-u.y, u.x);
                 let pu: Vec<f64> = hull.iter().map(|q| q.coords.dot(&u)).collect();
                 let pv: Vec<f64> = hull.iter().map(|q| q.coords.dot(&v)).collect();
-                let span = |x: &[f64]| x.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - x.iter().cloned().fold(f64::INFINITY, f64::min);
+                let span =
+                    |x: &[f64]| x.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - x.iter().cloned().fold(f64::INFINITY, f64::min);
                 span(&pu) * span(&pv)
             })
             .fold(f64::INFINITY, f64::min)

@@ -85,7 +85,12 @@ impl Footprint {
         let last = self.rows.last()?;
         let col_min = self.rows.iter().map(|r| r.col_min).min()?;
         let col_max = self.rows.iter().map(|r| r.col_max).max()?;
-        Some(AxisBox { x_min_px: col_min as f64, y_min_px: first.row as f64, x_max_px: col_max as f64 + 1.0, y_max_px: last.row as f64 + 1.0 })
+        Some(AxisBox {
+            x_min_px: col_min as f64,
+            y_min_px: first.row as f64,
+            x_max_px: col_max as f64 + 1.0,
+            y_max_px: last.row as f64 + 1.0,
+        })
     }
 
     /// Hull of the pixel centres (clockwise on screen; 1 or 2 points for one
@@ -267,16 +272,30 @@ fn too_few_or_occluded(visible_pixels: u32, visibility_fraction: Option<f64>, cf
     if visible_pixels < cfg.min_visible_pixels {
         return Some(DropReason::TooFewPixels { visible_pixels, min_visible_pixels: cfg.min_visible_pixels });
     }
-    None.or(visibility_fraction.filter(|v| *v < cfg.min_visibility_fraction).map(|visibility_fraction| DropReason::TooOccluded {
-        visibility_fraction,
-        min_visibility_fraction: cfg.min_visibility_fraction,
-    }))
+    None.or(visibility_fraction
+        .filter(|v| *v < cfg.min_visibility_fraction)
+        .map(|visibility_fraction| DropReason::TooOccluded { visibility_fraction, min_visibility_fraction: cfg.min_visibility_fraction }))
 }
 
-fn label_from_outline(id: u32, kind: ObjectKind, visible_pixels: u32, visibility_fraction: Option<f64>, outline_px: Vec<PixelPoint>) -> Option<InstanceLabel> {
+fn label_from_outline(
+    id: u32,
+    kind: ObjectKind,
+    visible_pixels: u32,
+    visibility_fraction: Option<f64>,
+    outline_px: Vec<PixelPoint>,
+) -> Option<InstanceLabel> {
     let obb = min_area_rect(&outline_px)?;
     let aabb = AxisBox::bounding(&outline_px)?;
-    Some(InstanceLabel { instance_id: id, kind, class_index: detector_class(kind), visible_pixels, visibility_fraction, obb, aabb, outline_px })
+    Some(InstanceLabel {
+        instance_id: id,
+        kind,
+        class_index: detector_class(kind),
+        visible_pixels,
+        visibility_fraction,
+        obb,
+        aabb,
+        outline_px,
+    })
 }
 
 /// Labels every listed instance of a source's row-major id mask, or says why
@@ -288,13 +307,13 @@ pub fn label_image(seg_ids: &[u32], width_px: u32, height_px: u32, instances: &[
     for instance in instances {
         let footprint = prints.get(&instance.id);
         let visible_pixels = footprint.map_or(0, |f| f.visible_pixels);
-        let visibility_fraction =
-            instance.total_pixels_unoccluded.filter(|&t| t > 0).map(|t| (visible_pixels as f64 / t as f64).min(1.0));
+        let visibility_fraction = instance.total_pixels_unoccluded.filter(|&t| t > 0).map(|t| (visible_pixels as f64 / t as f64).min(1.0));
         let outcome = match footprint {
             None => Err(DropReason::NotVisible),
             Some(fp) => match too_few_or_occluded(visible_pixels, visibility_fraction, cfg) {
                 Some(reason) => Err(reason),
-                None => label_from_outline(instance.id, instance.kind, visible_pixels, visibility_fraction, fp.outline()).ok_or(DropReason::NotVisible),
+                None => label_from_outline(instance.id, instance.kind, visible_pixels, visibility_fraction, fp.outline())
+                    .ok_or(DropReason::NotVisible),
             },
         };
         match outcome {
@@ -342,7 +361,9 @@ pub fn label_augmented(
         };
         match outcome {
             Ok(label) => labels.kept.push(label),
-            Err(reason) => labels.dropped.push(DroppedInstance { instance_id: source.instance_id, kind: source.kind, visible_pixels, reason }),
+            Err(reason) => {
+                labels.dropped.push(DroppedInstance { instance_id: source.instance_id, kind: source.kind, visible_pixels, reason })
+            }
         }
     }
     labels.dropped.extend(source_labels.dropped.iter().cloned());
@@ -370,7 +391,17 @@ pub fn obb_line(class_index: usize, rect: &OrientedRect, width_px: u32, height_p
 pub fn detect_line(class_index: usize, aabb: &AxisBox, width_px: u32, height_px: u32, decimals: usize) -> String {
     let (x0, x1) = (normalised(aabb.x_min_px, width_px), normalised(aabb.x_max_px, width_px));
     let (y0, y1) = (normalised(aabb.y_min_px, height_px), normalised(aabb.y_max_px, height_px));
-    format!("{class_index} {:.*} {:.*} {:.*} {:.*}", decimals, 0.5 * (x0 + x1), decimals, 0.5 * (y0 + y1), decimals, x1 - x0, decimals, y1 - y0)
+    format!(
+        "{class_index} {:.*} {:.*} {:.*} {:.*}",
+        decimals,
+        0.5 * (x0 + x1),
+        decimals,
+        0.5 * (y0 + y1),
+        decimals,
+        x1 - x0,
+        decimals,
+        y1 - y0
+    )
 }
 
 /// The OBB label file of an image: one line per kept instance, each ending in
@@ -480,7 +511,8 @@ mod tests {
     fn augmented_labels_follow_the_map_and_the_border_rule() {
         // a 30 x 20 block at (10, 10); the map moves it 25 px right in a 50 x 50 image
         let seg = raster(50, 50, 1, |x, y| (10.0..40.0).contains(&x) && (10.0..30.0).contains(&y));
-        let source = label_image(&seg, 50, 50, &[inst(1, ObjectKind::Carton, Some(600)), inst(2, ObjectKind::Can, None)], &LabelConfig::default());
+        let source =
+            label_image(&seg, 50, 50, &[inst(1, ObjectKind::Carton, Some(600)), inst(2, ObjectKind::Can, None)], &LabelConfig::default());
         assert_eq!((source.kept.len(), source.dropped.len()), (1, 1));
         let shift = PixelAffine::translation(25.0, 0.0);
         let warped = raster(50, 50, 1, |x, y| (35.0..65.0).contains(&x) && (10.0..30.0).contains(&y)); // 15 of 30 columns left

@@ -20,8 +20,8 @@ mod split;
 
 pub use augment::{
     apply_augmentation, apply_exposure, augment, gaussian_blur, gaussian_kernel, geometric_map, hflip_map, noise_pixel_count,
-    quarter_turn_map, rotation_map, salt_and_pepper, shear_map, vflip_map, warp_ids_bilinear_vote, warp_ids_nearest, warp_rgb_bilinear, AugmentParams,
-    AugmentedImage, GeometricMap, QuarterTurn,
+    quarter_turn_map, rotation_map, salt_and_pepper, shear_map, vflip_map, warp_ids_bilinear_vote, warp_ids_nearest, warp_rgb_bilinear,
+    AugmentParams, AugmentedImage, GeometricMap, QuarterTurn,
 };
 pub use config::{AugmentConfig, DatasetConfig, DatasetConfigError, ExportConfig, LabelConfig, SplitConfig};
 pub use error::DatasetError;

@@ -143,7 +143,13 @@ fn process_source(
 /// and ARCHITECTURE.md). Draws the split seed, then one augmentation seed per
 /// source, from `rng`, in that order. On error the temporary folder is
 /// removed and nothing is left under `out_dir`'s name.
-pub fn build_dataset<I>(sources: I, cfg: &DatasetConfig, opts: &BuildOptions, rng: &mut ChaCha8Rng, out_dir: &Path) -> Result<DatasetReport, DatasetError>
+pub fn build_dataset<I>(
+    sources: I,
+    cfg: &DatasetConfig,
+    opts: &BuildOptions,
+    rng: &mut ChaCha8Rng,
+    out_dir: &Path,
+) -> Result<DatasetReport, DatasetError>
 where
     I: IntoIterator<Item = SourceImage>,
 {
@@ -160,7 +166,13 @@ where
     }
 }
 
-fn build_into<I>(sources: I, cfg: &DatasetConfig, opts: &BuildOptions, rng: &mut ChaCha8Rng, paths: &DatasetPaths) -> Result<DatasetReport, DatasetError>
+fn build_into<I>(
+    sources: I,
+    cfg: &DatasetConfig,
+    opts: &BuildOptions,
+    rng: &mut ChaCha8Rng,
+    paths: &DatasetPaths,
+) -> Result<DatasetReport, DatasetError>
 where
     I: IntoIterator<Item = SourceImage>,
 {
@@ -281,7 +293,9 @@ where
                 .collect(),
             dropped: &record.labels.dropped,
         };
-        manifest.push_str(&serde_json::to_string(&line).map_err(|e| DatasetError::Serialize { what: "manifest line", message: e.to_string() })?);
+        manifest.push_str(
+            &serde_json::to_string(&line).map_err(|e| DatasetError::Serialize { what: "manifest line", message: e.to_string() })?,
+        );
         manifest.push('\n');
     }
     std::fs::remove_dir(&staging).map_err(DatasetError::io("remove", &staging))?;
@@ -311,7 +325,8 @@ where
     let config_toml = toml::to_string(cfg).map_err(|e| DatasetError::Serialize { what: "dataset config", message: e.to_string() })?;
     write_text(&root.join("dataset_config.toml"), &config_toml)?;
     write_text(&root.join("manifest.jsonl"), &manifest)?;
-    let report_json = serde_json::to_string_pretty(&report).map_err(|e| DatasetError::Serialize { what: "report", message: e.to_string() })?;
+    let report_json =
+        serde_json::to_string_pretty(&report).map_err(|e| DatasetError::Serialize { what: "report", message: e.to_string() })?;
     write_text(&root.join("report.json"), &(report_json + "\n"))?;
     write_text(&root.join("README.md"), &readme_text(&report, &config_toml, opts.command.as_deref(), cfg.export.detect_tree))?;
     for (rel, text) in &opts.extra_files {

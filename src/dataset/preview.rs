@@ -7,7 +7,8 @@ use super::geometry::PixelPoint;
 use super::labels::ImageLabels;
 
 /// Box colour of each YOLO class (apple, cuboid, cylinder, soda_can_top, triangular_prism).
-pub const CLASS_COLORS: [Rgb<u8>; 5] = [Rgb([255, 40, 40]), Rgb([40, 220, 40]), Rgb([40, 120, 255]), Rgb([255, 220, 0]), Rgb([230, 40, 230])];
+pub const CLASS_COLORS: [Rgb<u8>; 5] =
+    [Rgb([255, 40, 40]), Rgb([40, 220, 40]), Rgb([40, 120, 255]), Rgb([255, 220, 0]), Rgb([230, 40, 230])];
 
 fn stamp(image: &mut RgbImage, center: PixelPoint, radius_px: f64, color: Rgb<u8>) {
     let r = radius_px.ceil() as i64;
@@ -63,6 +64,11 @@ mod tests {
         assert_eq!(*img.get_pixel(10, 5), Rgb([255, 0, 0]));
         assert_eq!(*img.get_pixel(10, 8), Rgb([0, 0, 0]));
         // off-image corners are clipped, not a panic
-        draw_polygon(&mut img, &[PixelPoint::new(-5.0, -5.0), PixelPoint::new(30.0, 2.0), PixelPoint::new(10.0, 30.0)], 3.0, Rgb([0, 255, 0]));
+        draw_polygon(
+            &mut img,
+            &[PixelPoint::new(-5.0, -5.0), PixelPoint::new(30.0, 2.0), PixelPoint::new(10.0, 30.0)],
+            3.0,
+            Rgb([0, 255, 0]),
+        );
     }
 }

@@ -89,7 +89,11 @@ impl SourceImage {
                 _ => match ids.binary_search(&id) {
                     Ok(slot) => slot,
                     Err(_) => {
-                        return Err(SourceError::UnknownSegId { id, col: (index % width_px as usize) as u32, row: (index / width_px as usize) as u32 })
+                        return Err(SourceError::UnknownSegId {
+                            id,
+                            col: (index % width_px as usize) as u32,
+                            row: (index / width_px as usize) as u32,
+                        })
                     }
                 },
             };
@@ -99,7 +103,11 @@ impl SourceImage {
         for instance in &self.instances {
             if let (Some(total), Ok(slot)) = (instance.total_pixels_unoccluded, ids.binary_search(&instance.id)) {
                 if counts[slot] > total {
-                    return Err(SourceError::VisibleExceedsUnoccluded { id: instance.id, visible_pixels: counts[slot], total_pixels_unoccluded: total });
+                    return Err(SourceError::VisibleExceedsUnoccluded {
+                        id: instance.id,
+                        visible_pixels: counts[slot],
+                        total_pixels_unoccluded: total,
+                    });
                 }
             }
         }
@@ -125,11 +133,17 @@ mod tests {
         seg[23] = 7;
         assert_eq!(source(seg.clone(), vec![inst(7, Some(1))]).validate(), Ok(()));
         assert_eq!(source(seg.clone(), vec![]).validate(), Err(SourceError::UnknownSegId { id: 7, col: 3, row: 2 }));
-        assert_eq!(source(vec![0; 99], vec![]).validate().unwrap_err(), SourceError::SegLength { width_px: 10, height_px: 10, expected: 100, got: 99 });
+        assert_eq!(
+            source(vec![0; 99], vec![]).validate().unwrap_err(),
+            SourceError::SegLength { width_px: 10, height_px: 10, expected: 100, got: 99 }
+        );
         assert_eq!(source(seg.clone(), vec![inst(7, None), inst(7, None)]).validate(), Err(SourceError::DuplicateInstanceId { id: 7 }));
         assert_eq!(source(seg.clone(), vec![inst(0, None), inst(7, None)]).validate(), Err(SourceError::ZeroInstanceId));
         seg[24] = 7;
-        assert!(matches!(source(seg, vec![inst(7, Some(1))]).validate(), Err(SourceError::VisibleExceedsUnoccluded { id: 7, visible_pixels: 2, .. })));
+        assert!(matches!(
+            source(seg, vec![inst(7, Some(1))]).validate(),
+            Err(SourceError::VisibleExceedsUnoccluded { id: 7, visible_pixels: 2, .. })
+        ));
         let tiny = SourceImage { rgb: RgbImage::new(9, 20), seg_ids: vec![0; 180], instances: vec![] };
         assert!(matches!(tiny.validate(), Err(SourceError::TooSmall { .. })));
     }

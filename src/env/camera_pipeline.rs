@@ -106,13 +106,25 @@ fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams
 
 impl CameraPipeline {
     /// `track`: the track's settings, or None to pass each located point through as it is.
-    pub fn new(config: &Config, panda: &Panda, calibration: Calibration, detector: Detector, pick: PickPlaceParams, occlusion: f64, track: Option<crate::perception::track::TrackParams>) -> anyhow::Result<CameraPipeline> {
+    pub fn new(
+        config: &Config,
+        panda: &Panda,
+        calibration: Calibration,
+        detector: Detector,
+        pick: PickPlaceParams,
+        occlusion: f64,
+        track: Option<crate::perception::track::TrackParams>,
+    ) -> anyhow::Result<CameraPipeline> {
         if !(0.0..0.95).contains(&occlusion) {
             anyhow::bail!("occlusion {occlusion}: the hidden share must be in [0, 0.95)");
         }
         let camera = config.render.camera()?;
         if camera.intrinsics != calibration.intrinsics {
-            anyhow::bail!("the calibration holds for intrinsics {:?}, the [render] camera has {:?}: run `beltgrasp calibrate` for this camera", calibration.intrinsics, camera.intrinsics);
+            anyhow::bail!(
+                "the calibration holds for intrinsics {:?}, the [render] camera has {:?}: run `beltgrasp calibrate` for this camera",
+                calibration.intrinsics,
+                camera.intrinsics
+            );
         }
         let renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
         let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
@@ -259,7 +271,14 @@ impl CameraPipeline {
         let t0 = Instant::now();
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
         let k = self.calibration.intrinsics;
-        crate::render::noise::apply_depth_noise(&mut self.frame.depth_m, self.frame.width as usize, self.frame.height as usize, &k, &self.depth_noise, &mut self.noise_rng);
+        crate::render::noise::apply_depth_noise(
+            &mut self.frame.depth_m,
+            self.frame.width as usize,
+            self.frame.height as usize,
+            &k,
+            &self.depth_noise,
+            &mut self.noise_rng,
+        );
         let t1 = Instant::now();
         let dets = self.detector.detect(&self.frame.rgb, self.frame.width, self.frame.height)?;
         let t2 = Instant::now();

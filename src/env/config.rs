@@ -67,13 +67,29 @@ impl PerceptionConfig {
     /// (`calibrate`'s fit): its bias and noise per axis at 20 Hz, and its
     /// missed frames as one-frame dropouts.
     pub fn from_error_model(e: &crate::perception::ErrorModel) -> PerceptionConfig {
-        PerceptionConfig { bias_m: e.bias_m, noise_std_m: e.std_m, yaw_noise_deg: 0.0, rate_hz: 20.0, dropout_prob: 1.0 - e.detection_rate, dropout_s: 0.05, yaw_of_round_objects: false }
+        PerceptionConfig {
+            bias_m: e.bias_m,
+            noise_std_m: e.std_m,
+            yaw_noise_deg: 0.0,
+            rate_hz: 20.0,
+            dropout_prob: 1.0 - e.detection_rate,
+            dropout_s: 0.05,
+            yaw_of_round_objects: false,
+        }
     }
 }
 
 impl Default for PerceptionConfig {
     fn default() -> Self {
-        PerceptionConfig { bias_m: [0.0; 3], noise_std_m: [0.0; 3], yaw_noise_deg: 0.0, rate_hz: 20.0, dropout_prob: 0.0, dropout_s: 0.25, yaw_of_round_objects: true }
+        PerceptionConfig {
+            bias_m: [0.0; 3],
+            noise_std_m: [0.0; 3],
+            yaw_noise_deg: 0.0,
+            rate_hz: 20.0,
+            dropout_prob: 0.0,
+            dropout_s: 0.25,
+            yaw_of_round_objects: true,
+        }
     }
 }
 

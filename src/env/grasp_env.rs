@@ -38,7 +38,8 @@ pub struct BoxSpace {
 
 impl BoxSpace {
     pub fn contains(&self, x: &[f32]) -> bool {
-        x.len() == self.low.len() && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
+        x.len() == self.low.len()
+            && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
     }
 }
 
@@ -145,7 +146,13 @@ pub fn yaw_error_deg(gripper_yaw: f64, object_yaw: f64) -> f64 {
 
 impl GraspEnv {
     /// A new environment; call `reset` before `step`.
-    pub fn new(panda: Arc<Panda>, physics: &WorldParams, scene: SceneConfig, cfg: EnvConfig, pick: PickPlaceParams) -> Result<GraspEnv, EnvError> {
+    pub fn new(
+        panda: Arc<Panda>,
+        physics: &WorldParams,
+        scene: SceneConfig,
+        cfg: EnvConfig,
+        pick: PickPlaceParams,
+    ) -> Result<GraspEnv, EnvError> {
         let cell = Cell::new(&panda, physics)?;
         let perception = perception::from_config(&cfg.perception);
         let joint_low = panda.arm.map(|j| panda.model.joints[j].lower);

@@ -71,9 +71,17 @@ impl Perception for NoisyOracle {
             }
             let occluded = time_s < self.occluded_until_s && self.held.is_some();
             if !occluded {
-                let mut n = |s: f64| if s > 0.0 { let z: f64 = StandardNormal.sample(rng); s * z } else { 0.0 };
+                let mut n = |s: f64| {
+                    if s > 0.0 {
+                        let z: f64 = StandardNormal.sample(rng);
+                        s * z
+                    } else {
+                        0.0
+                    }
+                };
                 let c = &self.cfg;
-                let err = Vector3::new(c.bias_m[0] + n(c.noise_std_m[0]), c.bias_m[1] + n(c.noise_std_m[1]), c.bias_m[2] + n(c.noise_std_m[2]));
+                let err =
+                    Vector3::new(c.bias_m[0] + n(c.noise_std_m[0]), c.bias_m[1] + n(c.noise_std_m[1]), c.bias_m[2] + n(c.noise_std_m[2]));
                 let yaw = truth.yaw_rad + n(c.yaw_noise_deg.to_radians());
                 self.held = Some(Percept { position: truth.position + err, yaw_rad: yaw });
             }

@@ -56,7 +56,10 @@ pub struct CalibrationError {
 impl Calibration {
     pub fn robot_from_camera(&self) -> Isometry3<f64> {
         let [x, y, z, w] = self.robot_from_camera_quaternion_xyzw;
-        Isometry3::from_parts(Translation3::from(self.robot_from_camera_translation_m), UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)))
+        Isometry3::from_parts(
+            Translation3::from(self.robot_from_camera_translation_m),
+            UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+        )
     }
 
     /// The localizer this calibration holds for.
@@ -74,7 +77,8 @@ impl Calibration {
     pub fn load(path: &Path) -> Result<Calibration, CalibrationError> {
         let file = if path.is_dir() { path.join("calibration.json") } else { path.to_path_buf() };
         let err = |msg: String| CalibrationError { path: file.clone(), msg };
-        let text = std::fs::read_to_string(&file).map_err(|e| err(format!("cannot read the calibration ({e}); `beltgrasp calibrate --out DIR` writes one")))?;
+        let text = std::fs::read_to_string(&file)
+            .map_err(|e| err(format!("cannot read the calibration ({e}); `beltgrasp calibrate --out DIR` writes one")))?;
         let c: Calibration = serde_json::from_str(&text).map_err(|e| err(format!("not a calibration file: {e}")))?;
         if c.version != CALIBRATION_VERSION {
             return Err(err(format!("version {}: this build reads version {CALIBRATION_VERSION}", c.version)));
@@ -88,7 +92,10 @@ impl Calibration {
             return Err(err("correction.coefficients: must be finite".into()));
         }
         let e = &c.error_model;
-        if e.std_m.iter().chain(&e.bias_m).any(|v| !v.is_finite()) || e.std_m.iter().any(|v| *v < 0.0) || !(0.0..=1.0).contains(&e.detection_rate) {
+        if e.std_m.iter().chain(&e.bias_m).any(|v| !v.is_finite())
+            || e.std_m.iter().any(|v| *v < 0.0)
+            || !(0.0..=1.0).contains(&e.detection_rate)
+        {
             return Err(err("error_model: std_m must be >= 0, bias_m finite, detection_rate in [0, 1]".into()));
         }
         Ok(c)

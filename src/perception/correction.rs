@@ -80,8 +80,11 @@ mod tests {
 
     #[test]
     fn a_linear_distortion_is_undone() {
-        let truth: Vec<Point3<f64>> = (0..50).map(|k| Point3::new(0.3 + 0.008 * k as f64, -0.5 + 0.02 * ((k * 7) % 50) as f64, 0.12 + 0.001 * ((k * 3) % 40) as f64)).collect();
-        let raw: Vec<Point3<f64>> = truth.iter().map(|t| Point3::new(0.01 + 1.05 * t.x + 0.02 * t.z, t.y - 0.007, 0.9 * t.z + 0.01 * t.x)).collect();
+        let truth: Vec<Point3<f64>> = (0..50)
+            .map(|k| Point3::new(0.3 + 0.008 * k as f64, -0.5 + 0.02 * ((k * 7) % 50) as f64, 0.12 + 0.001 * ((k * 3) % 40) as f64))
+            .collect();
+        let raw: Vec<Point3<f64>> =
+            truth.iter().map(|t| Point3::new(0.01 + 1.05 * t.x + 0.02 * t.z, t.y - 0.007, 0.9 * t.z + 0.01 * t.x)).collect();
         let c = BiasCorrection::fit(&raw, &truth).expect("fit");
         let fixed: Vec<Point3<f64>> = raw.iter().map(|p| c.apply(p)).collect();
         assert!(rmse(&raw, &truth) > 0.005);

@@ -87,11 +87,9 @@ pub fn read_meta(path: &Path) -> Result<ModelMeta, DetectorError> {
     let file = File::open(path).map_err(|e| model_err(path, format!("cannot open the detector model: {e}")))?;
     let mut zip = zip::ZipArchive::new(file)
         .map_err(|e| model_err(path, format!("not a TorchScript archive (a zip holding the model and extra/config.txt): {e}")))?;
-    let name = zip
-        .file_names()
-        .find(|n| n.ends_with("/extra/config.txt"))
-        .map(str::to_owned)
-        .ok_or_else(|| model_err(path, "no extra/config.txt: not an Ultralytics TorchScript export (model.export(format='torchscript'))"))?;
+    let name = zip.file_names().find(|n| n.ends_with("/extra/config.txt")).map(str::to_owned).ok_or_else(|| {
+        model_err(path, "no extra/config.txt: not an Ultralytics TorchScript export (model.export(format='torchscript'))")
+    })?;
     let mut text = String::new();
     zip.by_name(&name)
         .map_err(|e| model_err(path, format!("{name}: {e}")))?
@@ -118,7 +116,10 @@ impl Detector {
     /// input.
     pub fn load(path: &Path, expected_names: &[&str]) -> Result<Detector, DetectorError> {
         if !path.is_file() {
-            return Err(model_err(path, "no such file (train one with `beltgrasp train-detector`; models/detector/ holds the committed one)"));
+            return Err(model_err(
+                path,
+                "no such file (train one with `beltgrasp train-detector`; models/detector/ holds the committed one)",
+            ));
         }
         let meta = read_meta(path)?;
         if meta.task != "obb" {
@@ -130,22 +131,39 @@ impl Detector {
         if names.iter().map(String::as_str).ne(expected_names.iter().copied()) {
             return Err(model_err(
                 path,
-                format!("classes {names:?}: expected {} classes {expected_names:?} (output [1, 4 + {} + 1, N])", expected_names.len(), expected_names.len()),
+                format!(
+                    "classes {names:?}: expected {} classes {expected_names:?} (output [1, 4 + {} + 1, N])",
+                    expected_names.len(),
+                    expected_names.len()
+                ),
             ));
         }
         let imgsz = match meta.imgsz.as_slice() {
             [a, b] if a == b && *a > 0 => *a,
             other => return Err(model_err(path, format!("imgsz {other:?}: expected a square input [S, S]"))),
         };
-        let mut module = CModule::load_on_device(path, Device::Cpu).map_err(|e| model_err(path, format!("not loadable as TorchScript: {e}")))?;
+        let mut module =
+            CModule::load_on_device(path, Device::Cpu).map_err(|e| model_err(path, format!("not loadable as TorchScript: {e}")))?;
         module.set_eval();
-        let d = Detector { module, path: path.to_path_buf(), names, imgsz, conf: DEFAULT_CONF, iou: DEFAULT_IOU, last_timing: DetectTiming::default(), input: Vec::new() };
+        let d = Detector {
+            module,
+            path: path.to_path_buf(),
+            names,
+            imgsz,
+            conf: DEFAULT_CONF,
+            iou: DEFAULT_IOU,
+            last_timing: DetectTiming::default(),
+            input: Vec::new(),
+        };
         let blank = vec![0.0f32; (3 * imgsz * imgsz) as usize];
         let out = d.forward(&blank)?;
         let rows = out.size();
         let nc = d.names.len() as i64;
         if rows.len() != 3 || rows[0] != 1 || rows[1] != 4 + nc + 1 {
-            return Err(model_err(path, format!("output shape {rows:?}: expected [1, 4 + {nc} + 1, N] (cx, cy, w, h, {nc} class scores, angle)")));
+            return Err(model_err(
+                path,
+                format!("output shape {rows:?}: expected [1, 4 + {nc} + 1, N] (cx, cy, w, h, {nc} class scores, angle)"),
+            ));
         }
         Ok(d)
     }
@@ -237,7 +255,15 @@ pub fn decode(raw: &[f32], n: usize, nc: usize, conf: f32, iou: f32) -> Vec<Dete
             }
         }
         if best > conf {
-            cand.push(Detection { class: cls, confidence: best, cx: at(0, k), cy: at(1, k), w: at(2, k), h: at(3, k), angle_rad: at(4 + nc, k) });
+            cand.push(Detection {
+                class: cls,
+                confidence: best,
+                cx: at(0, k),
+                cy: at(1, k),
+                w: at(2, k),
+                h: at(3, k),
+                angle_rad: at(4 + nc, k),
+            });
         }
     }
     // Highest score first (torch.argsort(descending=True); ties keep anchor order).

@@ -66,8 +66,12 @@ pub fn figure4(rows: &[Row], path: &Path) -> Result<(), String> {
         .map_err(err)?;
     hist.configure_mesh().x_desc("error (mm)").y_desc("instances").label_style(("sans-serif", 13)).draw().map_err(err)?;
     for (c, colour) in [(&cr, RED.mix(0.5)), (&cc, BLUE.mix(0.5))] {
-        hist.draw_series(c.iter().enumerate().map(|(i, n)| Rectangle::new([(i as f64 * width, 0.0), ((i + 1) as f64 * width, *n as f64)], colour.filled())))
-            .map_err(err)?;
+        hist.draw_series(
+            c.iter()
+                .enumerate()
+                .map(|(i, n)| Rectangle::new([(i as f64 * width, 0.0), ((i + 1) as f64 * width, *n as f64)], colour.filled())),
+        )
+        .map_err(err)?;
     }
     root.present().map_err(err)
 }
@@ -85,7 +89,10 @@ pub fn figure5(rows: &[Row], path: &Path) -> Result<(), String> {
         let mae = |v: &[f64]| v.iter().map(|x| x.abs()).sum::<f64>() / v.len().max(1) as f64;
         let lim = raw.iter().chain(&cor).map(|x| x.abs()).fold(1.0, f64::max) * 1.1;
         let mut chart = ChartBuilder::on(area)
-            .caption(format!("{axis} error (prediction - truth): raw MAE {:.2} mm (red), corrected MAE {:.2} mm (blue)", mae(&raw), mae(&cor)), ("sans-serif", 18))
+            .caption(
+                format!("{axis} error (prediction - truth): raw MAE {:.2} mm (red), corrected MAE {:.2} mm (blue)", mae(&raw), mae(&cor)),
+                ("sans-serif", 18),
+            )
             .margin(12)
             .x_label_area_size(30)
             .y_label_area_size(50)

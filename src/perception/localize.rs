@@ -168,7 +168,13 @@ impl Localizer {
 
     /// `localize`, with the surface fit ignoring the points inside the
     /// gripper at `grasp_frame` (the robot knows where its hand is).
-    pub fn localize_masked(&self, det: &Detection, round: bool, depth_m: &[f32], grasp_frame: Option<&Isometry3<f64>>) -> Option<Localization> {
+    pub fn localize_masked(
+        &self,
+        det: &Detection,
+        round: bool,
+        depth_m: &[f32],
+        grasp_frame: Option<&Isometry3<f64>>,
+    ) -> Option<Localization> {
         let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
         let (d, n) = Self::box_depth(det, depth_m, w, h)?;
         let camera_point = self.intrinsics.deproject(det.cx as f64, det.cy as f64, d);
@@ -181,7 +187,14 @@ impl Localizer {
         }
     }
 
-    fn surface_fit(&self, det: &Detection, round: bool, depth_m: &[f32], seed: &Localization, hand: Option<&Isometry3<f64>>) -> Option<Localization> {
+    fn surface_fit(
+        &self,
+        det: &Detection,
+        round: bool,
+        depth_m: &[f32],
+        seed: &Localization,
+        hand: Option<&Isometry3<f64>>,
+    ) -> Option<Localization> {
         let own = |p: &Point3<f64>| {
             hand.is_some_and(|h| {
                 let q = h.inverse_transform_point(p);
@@ -220,7 +233,8 @@ impl Localizer {
         let top = percentile(&mut pts.iter().map(|p| p.z).collect::<Vec<_>>(), 0.97);
         let z = 0.5 * (self.belt_z_m + top);
         let (x, y, yaw) = if round {
-            let side: Vec<(f64, f64)> = pts.iter().filter(|p| p.z > self.belt_z_m + 0.01 && p.z < top - 0.008).map(|p| (p.x, p.y)).collect();
+            let side: Vec<(f64, f64)> =
+                pts.iter().filter(|p| p.z > self.belt_z_m + 0.01 && p.z < top - 0.008).map(|p| (p.x, p.y)).collect();
             if side.len() < 20 {
                 return None;
             }
@@ -276,20 +290,24 @@ mod tests {
 
     #[test]
     fn a_circle_through_an_arc_is_found() {
-        let pts: Vec<(f64, f64)> = (0..40).map(|k| {
-            let a = -1.4 + 2.8 * k as f64 / 39.0;
-            (0.5 + 0.025 * a.cos(), -0.2 + 0.025 * a.sin())
-        }).collect();
+        let pts: Vec<(f64, f64)> = (0..40)
+            .map(|k| {
+                let a = -1.4 + 2.8 * k as f64 / 39.0;
+                (0.5 + 0.025 * a.cos(), -0.2 + 0.025 * a.sin())
+            })
+            .collect();
         let (x, y, r) = fit_circle(&pts).expect("circle");
         assert!((x - 0.5).abs() < 1e-9 && (y + 0.2).abs() < 1e-9 && (r - 0.025).abs() < 1e-9, "{x} {y} {r}");
     }
 
     #[test]
     fn the_robust_circle_ignores_a_plate_in_front() {
-        let mut pts: Vec<(f64, f64)> = (0..60).map(|k| {
-            let a = -1.4 + 2.8 * k as f64 / 59.0;
-            (0.5 + 0.025 * a.cos(), -0.2 + 0.025 * a.sin())
-        }).collect();
+        let mut pts: Vec<(f64, f64)> = (0..60)
+            .map(|k| {
+                let a = -1.4 + 2.8 * k as f64 / 59.0;
+                (0.5 + 0.025 * a.cos(), -0.2 + 0.025 * a.sin())
+            })
+            .collect();
         // A plate 6 cm towards +x, as many points as the arc.
         pts.extend((0..60).map(|k| (0.56, -0.25 + 0.1 * k as f64 / 59.0)));
         let (x, y, r) = robust_circle(&pts).expect("circle");

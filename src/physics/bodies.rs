@@ -204,9 +204,7 @@ impl World {
     pub fn body_mass_inertia(&self, body: BodyHandle) -> Result<(f64, Vector3<f64>)> {
         let (mut m, mut i) = (0.0, [0.0; 3]);
         // SAFETY: world live; m and i are locals.
-        check("bs_body_mass_inertia", unsafe {
-            sys::bs_body_mass_inertia(self.ptr(), body.0, &mut m, i.as_mut_ptr())
-        })?;
+        check("bs_body_mass_inertia", unsafe { sys::bs_body_mass_inertia(self.ptr(), body.0, &mut m, i.as_mut_ptr()) })?;
         Ok((m, Vector3::from(i)))
     }
 
@@ -214,8 +212,6 @@ impl World {
     pub fn apply_force(&mut self, body: BodyHandle, force_n: Vector3<f64>, point: Point3<f64>) -> Result<()> {
         let (f, p) = ([force_n.x, force_n.y, force_n.z], [point.x, point.y, point.z]);
         // SAFETY: world live; f and p are locals.
-        check("bs_body_apply_force", unsafe {
-            sys::bs_body_apply_force(self.ptr(), body.0, f.as_ptr(), p.as_ptr())
-        })
+        check("bs_body_apply_force", unsafe { sys::bs_body_apply_force(self.ptr(), body.0, f.as_ptr(), p.as_ptr()) })
     }
 }

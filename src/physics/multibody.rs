@@ -174,9 +174,7 @@ impl World {
         }
         let base = pose_to_raw(&desc.base_com_pose);
         // SAFETY: world live; base is a local [f64; 7].
-        check("bs_mb_finalize", unsafe {
-            sys::bs_mb_finalize(self.ptr(), mb.0, desc.self_collision as i32, base.as_ptr())
-        })
+        check("bs_mb_finalize", unsafe { sys::bs_mb_finalize(self.ptr(), mb.0, desc.self_collision as i32, base.as_ptr()) })
     }
 
     /// Removes a multibody with its colliders, limits and motors.
@@ -196,17 +194,13 @@ impl World {
     /// Joint positions of every link (0 for fixed links) into `out`.
     pub fn joint_positions(&self, mb: MultiBodyHandle, out: &mut [f64]) -> Result<()> {
         // SAFETY: world live; out is a valid slice of out.len() doubles.
-        check("bs_mb_joint_positions", unsafe {
-            sys::bs_mb_joint_positions(self.ptr(), mb.0, out.as_mut_ptr(), out.len() as i32)
-        })
+        check("bs_mb_joint_positions", unsafe { sys::bs_mb_joint_positions(self.ptr(), mb.0, out.as_mut_ptr(), out.len() as i32) })
     }
 
     /// Joint velocities of every link (0 for fixed links) into `out`.
     pub fn joint_velocities(&self, mb: MultiBodyHandle, out: &mut [f64]) -> Result<()> {
         // SAFETY: world live; out is a valid slice of out.len() doubles.
-        check("bs_mb_joint_velocities", unsafe {
-            sys::bs_mb_joint_velocities(self.ptr(), mb.0, out.as_mut_ptr(), out.len() as i32)
-        })
+        check("bs_mb_joint_velocities", unsafe { sys::bs_mb_joint_velocities(self.ptr(), mb.0, out.as_mut_ptr(), out.len() as i32) })
     }
 
     /// PyBullet's `resetJointState` for every link at once; values of fixed
@@ -219,9 +213,7 @@ impl World {
         }
         let qd_ptr = qd.map_or(std::ptr::null(), |v| v.as_ptr());
         // SAFETY: world live; q (and qd when given) hold q.len() doubles.
-        check("bs_mb_reset_joints", unsafe {
-            sys::bs_mb_reset_joints(self.ptr(), mb.0, q.as_ptr(), qd_ptr, q.len() as i32)
-        })
+        check("bs_mb_reset_joints", unsafe { sys::bs_mb_reset_joints(self.ptr(), mb.0, q.as_ptr(), qd_ptr, q.len() as i32) })
     }
 
     /// PyBullet's `resetJointState` of one link (zero velocity unless given).
@@ -236,9 +228,7 @@ impl World {
         let n = self.num_links(mb)? + 1;
         let mut raw = vec![0.0; 7 * n];
         // SAFETY: world live; raw holds 7 * n doubles as the shim expects.
-        check("bs_mb_link_com_poses", unsafe {
-            sys::bs_mb_link_com_poses(self.ptr(), mb.0, raw.as_mut_ptr(), n as i32)
-        })?;
+        check("bs_mb_link_com_poses", unsafe { sys::bs_mb_link_com_poses(self.ptr(), mb.0, raw.as_mut_ptr(), n as i32) })?;
         out.clear();
         out.extend(raw.chunks_exact(7).map(pose_from_raw));
         Ok(())
@@ -300,8 +290,6 @@ impl World {
     /// Motor forces of the last step (impulse / dt) per link, 0 without a motor.
     pub fn motor_forces(&self, mb: MultiBodyHandle, out: &mut [f64]) -> Result<()> {
         // SAFETY: world live; out holds out.len() doubles.
-        check("bs_mb_motor_forces", unsafe {
-            sys::bs_mb_motor_forces(self.ptr(), mb.0, out.as_mut_ptr(), out.len() as i32)
-        })
+        check("bs_mb_motor_forces", unsafe { sys::bs_mb_motor_forces(self.ptr(), mb.0, out.as_mut_ptr(), out.len() as i32) })
     }
 }

@@ -104,9 +104,7 @@ impl World {
             let mut total = 0;
             // SAFETY: world live; raw has capacity for raw.capacity() entries,
             // and the shim writes at most that many.
-            check("bs_contacts", unsafe {
-                sys::bs_contacts(self.ptr(), raw.as_mut_ptr(), raw.capacity() as i32, &mut total)
-            })?;
+            check("bs_contacts", unsafe { sys::bs_contacts(self.ptr(), raw.as_mut_ptr(), raw.capacity() as i32, &mut total) })?;
             let total = total as usize;
             if total <= raw.capacity() {
                 // SAFETY: the shim initialised the first `total` entries.
@@ -134,10 +132,7 @@ impl World {
             let mut total = 0;
             // SAFETY: world live; raw has room for `cap` entries.
             check("bs_closest_points", unsafe {
-                sys::bs_closest_points(
-                    self.ptr(), ka, ba, la, kb, bb, lb, max_distance_m,
-                    raw.as_mut_ptr(), cap as i32, &mut total,
-                )
+                sys::bs_closest_points(self.ptr(), ka, ba, la, kb, bb, lb, max_distance_m, raw.as_mut_ptr(), cap as i32, &mut total)
             })?;
             let total = total as usize;
             if total <= cap {

@@ -41,12 +41,8 @@ impl World {
                     sys::bs_shape_box(w, h.as_ptr(), &mut out)
                 }
                 ShapeDesc::Sphere { radius_m } => sys::bs_shape_sphere(w, *radius_m, &mut out),
-                ShapeDesc::CylinderZ { radius_m, height_m } => {
-                    sys::bs_shape_cylinder_z(w, *radius_m, *height_m, &mut out)
-                }
-                ShapeDesc::CapsuleZ { radius_m, height_m } => {
-                    sys::bs_shape_capsule_z(w, *radius_m, *height_m, &mut out)
-                }
+                ShapeDesc::CylinderZ { radius_m, height_m } => sys::bs_shape_cylinder_z(w, *radius_m, *height_m, &mut out),
+                ShapeDesc::CapsuleZ { radius_m, height_m } => sys::bs_shape_capsule_z(w, *radius_m, *height_m, &mut out),
                 ShapeDesc::ConvexHull { points_m } => {
                     let flat: Vec<f64> = points_m.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
                     sys::bs_shape_convex_hull(w, flat.as_ptr(), points_m.len() as i32, &mut out)
@@ -69,9 +65,7 @@ impl World {
         for (child, local) in children {
             let raw = pose_to_raw(local);
             // SAFETY: raw is a local [f64; 7]; handles are checked by the shim.
-            check("bs_shape_compound_add", unsafe {
-                sys::bs_shape_compound_add(self.ptr(), out, child.0, raw.as_ptr())
-            })?;
+            check("bs_shape_compound_add", unsafe { sys::bs_shape_compound_add(self.ptr(), out, child.0, raw.as_ptr()) })?;
         }
         Ok(ShapeHandle(out))
     }
@@ -103,9 +97,7 @@ impl World {
     pub fn shape_local_inertia(&self, shape: ShapeHandle, mass_kg: f64) -> Result<Vector3<f64>> {
         let mut i = [0.0; 3];
         // SAFETY: world pointer live; i is a local [f64; 3].
-        check("bs_shape_local_inertia", unsafe {
-            sys::bs_shape_local_inertia(self.ptr(), shape.0, mass_kg, i.as_mut_ptr())
-        })?;
+        check("bs_shape_local_inertia", unsafe { sys::bs_shape_local_inertia(self.ptr(), shape.0, mass_kg, i.as_mut_ptr()) })?;
         Ok(Vector3::from(i))
     }
 
@@ -113,9 +105,7 @@ impl World {
     pub fn shape_aabb(&self, shape: ShapeHandle) -> Result<(Point3<f64>, Point3<f64>)> {
         let (mut lo, mut hi) = ([0.0; 3], [0.0; 3]);
         // SAFETY: world pointer live; lo and hi are local [f64; 3].
-        check("bs_shape_aabb", unsafe {
-            sys::bs_shape_aabb(self.ptr(), shape.0, lo.as_mut_ptr(), hi.as_mut_ptr())
-        })?;
+        check("bs_shape_aabb", unsafe { sys::bs_shape_aabb(self.ptr(), shape.0, lo.as_mut_ptr(), hi.as_mut_ptr()) })?;
         Ok((Point3::from(lo), Point3::from(hi)))
     }
 }

@@ -165,10 +165,8 @@ impl World {
         // SAFETY: raw_params and out are valid for the call; the shim writes a
         // new world pointer to `out` or leaves it null on failure.
         check("bs_world_create", unsafe { sys::bs_world_create(&raw_params, &mut out) })?;
-        let raw = NonNull::new(out).ok_or_else(|| PhysicsError::Engine {
-            call: "bs_world_create",
-            message: "returned a null world".into(),
-        })?;
+        let raw =
+            NonNull::new(out).ok_or_else(|| PhysicsError::Engine { call: "bs_world_create", message: "returned a null world".into() })?;
         Ok(World { raw, params: params.clone(), _not_sync: PhantomData })
     }
 

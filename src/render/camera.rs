@@ -62,14 +62,7 @@ impl Intrinsics {
             return Err(RenderError::invalid("vertical_fov_deg", format!("{vertical_fov_deg} is not in (1, 170)")));
         }
         let fy = 0.5 * height_px as f64 / (0.5 * vertical_fov_deg.to_radians()).tan();
-        Ok(Intrinsics {
-            width_px,
-            height_px,
-            fx: fy,
-            fy,
-            cx: (width_px as f64 - 1.0) / 2.0,
-            cy: (height_px as f64 - 1.0) / 2.0,
-        })
+        Ok(Intrinsics { width_px, height_px, fx: fy, fy, cx: (width_px as f64 - 1.0) / 2.0, cy: (height_px as f64 - 1.0) / 2.0 })
     }
 
     /// The D435i colour camera at 1280 x 960 (see the module header).
@@ -115,10 +108,22 @@ impl Intrinsics {
         let (w, h) = (self.width_px as f64, self.height_px as f64);
         let (n, f) = (near_m, far_m);
         Matrix4::new(
-            2.0 * self.fx / w, 0.0, 2.0 * (self.cx + 0.5) / w - 1.0, 0.0,
-            0.0, -2.0 * self.fy / h, 1.0 - 2.0 * (self.cy + 0.5) / h, 0.0,
-            0.0, 0.0, (f + n) / (f - n), -2.0 * f * n / (f - n),
-            0.0, 0.0, 1.0, 0.0,
+            2.0 * self.fx / w,
+            0.0,
+            2.0 * (self.cx + 0.5) / w - 1.0,
+            0.0,
+            0.0,
+            -2.0 * self.fy / h,
+            1.0 - 2.0 * (self.cy + 0.5) / h,
+            0.0,
+            0.0,
+            0.0,
+            (f + n) / (f - n),
+            -2.0 * f * n / (f - n),
+            0.0,
+            0.0,
+            1.0,
+            0.0,
         )
     }
 }

@@ -147,8 +147,11 @@ fn load_library(options: &ContextOptions) -> Result<(ffi::OsMesaLib, String), Re
         // RTLD_NODELETE keeps Mesa mapped after the last context is gone (its
         // driver threads and atexit handlers must never outlive its code).
         let opened = unsafe {
-            libloading::os::unix::Library::open(Some(name), libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_LOCAL | RTLD_NODELETE)
-                .and_then(|lib| ffi::OsMesaLib::from_library(lib))
+            libloading::os::unix::Library::open(
+                Some(name),
+                libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_LOCAL | RTLD_NODELETE,
+            )
+            .and_then(|lib| ffi::OsMesaLib::from_library(lib))
         };
         match opened {
             Ok(lib) => return Ok((lib, name.display().to_string())),
@@ -201,9 +204,7 @@ impl GlContext {
         // SAFETY: `raw` is the live context just created; the buffer is 1 x 1
         // RGBA bytes, heap-allocated and kept in the returned value (or
         // destroyed with the context below on failure).
-        let ok = unsafe {
-            lib.OSMesaMakeCurrent(raw.as_ptr(), default_buffer.as_mut_ptr().cast::<c_void>(), glow::UNSIGNED_BYTE, 1, 1)
-        };
+        let ok = unsafe { lib.OSMesaMakeCurrent(raw.as_ptr(), default_buffer.as_mut_ptr().cast::<c_void>(), glow::UNSIGNED_BYTE, 1, 1) };
         if ok == 0 {
             // SAFETY: the context is live and not used after this.
             unsafe { lib.OSMesaDestroyContext(raw.as_ptr()) };
@@ -267,13 +268,7 @@ impl GlContext {
         // SAFETY: `raw` is live; the 1 x 1 buffer is owned by self and outlives
         // the binding (it is dropped only after the context is destroyed).
         let ok = unsafe {
-            self.lib.OSMesaMakeCurrent(
-                self.raw.as_ptr(),
-                self.default_buffer.as_mut_ptr().cast::<c_void>(),
-                glow::UNSIGNED_BYTE,
-                1,
-                1,
-            )
+            self.lib.OSMesaMakeCurrent(self.raw.as_ptr(), self.default_buffer.as_mut_ptr().cast::<c_void>(), glow::UNSIGNED_BYTE, 1, 1)
         };
         if ok == 0 {
             return Err(RenderError::Context { reason: "OSMesaMakeCurrent failed".into() });
@@ -307,9 +302,7 @@ impl GlContext {
         // on the current context; sources are plain strings glow copies.
         let program = unsafe {
             let mut shaders = Vec::with_capacity(2);
-            for (stage, kind, src) in
-                [("vertex", glow::VERTEX_SHADER, vertex_src), ("fragment", glow::FRAGMENT_SHADER, fragment_src)]
-            {
+            for (stage, kind, src) in [("vertex", glow::VERTEX_SHADER, vertex_src), ("fragment", glow::FRAGMENT_SHADER, fragment_src)] {
                 let shader = gl.create_shader(kind).map_err(|log| RenderError::Shader { stage, log })?;
                 gl.shader_source(shader, src);
                 gl.compile_shader(shader);
@@ -345,7 +338,11 @@ impl GlContext {
     }
 
     fn program(&self, id: ProgramId) -> Result<glow::NativeProgram, RenderError> {
-        self.programs.get(id.0).copied().flatten().ok_or_else(|| RenderError::invalid("program id", format!("{id:?} is not a program of this context")))
+        self.programs
+            .get(id.0)
+            .copied()
+            .flatten()
+            .ok_or_else(|| RenderError::invalid("program id", format!("{id:?} is not a program of this context")))
     }
 
     /// The location of a uniform (None when the program does not use it).
@@ -406,9 +403,7 @@ impl GlContext {
         self.make_current()?;
         // SAFETY: Vertex is #[repr(C)] of 12 f32 (48 bytes, no padding, checked
         // below at compile time), so its slice may be read as bytes.
-        let vertex_bytes = unsafe {
-            std::slice::from_raw_parts(vertices.as_ptr().cast::<u8>(), std::mem::size_of_val(vertices))
-        };
+        let vertex_bytes = unsafe { std::slice::from_raw_parts(vertices.as_ptr().cast::<u8>(), std::mem::size_of_val(vertices)) };
         // SAFETY: u32 has no padding; read as bytes.
         let index_bytes = unsafe { std::slice::from_raw_parts(indices.as_ptr().cast::<u8>(), std::mem::size_of_val(indices)) };
         let gl = &self.gl;
@@ -447,7 +442,11 @@ impl GlContext {
 
     /// Frees a mesh; its id may be reused by a later upload.
     pub fn delete_mesh(&mut self, id: MeshId) -> Result<(), RenderError> {
-        let rec = self.meshes.get_mut(id.0).and_then(Option::take).ok_or_else(|| RenderError::invalid("mesh id", format!("{id:?} is not a mesh of this context")))?;
+        let rec = self
+            .meshes
+            .get_mut(id.0)
+            .and_then(Option::take)
+            .ok_or_else(|| RenderError::invalid("mesh id", format!("{id:?} is not a mesh of this context")))?;
         self.make_current()?;
         // SAFETY: the objects belong to this context and are not used again.
         unsafe {
@@ -516,7 +515,11 @@ impl GlContext {
 
     /// Frees a texture; its id may be reused.
     pub fn delete_texture(&mut self, id: TextureId) -> Result<(), RenderError> {
-        let tex = self.textures.get_mut(id.0).and_then(Option::take).ok_or_else(|| RenderError::invalid("texture id", format!("{id:?} is not a texture of this context")))?;
+        let tex = self
+            .textures
+            .get_mut(id.0)
+            .and_then(Option::take)
+            .ok_or_else(|| RenderError::invalid("texture id", format!("{id:?} is not a texture of this context")))?;
         self.make_current()?;
         // SAFETY: the texture belongs to this context and is not used again.
         unsafe { self.gl.delete_texture(tex) };
@@ -526,7 +529,13 @@ impl GlContext {
     /// Binds a texture (or none) to texture unit 0.
     pub fn bind_texture(&mut self, id: Option<TextureId>) -> Result<(), RenderError> {
         let tex = match id {
-            Some(id) => Some(self.textures.get(id.0).copied().flatten().ok_or_else(|| RenderError::invalid("texture id", format!("{id:?} is not a texture of this context")))?),
+            Some(id) => Some(
+                self.textures
+                    .get(id.0)
+                    .copied()
+                    .flatten()
+                    .ok_or_else(|| RenderError::invalid("texture id", format!("{id:?} is not a texture of this context")))?,
+            ),
             None => None,
         };
         self.make_current()?;
@@ -578,7 +587,10 @@ impl GlContext {
     }
 
     fn target(&self, id: TargetId) -> Result<&TargetRec, RenderError> {
-        self.targets.get(id.0).and_then(Option::as_ref).ok_or_else(|| RenderError::invalid("target id", format!("{id:?} is not a target of this context")))
+        self.targets
+            .get(id.0)
+            .and_then(Option::as_ref)
+            .ok_or_else(|| RenderError::invalid("target id", format!("{id:?} is not a target of this context")))
     }
 
     /// Size of a target (px).
@@ -624,7 +636,11 @@ impl GlContext {
     /// Draws a mesh with the program, uniforms and texture currently set.
     pub fn draw(&mut self, id: MeshId) -> Result<(), RenderError> {
         let (vao, count) = {
-            let m = self.meshes.get(id.0).and_then(Option::as_ref).ok_or_else(|| RenderError::invalid("mesh id", format!("{id:?} is not a mesh of this context")))?;
+            let m = self
+                .meshes
+                .get(id.0)
+                .and_then(Option::as_ref)
+                .ok_or_else(|| RenderError::invalid("mesh id", format!("{id:?} is not a mesh of this context")))?;
             (m.vao, m.index_count)
         };
         self.make_current()?;

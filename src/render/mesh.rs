@@ -175,7 +175,14 @@ fn metric_uv(p: &Vector3<f64>, n: &Vector3<f64>, period_m: f64) -> [f32; 2] {
 /// is textured with u around (0 at +x, counter-clockwise) and v from the top
 /// rim (0) to the bottom rim (1) when `side_textured`; the caps are plain
 /// `cap_rgba`.
-pub fn cylinder_mesh(radius_m: f64, height_m: f64, segments: usize, side_textured: bool, side_rgba: [f32; 4], cap_rgba: [f32; 4]) -> MeshData {
+pub fn cylinder_mesh(
+    radius_m: f64,
+    height_m: f64,
+    segments: usize,
+    side_textured: bool,
+    side_rgba: [f32; 4],
+    cap_rgba: [f32; 4],
+) -> MeshData {
     let segments = segments.max(3);
     let hz = height_m / 2.0;
     let mut m = MeshData::default();
@@ -219,7 +226,17 @@ pub fn sphere_mesh(radius_m: f64, segments: usize, rings: usize, textured: bool,
 /// Rings `r0..=r1` of a UV sphere whose centre sits at z = `z_center`
 /// (a capsule's hemispheres).
 #[allow(clippy::too_many_arguments)]
-fn push_sphere_band(m: &mut MeshData, r: f64, segments: usize, rings: usize, r0: usize, r1: usize, z_center: f64, textured: bool, rgba: [f32; 4]) {
+fn push_sphere_band(
+    m: &mut MeshData,
+    r: f64,
+    segments: usize,
+    rings: usize,
+    r0: usize,
+    r1: usize,
+    z_center: f64,
+    textured: bool,
+    rgba: [f32; 4],
+) {
     let point = |ring: usize, seg: usize| {
         let theta = std::f64::consts::PI * ring as f64 / rings as f64;
         let phi = std::f64::consts::TAU * seg as f64 / segments as f64;
@@ -480,7 +497,9 @@ pub fn load_obj(path: &Path, scale: &Vector3<f64>, tint: [f32; 4]) -> Result<Vec
         let has_normals = mesh.normals.len() == mesh.positions.len();
         let has_uv = texture.is_some() && mesh.texcoords.len() / 2 == nverts;
         let mut part = MeshData::default();
-        let pos = |i: usize| Vector3::new(mesh.positions[3 * i] * scale.x, mesh.positions[3 * i + 1] * scale.y, mesh.positions[3 * i + 2] * scale.z);
+        let pos = |i: usize| {
+            Vector3::new(mesh.positions[3 * i] * scale.x, mesh.positions[3 * i + 1] * scale.y, mesh.positions[3 * i + 2] * scale.z)
+        };
         if has_normals {
             for i in 0..nverts {
                 let n = Vector3::new(mesh.normals[3 * i] / scale.x, mesh.normals[3 * i + 1] / scale.y, mesh.normals[3 * i + 2] / scale.z);
@@ -504,7 +523,11 @@ pub fn load_obj(path: &Path, scale: &Vector3<f64>, tint: [f32; 4]) -> Result<Vec
                 }
                 let n = n.normalize();
                 for (k, &i) in t.iter().enumerate() {
-                    let uv = if has_uv { [mesh.texcoords[2 * i as usize] as f32, 1.0 - mesh.texcoords[2 * i as usize + 1] as f32] } else { NO_UV };
+                    let uv = if has_uv {
+                        [mesh.texcoords[2 * i as usize] as f32, 1.0 - mesh.texcoords[2 * i as usize + 1] as f32]
+                    } else {
+                        NO_UV
+                    };
                     let id = part.push(p[k], n, uv, color);
                     part.indices.push(id);
                 }
@@ -564,10 +587,18 @@ pub fn weld(mesh: &MeshData, keep_normals: bool) -> MeshData {
         let v = mesh.vertices[i as usize];
         let n = if keep_normals { v.normal } else { [0.0; 3] };
         let key = [
-            v.position[0].to_bits(), v.position[1].to_bits(), v.position[2].to_bits(),
-            n[0].to_bits(), n[1].to_bits(), n[2].to_bits(),
-            v.uv[0].to_bits(), v.uv[1].to_bits(),
-            v.color[0].to_bits(), v.color[1].to_bits(), v.color[2].to_bits(), v.color[3].to_bits(),
+            v.position[0].to_bits(),
+            v.position[1].to_bits(),
+            v.position[2].to_bits(),
+            n[0].to_bits(),
+            n[1].to_bits(),
+            n[2].to_bits(),
+            v.uv[0].to_bits(),
+            v.uv[1].to_bits(),
+            v.color[0].to_bits(),
+            v.color[1].to_bits(),
+            v.color[2].to_bits(),
+            v.color[3].to_bits(),
         ];
         let id = *map.entry(key).or_insert_with(|| {
             out.vertices.push(Vertex { normal: n, ..v });
@@ -669,13 +700,20 @@ pub fn bake_texture(mesh: &mut MeshData, texture: &super::texture::TextureData) 
 /// with tiles of `tile_m` separated by joints of `joint_m`, in per-tile
 /// colours from `tile_rgba(i, j)` and `joint_rgba`: texture-free (llvmpipe
 /// pays for every textured pixel; a floor covers most of the image).
-pub fn tiled_floor_mesh(half_extent_m: f64, tile_m: f64, joint_m: f64, tile_rgba: impl Fn(i32, i32) -> [f32; 4], joint_rgba: [f32; 4]) -> MeshData {
+pub fn tiled_floor_mesh(
+    half_extent_m: f64,
+    tile_m: f64,
+    joint_m: f64,
+    tile_rgba: impl Fn(i32, i32) -> [f32; 4],
+    joint_rgba: [f32; 4],
+) -> MeshData {
     let mut m = MeshData::default();
     let n = Vector3::z();
     let tiles = (2.0 * half_extent_m / tile_m).round().max(1.0) as i32;
     let start = -half_extent_m;
     let quad = |m: &mut MeshData, x0: f64, y0: f64, x1: f64, y1: f64, rgba: [f32; 4]| {
-        let ids: Vec<u32> = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)].iter().map(|(x, y)| m.push(Vector3::new(*x, *y, 0.0), n, NO_UV, rgba)).collect();
+        let ids: Vec<u32> =
+            [(x0, y0), (x1, y0), (x1, y1), (x0, y1)].iter().map(|(x, y)| m.push(Vector3::new(*x, *y, 0.0), n, NO_UV, rgba)).collect();
         m.tri_oriented(ids[0], ids[1], ids[2], &n);
         m.tri_oriented(ids[0], ids[2], ids[3], &n);
     };
@@ -708,7 +746,10 @@ pub fn belt_top_mesh(width_m: f64, length_m: f64, period_m: f64, cleat_m: f64, b
     let mut y = -hy - period_m;
     for _ in 0..periods {
         for (y0, y1, rgba) in [(y, y + period_m - cleat_m, band_rgba), (y + period_m - cleat_m, y + period_m, cleat_rgba)] {
-            let ids: Vec<u32> = [(-hx, y0), (hx, y0), (hx, y1), (-hx, y1)].iter().map(|(x, yy)| m.push(Vector3::new(*x, *yy, 0.0), n, NO_UV, rgba)).collect();
+            let ids: Vec<u32> = [(-hx, y0), (hx, y0), (hx, y1), (-hx, y1)]
+                .iter()
+                .map(|(x, yy)| m.push(Vector3::new(*x, *yy, 0.0), n, NO_UV, rgba))
+                .collect();
             m.tri_oriented(ids[0], ids[1], ids[2], &n);
             m.tri_oriented(ids[0], ids[2], ids[3], &n);
         }
@@ -749,10 +790,13 @@ mod tests {
 
     /// Volume by the divergence theorem (closed, outward-wound meshes).
     fn volume(m: &MeshData) -> f64 {
-        m.indices.chunks_exact(3).map(|t| {
-            let p = |i: u32| v3(m.vertices[i as usize].position);
-            p(t[0]).dot(&p(t[1]).cross(&p(t[2]))) / 6.0
-        }).sum()
+        m.indices
+            .chunks_exact(3)
+            .map(|t| {
+                let p = |i: u32| v3(m.vertices[i as usize].position);
+                p(t[0]).dot(&p(t[1]).cross(&p(t[2]))) / 6.0
+            })
+            .sum()
     }
 
     #[test]
@@ -837,10 +881,14 @@ mod tests {
         // meshoptimizer's error is measured from vertices to the original
         // planes; on a curved surface the new triangles' interiors sag a
         // little more (measured here: 0.73 mm at worst for a 0.5 mm bound).
-        let worst = d.indices.chunks_exact(3).map(|t| {
-            let c: Vector3<f64> = t.iter().map(|&i| v3(d.vertices[i as usize].position)).sum::<Vector3<f64>>() / 3.0;
-            0.05 - c.norm()
-        }).fold(0.0, f64::max);
+        let worst = d
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                let c: Vector3<f64> = t.iter().map(|&i| v3(d.vertices[i as usize].position)).sum::<Vector3<f64>>() / 3.0;
+                0.05 - c.norm()
+            })
+            .fold(0.0, f64::max);
         assert!(worst < 1.5 * 0.0005, "{worst}");
         assert_outward(&d);
         assert_eq!(simplify(&s, 0.0).0, s);
@@ -884,10 +932,13 @@ mod tests {
     #[test]
     fn floor_and_belt_top_cover_their_area_once() {
         let area = |m: &MeshData| -> f64 {
-            m.indices.chunks_exact(3).map(|t| {
-                let p = |i: u32| v3(m.vertices[i as usize].position);
-                (p(t[1]) - p(t[0])).cross(&(p(t[2]) - p(t[0]))).norm() / 2.0
-            }).sum()
+            m.indices
+                .chunks_exact(3)
+                .map(|t| {
+                    let p = |i: u32| v3(m.vertices[i as usize].position);
+                    (p(t[1]) - p(t[0])).cross(&(p(t[2]) - p(t[0]))).norm() / 2.0
+                })
+                .sum()
         };
         let floor = tiled_floor_mesh(1.0, 0.5, 0.0, |_, _| [1.0; 4], [0.0; 4]);
         assert!((area(&floor) - 4.0).abs() < 1e-6);

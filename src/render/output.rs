@@ -19,7 +19,13 @@ pub const DEPTH_PNG_M_PER_UNIT: f64 = 0.001;
 /// 65535 (65.5 m).
 pub fn depth_to_mm(depth_m: &[f32], out: &mut Vec<u16>) {
     out.clear();
-    out.extend(depth_m.iter().map(|&d| if d > 0.0 && d.is_finite() { ((d as f64 / DEPTH_PNG_M_PER_UNIT).round()).clamp(1.0, 65535.0) as u16 } else { 0 }));
+    out.extend(depth_m.iter().map(|&d| {
+        if d > 0.0 && d.is_finite() {
+            ((d as f64 / DEPTH_PNG_M_PER_UNIT).round()).clamp(1.0, 65535.0) as u16
+        } else {
+            0
+        }
+    }));
 }
 
 /// A pose as JSON: translation, quaternion (x, y, z, w) and the 4 x 4

@@ -200,7 +200,18 @@ impl DepthLinearizer {
 /// Converts GL rows (bottom-up) into image rows `first_row..` (top-down):
 /// RGBA8 to RGB8, depth-buffer values to metres, ids copied.
 #[allow(clippy::too_many_arguments)]
-fn convert_rows(rgba: &[u8], raw_depth: &[f32], ids: &[u32], w: usize, h: usize, first_row: usize, rgb: &mut [u8], depth: &mut [f32], seg: &mut [u32], lin: &DepthLinearizer) {
+fn convert_rows(
+    rgba: &[u8],
+    raw_depth: &[f32],
+    ids: &[u32],
+    w: usize,
+    h: usize,
+    first_row: usize,
+    rgb: &mut [u8],
+    depth: &mut [f32],
+    seg: &mut [u32],
+    lin: &DepthLinearizer,
+) {
     let rows = depth.len() / w;
     for r in 0..rows {
         let src = (h - 1 - (first_row + r)) * w;
@@ -363,7 +374,9 @@ impl Renderer {
                     let tkey = (Arc::as_ptr(t) as usize, p.texture_repeats);
                     let id = match keep_textures.get(&tkey).or_else(|| self.textures.get(&tkey)) {
                         Some((_, id)) => *id,
-                        None => self.ctx.upload_texture(t.width, t.height, &t.rgba, Sampling { repeat: p.texture_repeats, mipmaps: true })?,
+                        None => {
+                            self.ctx.upload_texture(t.width, t.height, &t.rgba, Sampling { repeat: p.texture_repeats, mipmaps: true })?
+                        }
                     };
                     keep_textures.insert(tkey, (t.clone(), id));
                     Some(id)

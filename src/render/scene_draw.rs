@@ -12,7 +12,10 @@ use std::sync::Arc;
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::mesh::{bake_texture, belt_top_mesh, box_mesh, capsule_mesh, crease_normals, cylinder_mesh, hull_mesh, load_obj, simplify, sphere_mesh, tiled_floor_mesh, weld, without_faces_facing, BoxUv, HullShading, HullUv, MeshData};
+use super::mesh::{
+    bake_texture, belt_top_mesh, box_mesh, capsule_mesh, crease_normals, cylinder_mesh, hull_mesh, load_obj, simplify, sphere_mesh,
+    tiled_floor_mesh, weld, without_faces_facing, BoxUv, HullShading, HullUv, MeshData,
+};
 use super::segmentation::{legend, SegEntry};
 use super::texture::{self, load_texture, TextureData};
 use super::RenderError;
@@ -113,11 +116,8 @@ impl SceneSpec {
 
     /// The segmentation legend of the scene's colliders (seg.json).
     pub fn legend(&self) -> Result<Vec<SegEntry>, RenderError> {
-        let named: Vec<(ColliderRef, String, String)> = self
-            .parts
-            .iter()
-            .filter_map(|p| p.seg.map(|c| (c, p.name.clone(), p.role.to_string())))
-            .collect();
+        let named: Vec<(ColliderRef, String, String)> =
+            self.parts.iter().filter_map(|p| p.seg.map(|c| (c, p.name.clone(), p.role.to_string()))).collect();
         legend(&named)
     }
 
@@ -149,7 +149,9 @@ impl SceneSpec {
                     let t = world.body_pose(body)?.translation.vector;
                     Isometry3::translation(t.x, t.y, z_m)
                 }
-                PoseSource::BeltRun { surface } => world.body_pose(surface)? * Translation3::new(0.0, -belt_run_offset_m(belt_travel_m), 0.0),
+                PoseSource::BeltRun { surface } => {
+                    world.body_pose(surface)? * Translation3::new(0.0, -belt_run_offset_m(belt_travel_m), 0.0)
+                }
             };
             out.push(source * p.local);
         }
@@ -193,7 +195,9 @@ pub struct RobotPart {
 fn geometry_meshes(g: &Geometry, rgba: [f32; 4]) -> Result<Vec<(MeshData, Option<PathBuf>)>, RenderError> {
     Ok(match g {
         Geometry::Box { size_m } => vec![(box_mesh([size_m.x, size_m.y, size_m.z], BoxUv::None, rgba), None)],
-        Geometry::Cylinder { radius_m, length_m } => vec![(cylinder_mesh(*radius_m, *length_m, CYLINDER_SEGMENTS, false, rgba, rgba), None)],
+        Geometry::Cylinder { radius_m, length_m } => {
+            vec![(cylinder_mesh(*radius_m, *length_m, CYLINDER_SEGMENTS, false, rgba, rgba), None)]
+        }
         Geometry::Capsule { radius_m, length_m } => vec![(capsule_mesh(*radius_m, *length_m, CYLINDER_SEGMENTS, SPHERE_RINGS, rgba), None)],
         Geometry::Sphere { radius_m } => vec![(sphere_mesh(*radius_m, SPHERE_SEGMENTS, SPHERE_RINGS, false, rgba), None)],
         Geometry::Mesh { path, scale } => load_obj(path, scale, rgba)?.into_iter().map(|p| (p.mesh, p.texture)).collect(),
@@ -239,7 +243,13 @@ impl RobotVisuals {
                         continue;
                     }
                     triangles += mesh.triangle_count();
-                    parts.push(RobotPart { link: li, link_name: link.name.clone(), com_from_mesh: com_from_link * v.origin, mesh: Arc::new(mesh), texture: None });
+                    parts.push(RobotPart {
+                        link: li,
+                        link_name: link.name.clone(),
+                        com_from_mesh: com_from_link * v.origin,
+                        mesh: Arc::new(mesh),
+                        texture: None,
+                    });
                 }
             }
         }
@@ -384,7 +394,12 @@ fn belt_specs(pose: PoseSource, body: BodyHandle) -> [DrawSpec; 2] {
     let half = BELT_LENGTH_M / 2.0;
     [
         part("belt", sides, Isometry3::identity(), None),
-        part("belt", top, Isometry3::translation(0.0, 0.0, BELT_TOP_Z_M / 2.0), Some(Scroll { period_m: BELT_PERIOD_M, min_m: -half, max_m: half })),
+        part(
+            "belt",
+            top,
+            Isometry3::translation(0.0, 0.0, BELT_TOP_Z_M / 2.0),
+            Some(Scroll { period_m: BELT_PERIOD_M, min_m: -half, max_m: half }),
+        ),
     ]
 }
 
@@ -396,7 +411,11 @@ fn bin_spec(name: String, body: BodyHandle) -> DrawSpec {
     let t = BIN_WALL_THICKNESS_M;
     let half_in = BIN_INNER_M / 2.0;
     let (h, off) = (BIN_WALL_HEIGHT_M / 2.0, half_in + t / 2.0);
-    let mut mesh = box_mesh([2.0 * (half_in + t), 2.0 * (half_in + t), t], BoxUv::None, BIN_RGBA).transformed(&Isometry3::translation(0.0, 0.0, t / 2.0));
+    let mut mesh = box_mesh([2.0 * (half_in + t), 2.0 * (half_in + t), t], BoxUv::None, BIN_RGBA).transformed(&Isometry3::translation(
+        0.0,
+        0.0,
+        t / 2.0,
+    ));
     for (size, at) in [
         ([t, 2.0 * (half_in + t), BIN_WALL_HEIGHT_M], Vector3::new(off, 0.0, h)),
         ([t, 2.0 * (half_in + t), BIN_WALL_HEIGHT_M], Vector3::new(-off, 0.0, h)),

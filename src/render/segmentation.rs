@@ -129,7 +129,8 @@ pub fn colorize(ids: &[u32], legend: &[SegEntry], out: &mut Vec<u8>) {
     let mut last = (u32::MAX, [255u8; 3]);
     for &id in ids {
         if id != last.0 {
-            let rgb = if id == BACKGROUND_ID { [0, 0, 0] } else { legend.iter().find(|e| e.id == id).map(|e| e.rgb).unwrap_or([255, 255, 255]) };
+            let rgb =
+                if id == BACKGROUND_ID { [0, 0, 0] } else { legend.iter().find(|e| e.id == id).map(|e| e.rgb).unwrap_or([255, 255, 255]) };
             last = (id, rgb);
         }
         out.extend_from_slice(&last.1);

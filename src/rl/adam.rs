@@ -43,7 +43,11 @@ impl Adam {
                 .iter()
                 .map(|(_, p)| {
                     let g = p.grad();
-                    if g.defined() { g.reshape([-1]) } else { p.zeros_like().reshape([-1]) }
+                    if g.defined() {
+                        g.reshape([-1])
+                    } else {
+                        p.zeros_like().reshape([-1])
+                    }
                 })
                 .collect();
             Tensor::cat(&grads, 0)
@@ -181,7 +185,9 @@ mod tests {
             let a = native.step_flat(&mut p_native, g.copy(), 0.5);
             let b = tensors.step_tensors(&mut p_tensors, g, 0.5);
             assert_eq!(a, b, "the norm before clipping");
-            for (x, y) in [(to_vec(&p_native), to_vec(&p_tensors)), (native.m.clone(), tensors.m.clone()), (native.v.clone(), tensors.v.clone())] {
+            for (x, y) in
+                [(to_vec(&p_native), to_vec(&p_tensors)), (native.m.clone(), tensors.m.clone()), (native.v.clone(), tensors.v.clone())]
+            {
                 for (x, y) in x.iter().zip(&y) {
                     if x.to_bits() != y.to_bits() {
                         differ += 1;

@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
 use super::adam::Adam;
-use super::loss::to_vec;
 use super::agent::{Agent, AgentShape};
+use super::loss::to_vec;
 use super::normalize::{RewardScaler, RunningMeanStd};
 
 /// Version of the checkpoint layout.
@@ -126,7 +126,10 @@ pub fn read_state(dir: &Path) -> Result<TrainState, CheckpointError> {
     let state: TrainState = serde_json::from_str(&text)
         .map_err(|e| CheckpointError::Invalid { path: p.clone(), reason: format!("state.json is corrupt: {e}") })?;
     if state.format_version != FORMAT_VERSION {
-        return Err(CheckpointError::Invalid { path: p, reason: format!("format version {} (this build reads {FORMAT_VERSION})", state.format_version) });
+        return Err(CheckpointError::Invalid {
+            path: p,
+            reason: format!("format version {} (this build reads {FORMAT_VERSION})", state.format_version),
+        });
     }
     Ok(state)
 }
@@ -156,7 +159,10 @@ pub fn load_optimizer(dir: &Path, adam: &mut Adam, state: &TrainState) -> Result
             _ => return Err(CheckpointError::Invalid { path: p.clone(), reason: format!("unexpected tensor {name}") }),
         };
         if t.size() != [slot.len() as i64] || t.kind() != tch::Kind::Float {
-            return Err(CheckpointError::Invalid { path: p.clone(), reason: format!("{name} has shape {:?} ({:?}), expected [{}] (Float)", t.size(), t.kind(), slot.len()) });
+            return Err(CheckpointError::Invalid {
+                path: p.clone(),
+                reason: format!("{name} has shape {:?} ({:?}), expected [{}] (Float)", t.size(), t.kind(), slot.len()),
+            });
         }
         *slot = to_vec(&t);
     }

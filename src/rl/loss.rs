@@ -86,7 +86,8 @@ fn kl_clipfrac(logratio: &Tensor, ratio: &Tensor, clip: f64) -> (f64, f64) {
 /// (which the caller zeroes first).
 pub fn autograd(agent: &Agent, mb: &Minibatch, c: Coefs) -> LossTerms {
     let actions = Tensor::from_slice(&mb.actions).view([mb.rows() as i64, -1]);
-    let (old_logp, advantages, returns) = (Tensor::from_slice(&mb.old_logp), Tensor::from_slice(&mb.advantages), Tensor::from_slice(&mb.returns));
+    let (old_logp, advantages, returns) =
+        (Tensor::from_slice(&mb.old_logp), Tensor::from_slice(&mb.advantages), Tensor::from_slice(&mb.returns));
     let (newlogp, entropy) = agent.log_prob_entropy(&mb.obs, &actions);
     let newvalue = agent.value(&mb.obs);
     let logratio = &newlogp - &old_logp;
@@ -100,13 +101,7 @@ pub fn autograd(agent: &Agent, mb: &Minibatch, c: Coefs) -> LossTerms {
     let ent = entropy.mean(Kind::Float);
     let loss = &pg_loss - &ent * c.ent + &v_loss * c.vf;
     loss.backward();
-    LossTerms {
-        pg_loss: pg_loss.double_value(&[]),
-        v_loss: v_loss.double_value(&[]),
-        entropy: ent.double_value(&[]),
-        approx_kl,
-        clipfrac,
-    }
+    LossTerms { pg_loss: pg_loss.double_value(&[]), v_loss: v_loss.double_value(&[]), entropy: ent.double_value(&[]), approx_kl, clipfrac }
 }
 
 /// The same loss and its gradient by hand, flat in `Agent::parameters` order
@@ -140,7 +135,15 @@ pub(crate) struct ActorGradient {
 /// The surrogate, KL, clip fraction and entropy over a minibatch (rows of
 /// `obs`, with their actions, old log-probabilities and advantages) and their
 /// gradient with respect to the actor and the log-std.
-pub(crate) fn actor_gradient(actor: &Mlp, log_std: &Tensor, obs: &Tensor, actions: &[f32], old_logp: &[f32], advantages: &[f32], c: Coefs) -> ActorGradient {
+pub(crate) fn actor_gradient(
+    actor: &Mlp,
+    log_std: &Tensor,
+    obs: &Tensor,
+    actions: &[f32],
+    old_logp: &[f32],
+    advantages: &[f32],
+    c: Coefs,
+) -> ActorGradient {
     tch::no_grad(|| {
         let trace = actor.trace(obs);
         let mean = to_vec(&trace.out);
@@ -266,7 +269,13 @@ pub(crate) mod tests {
     }
 
     fn assert_terms_close(a: &LossTerms, b: &LossTerms) {
-        for (name, x, y) in [("pg", a.pg_loss, b.pg_loss), ("v", a.v_loss, b.v_loss), ("ent", a.entropy, b.entropy), ("kl", a.approx_kl, b.approx_kl), ("clipfrac", a.clipfrac, b.clipfrac)] {
+        for (name, x, y) in [
+            ("pg", a.pg_loss, b.pg_loss),
+            ("v", a.v_loss, b.v_loss),
+            ("ent", a.entropy, b.entropy),
+            ("kl", a.approx_kl, b.approx_kl),
+            ("clipfrac", a.clipfrac, b.clipfrac),
+        ] {
             assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{name}: {x} vs {y}");
         }
     }

@@ -127,7 +127,10 @@ impl PpoConfig {
             return bad("threads", format!("{} is not in 1..=256", self.threads));
         }
         if self.steps_per_update < self.num_envs || self.steps_per_update % self.num_envs != 0 {
-            return bad("steps_per_update", format!("{} must be a positive multiple of num_envs ({})", self.steps_per_update, self.num_envs));
+            return bad(
+                "steps_per_update",
+                format!("{} must be a positive multiple of num_envs ({})", self.steps_per_update, self.num_envs),
+            );
         }
         if self.minibatch_size == 0 || self.minibatch_size > self.steps_per_update {
             return bad("minibatch_size", format!("{} is not in 1..=steps_per_update", self.minibatch_size));
@@ -240,7 +243,10 @@ pub fn load_policy(path: &Path) -> Result<(Agent, Option<RunningMeanStd>, TrainS
     if state.shape.obs_dim != OBS_DIM as i64 || state.shape.act_dim != ACT_DIM as i64 {
         return Err(CheckpointError::Invalid {
             path: dir.clone(),
-            reason: format!("observation/action sizes {}/{} differ from this build's {OBS_DIM}/{ACT_DIM}", state.shape.obs_dim, state.shape.act_dim),
+            reason: format!(
+                "observation/action sizes {}/{} differ from this build's {OBS_DIM}/{ACT_DIM}",
+                state.shape.obs_dim, state.shape.act_dim
+            ),
         });
     }
     // Initialised, then overwritten: its draws still take torch's generator.
@@ -299,7 +305,10 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     } else if let Some(init) = &init {
         let (loaded, rms, _, _) = load_policy(init)?;
         if loaded.shape != agent.shape {
-            return Err(TrainError::Run { path: init.clone(), reason: format!("--init network {:?} differs from this run's {:?}", loaded.shape, agent.shape) });
+            return Err(TrainError::Run {
+                path: init.clone(),
+                reason: format!("--init network {:?} differs from this run's {:?}", loaded.shape, agent.shape),
+            });
         }
         agent.vs.copy(&loaded.vs)?;
         if ppo.norm_obs {
@@ -309,7 +318,8 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
 
     let wall = Instant::now();
     std::fs::create_dir_all(&run_dir).map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot create it: {e}") })?;
-    let mut logger = RunLogger::open(&run_dir, unix_time()).map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot open metrics: {e}") })?;
+    let mut logger = RunLogger::open(&run_dir, unix_time())
+        .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot open metrics: {e}") })?;
     let num_updates = ppo.num_updates();
     let mut last_checkpoint = ckpt_dir.clone();
     vec.reset()?;
@@ -427,7 +437,8 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         let env_s = t_env.elapsed().as_secs_f64();
 
         // GAE
-        let (advantages, returns) = gae(&b_rewards, &b_values, &b_term, &b_trunc, &b_trunc_values, &last_values, n, ppo.gamma as f32, ppo.gae_lambda as f32);
+        let (advantages, returns) =
+            gae(&b_rewards, &b_values, &b_term, &b_trunc, &b_trunc_values, &last_values, n, ppo.gamma as f32, ppo.gae_lambda as f32);
 
         // UPDATE
         let t_upd = Instant::now();
@@ -445,10 +456,13 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                         order.chunks(ppo.minibatch_size).map(<[i64]>::to_vec).collect()
                     })
                     .collect();
-                let batch = update::Batch { obs: &obs_all, actions: &b_actions, logprobs: &b_logprobs, advantages: &advantages, returns: &returns };
-                let settings = update::Settings { coefs, max_grad_norm: ppo.max_grad_norm, target_kl: ppo.target_kl, two_threads: ppo.threads > 1 };
+                let batch =
+                    update::Batch { obs: &obs_all, actions: &b_actions, logprobs: &b_logprobs, advantages: &advantages, returns: &returns };
+                let settings =
+                    update::Settings { coefs, max_grad_norm: ppo.max_grad_norm, target_kl: ppo.target_kl, two_threads: ppo.threads > 1 };
                 let s = update::analytic(&mut agent, &mut adam, &batch, &epochs, settings);
-                (pg_sum, v_sum, ent_sum, kl_sum, clip_sum, batches) = (s.pg_loss, s.v_loss, s.entropy, s.approx_kl, s.clipfrac, s.minibatches as f64);
+                (pg_sum, v_sum, ent_sum, kl_sum, clip_sum, batches) =
+                    (s.pg_loss, s.v_loss, s.entropy, s.approx_kl, s.clipfrac, s.minibatches as f64);
             }
             Gradients::Autograd => {
                 'epochs: for _ in 0..ppo.epochs {
@@ -475,7 +489,11 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         let explained_variance = {
             let var_y = variance(&returns);
             let resid: Vec<f32> = returns.iter().zip(&b_values).map(|(r, v)| r - v).collect();
-            if var_y == 0.0 { f64::NAN } else { 1.0 - variance(&resid) / var_y }
+            if var_y == 0.0 {
+                f64::NAN
+            } else {
+                1.0 - variance(&resid) / var_y
+            }
         };
 
         // LOG
@@ -518,7 +536,9 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             stats.clipfrac,
             stats.explained_variance,
         ];
-        logger.log(&row, unix_time()).map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot write metrics: {e}") })?;
+        logger
+            .log(&row, unix_time())
+            .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot write metrics: {e}") })?;
         on_update(&stats);
 
         // CHECKPOINT

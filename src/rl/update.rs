@@ -203,7 +203,15 @@ impl ActorHalf<'_> {
         let (actions, logp, adv) = self.batch;
         let act_dim = actions.len() / logp.len();
         let obs = self.obs.index_select(0, &Tensor::from_slice(idx));
-        let g = actor_gradient(&self.mlp, &self.log_std, &obs, &gather_rows(actions, idx, act_dim), &gather_rows(logp, idx, 1), &gather_rows(adv, idx, 1), self.coefs);
+        let g = actor_gradient(
+            &self.mlp,
+            &self.log_std,
+            &obs,
+            &gather_rows(actions, idx, act_dim),
+            &gather_rows(logp, idx, 1),
+            &gather_rows(adv, idx, 1),
+            self.coefs,
+        );
         let LossTerms { pg_loss, entropy, approx_kl, clipfrac, .. } = g.terms;
         self.sums.pg_loss += pg_loss;
         self.sums.entropy += entropy;
@@ -324,7 +332,9 @@ mod tests {
     }
 
     fn epochs(rows: i64, n: usize) -> Vec<Vec<Vec<i64>>> {
-        (0..n).map(|e| (0..rows).map(|i| (i * 37 + e as i64 * 11) % rows).collect::<Vec<i64>>().chunks(64).map(<[i64]>::to_vec).collect()).collect()
+        (0..n)
+            .map(|e| (0..rows).map(|i| (i * 37 + e as i64 * 11) % rows).collect::<Vec<i64>>().chunks(64).map(<[i64]>::to_vec).collect())
+            .collect()
     }
 
     const COEFS: Coefs = Coefs { clip: 0.2, ent: 0.01, vf: 0.5 };

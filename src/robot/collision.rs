@@ -47,7 +47,11 @@ pub const GRIPPER_LINKS: [i32; 3] = [8, 9, 10];
 
 /// The first collision among `contacts`, or `None`.
 /// `object_contact_allowed`: the gripper is in the pre-grasp zone or grasping.
-pub fn classify(contacts: &[Contact], role_of: impl Fn(crate::physics::ColliderRef) -> Role, object_contact_allowed: bool) -> Option<Collision> {
+pub fn classify(
+    contacts: &[Contact],
+    role_of: impl Fn(crate::physics::ColliderRef) -> Role,
+    object_contact_allowed: bool,
+) -> Option<Collision> {
     for c in contacts {
         if c.distance_m > 0.0 {
             continue;

@@ -95,13 +95,7 @@ pub struct IkParams {
 
 impl Default for IkParams {
     fn default() -> Self {
-        IkParams {
-            damping: 0.05,
-            max_iterations: 200,
-            position_tolerance_m: 1e-5,
-            orientation_tolerance_rad: 1e-4,
-            max_step_rad: 0.2,
-        }
+        IkParams { damping: 0.05, max_iterations: 200, position_tolerance_m: 1e-5, orientation_tolerance_rad: 1e-4, max_step_rad: 0.2 }
     }
 }
 
@@ -144,14 +138,10 @@ pub fn solve_ik(
         let frames = link_frames(model, base, &q);
         let tip = frames[target.link];
         let e_pos = target.position - tip * target.point_in_link;
-        let e_rot = target
-            .orientation
-            .map(|r| (r * tip.rotation.inverse()).scaled_axis())
-            .unwrap_or_else(Vector3::zeros);
+        let e_rot = target.orientation.map(|r| (r * tip.rotation.inverse()).scaled_axis()).unwrap_or_else(Vector3::zeros);
         let pos_err = e_pos.norm();
         let rot_err = e_rot.norm();
-        let done = pos_err < params.position_tolerance_m
-            && (target.orientation.is_none() || rot_err < params.orientation_tolerance_rad);
+        let done = pos_err < params.position_tolerance_m && (target.orientation.is_none() || rot_err < params.orientation_tolerance_rad);
         if done || iterations >= params.max_iterations {
             return IkSolution { q, position_error_m: pos_err, orientation_error_rad: rot_err, iterations, converged: done };
         }

@@ -29,9 +29,7 @@ pub const DEFAULT_KD: f64 = 1.0;
 /// Folder holding the project's assets: `$BELTGRASP_ASSETS`, else `assets/`
 /// of the source tree.
 pub fn assets_dir() -> PathBuf {
-    std::env::var_os("BELTGRASP_ASSETS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("assets"))
+    std::env::var_os("BELTGRASP_ASSETS").map(PathBuf::from).unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("assets"))
 }
 
 /// Default location of the Panda URDF.

@@ -13,9 +13,7 @@ use std::sync::Arc;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use super::error::RobotError;
-use crate::physics::{
-    JointKind, LinkDesc, Material, MultiBodyDesc, MultiBodyHandle, ShapeDesc, ShapeHandle, World,
-};
+use crate::physics::{JointKind, LinkDesc, Material, MultiBodyDesc, MultiBodyHandle, ShapeDesc, ShapeHandle, World};
 
 /// URDF joint types that beltgrasp imports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -147,10 +145,7 @@ pub struct SpawnedRobot {
 
 /// Pose from URDF xyz + rpy (fixed-axis roll, pitch, yaw: R = Rz Ry Rx).
 pub fn urdf_pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(xyz[0], xyz[1], xyz[2]),
-        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
-    )
+    Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]))
 }
 
 fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
@@ -167,8 +162,7 @@ struct Extras {
 }
 
 fn parse_extras(path: &Path, text: &str) -> Result<Extras, RobotError> {
-    let doc = roxmltree::Document::parse(text)
-        .map_err(|e| RobotError::Parse { path: path.to_path_buf(), reason: e.to_string() })?;
+    let doc = roxmltree::Document::parse(text).map_err(|e| RobotError::Parse { path: path.to_path_buf(), reason: e.to_string() })?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
         return Err(RobotError::Parse {
@@ -255,14 +249,12 @@ fn geometry_of(urdf: &Path, link: &str, g: &urdf_rs::Geometry) -> Result<Geometr
             }
             Geometry::Box { size_m: Vector3::from(size.0) }
         }
-        urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
-            radius_m: positive("cylinder radius", *radius)?,
-            length_m: positive("cylinder length", *length)?,
-        },
-        urdf_rs::Geometry::Capsule { radius, length } => Geometry::Capsule {
-            radius_m: positive("capsule radius", *radius)?,
-            length_m: positive("capsule length", *length)?,
-        },
+        urdf_rs::Geometry::Cylinder { radius, length } => {
+            Geometry::Cylinder { radius_m: positive("cylinder radius", *radius)?, length_m: positive("cylinder length", *length)? }
+        }
+        urdf_rs::Geometry::Capsule { radius, length } => {
+            Geometry::Capsule { radius_m: positive("capsule radius", *radius)?, length_m: positive("capsule length", *length)? }
+        }
         urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere { radius_m: positive("sphere radius", *radius)? },
         urdf_rs::Geometry::Mesh { filename, scale } => Geometry::Mesh {
             path: resolve_mesh(urdf, filename)?,
@@ -276,16 +268,14 @@ impl RobotModel {
     /// is an error here) but loaded only when the model is added to a world.
     pub fn load(path: impl AsRef<Path>) -> Result<RobotModel, RobotError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|error| RobotError::Read { path: path.to_path_buf(), error })?;
+        let text = std::fs::read_to_string(path).map_err(|error| RobotError::Read { path: path.to_path_buf(), error })?;
         RobotModel::from_str(path, &text)
     }
 
     /// Parses URDF text; `path` names it in errors and anchors mesh paths.
     pub fn from_str(path: &Path, text: &str) -> Result<RobotModel, RobotError> {
         let extras = parse_extras(path, text)?;
-        let robot = urdf_rs::read_from_string(text)
-            .map_err(|e| RobotError::Parse { path: path.to_path_buf(), reason: e.to_string() })?;
+        let robot = urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse { path: path.to_path_buf(), reason: e.to_string() })?;
         let structure = |reason: String| RobotError::Structure { path: path.to_path_buf(), reason };
         if robot.links.is_empty() {
             return Err(structure("no <link>".into()));
@@ -333,11 +323,8 @@ impl RobotModel {
         for &li in &order {
             let l = &robot.links[li];
             let has_inertial = extras.link_has_inertial.iter().any(|(n, h)| n == &l.name && *h);
-            let (mass_kg, inertial) = if has_inertial {
-                (l.inertial.mass.value, pose_of(&l.inertial.origin))
-            } else {
-                (1.0, Isometry3::identity())
-            };
+            let (mass_kg, inertial) =
+                if has_inertial { (l.inertial.mass.value, pose_of(&l.inertial.origin)) } else { (1.0, Isometry3::identity()) };
             if !(mass_kg >= 0.0 && mass_kg.is_finite()) {
                 return Err(RobotError::Value {
                     path: path.to_path_buf(),
@@ -505,12 +492,7 @@ impl RobotModel {
             self_collision: opts.self_collision,
         };
         let handle = world.add_multibody(&desc)?;
-        Ok(SpawnedRobot {
-            handle,
-            inertials: self.links.iter().map(|l| l.inertial).collect(),
-            masses_kg: masses,
-            inertias_kgm2: inertias,
-        })
+        Ok(SpawnedRobot { handle, inertials: self.links.iter().map(|l| l.inertial).collect(), masses_kg: masses, inertias_kgm2: inertias })
     }
 }
 
@@ -532,8 +514,7 @@ fn cylinder_hull_points(radius: f64, length: f64) -> Vec<Point3<f64>> {
 /// f32; parsing as f64 and casting reproduces that double rounding exactly.
 fn obj_hull_point_sets(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Point3<f64>>>, RobotError> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
-    let (models, _) = tobj::load_obj(path, &opts)
-        .map_err(|e| RobotError::Mesh { path: path.to_path_buf(), reason: e.to_string() })?;
+    let (models, _) = tobj::load_obj(path, &opts).map_err(|e| RobotError::Mesh { path: path.to_path_buf(), reason: e.to_string() })?;
     let sets: Vec<Vec<Point3<f64>>> = models
         .iter()
         .map(|m| {
@@ -578,9 +559,7 @@ fn element_shape(world: &mut World, element: &CollisionModel) -> Result<ShapeHan
     Ok(match &element.geometry {
         Geometry::Box { size_m } => world.add_shape(&ShapeDesc::Box { half_extents_m: size_m * 0.5 })?,
         Geometry::Sphere { radius_m } => world.add_shape(&ShapeDesc::Sphere { radius_m: *radius_m })?,
-        Geometry::Capsule { radius_m, length_m } => {
-            world.add_shape(&ShapeDesc::CapsuleZ { radius_m: *radius_m, height_m: *length_m })?
-        }
+        Geometry::Capsule { radius_m, length_m } => world.add_shape(&ShapeDesc::CapsuleZ { radius_m: *radius_m, height_m: *length_m })?,
         Geometry::Cylinder { radius_m, length_m } => {
             world.add_shape(&ShapeDesc::ConvexHull { points_m: cylinder_hull_points(*radius_m, *length_m) })?
         }

@@ -50,7 +50,9 @@ pub struct ObjectState {
 /// the shape, which the caller frees after removing the body.
 pub fn add_object_body(world: &mut World, spec: &ObjectSpec, pose: &Isometry3<f64>) -> Result<(BodyHandle, ShapeHandle), SceneError> {
     let shape = match &spec.shape {
-        ObjectShape::Cylinder { radius_m, height_m } => world.add_shape(&ShapeDesc::CylinderZ { radius_m: *radius_m, height_m: *height_m })?,
+        ObjectShape::Cylinder { radius_m, height_m } => {
+            world.add_shape(&ShapeDesc::CylinderZ { radius_m: *radius_m, height_m: *height_m })?
+        }
         ObjectShape::Box { size_m } => world.add_shape(&ShapeDesc::Box { half_extents_m: Vector3::from(*size_m) / 2.0 })?,
         ObjectShape::Hull { .. } => world.add_shape(&ShapeDesc::ConvexHull { points_m: spec.shape.hull_points().expect("hull") })?,
     };
@@ -172,9 +174,7 @@ impl Cell {
         self.episode
             .as_ref()
             .and_then(|ep| {
-                ep.vibration
-                    .filter(|v| v.mode == VibrationMode::Observation)
-                    .map(|v| v.offset(self.time_s(), ep.vibration_phase_rad))
+                ep.vibration.filter(|v| v.mode == VibrationMode::Observation).map(|v| v.offset(self.time_s(), ep.vibration_phase_rad))
             })
             .unwrap_or_else(Vector3::zeros)
     }

@@ -237,11 +237,8 @@ mod tests {
 
     #[test]
     fn same_seed_same_episode() {
-        let cfg = SceneConfig {
-            speed_mps: Range::new(0.03, 0.22),
-            objects: vec![ObjectKind::Can, ObjectKind::Carton],
-            ..SceneConfig::default()
-        };
+        let cfg =
+            SceneConfig { speed_mps: Range::new(0.03, 0.22), objects: vec![ObjectKind::Can, ObjectKind::Carton], ..SceneConfig::default() };
         let a: Vec<EpisodeSpec> = {
             let mut rng = ChaCha8Rng::seed_from_u64(7);
             (0..20).map(|_| cfg.sample(&mut rng)).collect()

@@ -101,11 +101,18 @@ pub enum ObjectShape {
 pub enum Texture {
     Plain,
     /// A band around a can with a lid of another colour.
-    CanLabel { band_rgba: [f32; 4], lid_rgba: [f32; 4] },
+    CanLabel {
+        band_rgba: [f32; 4],
+        lid_rgba: [f32; 4],
+    },
     /// Printed panels on a carton.
-    CartonPrint { panel_rgba: [f32; 4] },
+    CartonPrint {
+        panel_rgba: [f32; 4],
+    },
     /// Speckled apple skin.
-    AppleSkin { speckle_rgba: [f32; 4] },
+    AppleSkin {
+        speckle_rgba: [f32; 4],
+    },
 }
 
 /// What the renderer needs to draw an object.
@@ -296,10 +303,9 @@ impl ObjectSpec {
     pub fn grasp_center_local(&self) -> Vector3<f64> {
         match &self.shape {
             ObjectShape::Hull { points_m } => {
-                let (lo, hi) = points_m.iter().fold(
-                    (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
-                    |(lo, hi), p| (lo.inf(&Vector3::from(*p)), hi.sup(&Vector3::from(*p))),
-                );
+                let (lo, hi) = points_m.iter().fold((Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)), |(lo, hi), p| {
+                    (lo.inf(&Vector3::from(*p)), hi.sup(&Vector3::from(*p)))
+                });
                 let c = (lo + hi) / 2.0;
                 Vector3::new(c.x, c.y, 0.0)
             }

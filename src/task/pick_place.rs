@@ -129,14 +129,22 @@ impl PickPlaceParams {
                 return Err(PickPlaceParamsError { field: field.into(), reason: format!("{v} must be a positive number") });
             }
         }
-        let non_negative = [("grasp_below_top_m", self.grasp_below_top_m), ("min_clearance_m", self.min_clearance_m), ("release_clearance_m", self.release_clearance_m), ("retreat_m", self.retreat_m)];
+        let non_negative = [
+            ("grasp_below_top_m", self.grasp_below_top_m),
+            ("min_clearance_m", self.min_clearance_m),
+            ("release_clearance_m", self.release_clearance_m),
+            ("retreat_m", self.retreat_m),
+        ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(PickPlaceParamsError { field: field.into(), reason: format!("{v} must be zero or more") });
             }
         }
         if !(self.max_grasp_tilt_deg > 0.0 && self.max_grasp_tilt_deg <= 90.0) {
-            return Err(PickPlaceParamsError { field: "max_grasp_tilt_deg".into(), reason: format!("{} is not in (0, 90]", self.max_grasp_tilt_deg) });
+            return Err(PickPlaceParamsError {
+                field: "max_grasp_tilt_deg".into(),
+                reason: format!("{} is not in (0, 90]", self.max_grasp_tilt_deg),
+            });
         }
         Ok(())
     }
@@ -319,7 +327,8 @@ impl PickPlace {
         pp.reached_s = Some(cell.time_s());
         if phase == Phase::Retreat {
             let s = cell.object_state()?.ok_or(SceneError::NoObject)?;
-            pp.retreat_offset = Point3::from(grasp.translation.vector) - grasp_point(&s, &params) - grasp.rotation * Vector3::z() * params.retreat_m;
+            pp.retreat_offset =
+                Point3::from(grasp.translation.vector) - grasp_point(&s, &params) - grasp.rotation * Vector3::z() * params.retreat_m;
         }
         Ok(pp)
     }
@@ -571,8 +580,14 @@ pub fn run_scripted_cycle(
 ) -> Result<CycleReport, SceneError> {
     let mut pp = PickPlace::with_approach(*params, panda, cell)?;
     let mut seen = 0;
-    let limit_s = params.approach_timeout_s + params.close_time_s + params.lift_time_s + params.carry_time_s
-        + params.lower_time_s + params.release_time_s + params.settle_time_s + 1.0;
+    let limit_s = params.approach_timeout_s
+        + params.close_time_s
+        + params.lift_time_s
+        + params.carry_time_s
+        + params.lower_time_s
+        + params.release_time_s
+        + params.settle_time_s
+        + 1.0;
     loop {
         if let Some(report) = pp.control(panda, cell)? {
             for ev in &report.phases[seen..] {

@@ -16,7 +16,8 @@ pub const PAPER_SPEED_BINS: [(f64, f64); 8] =
     [(0.03, 0.05), (0.05, 0.07), (0.07, 0.09), (0.09, 0.11), (0.11, 0.13), (0.13, 0.15), (0.15, 0.18), (0.18, 0.22)];
 
 /// PAPER.md Table 4 success (%) of the learned policy: (soda can, carton).
-pub const PAPER_TABLE4: [(f64, f64); 8] = [(80.0, 85.0), (86.0, 81.0), (79.0, 54.0), (80.0, 53.0), (82.0, 50.0), (72.0, 51.0), (50.0, 37.0), (2.0, 0.0)];
+pub const PAPER_TABLE4: [(f64, f64); 8] =
+    [(80.0, 85.0), (86.0, 81.0), (79.0, 54.0), (80.0, 53.0), (82.0, 50.0), (72.0, 51.0), (50.0, 37.0), (2.0, 0.0)];
 
 /// One cell of the table.
 #[derive(Debug, Clone, Serialize)]
@@ -120,12 +121,8 @@ pub fn run_plan(panda: &Panda, plan: &TrialPlan, progress: &(dyn Fn() + Sync)) -
     let mut table = Vec::new();
     for (o, &kind) in plan.objects.iter().enumerate() {
         for (b, &bin) in plan.speed_bins.iter().enumerate() {
-            let cell: Vec<(Outcome, bool)> = jobs
-                .iter()
-                .zip(&outcomes)
-                .filter(|((jo, jb, _), _)| *jo == o && *jb == b)
-                .map(|(_, r)| *r)
-                .collect();
+            let cell: Vec<(Outcome, bool)> =
+                jobs.iter().zip(&outcomes).filter(|((jo, jb, _), _)| *jo == o && *jb == b).map(|(_, r)| *r).collect();
             let count = |x: Outcome| cell.iter().filter(|(o, _)| *o == x).count();
             let placed = count(Outcome::Placed);
             let paper_pct = PAPER_SPEED_BINS.iter().position(|pb| *pb == bin).and_then(|i| match kind {
