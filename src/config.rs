@@ -11,6 +11,7 @@ use crate::render::RenderConfig;
 use crate::rl::PpoConfig;
 use crate::scene::SceneConfig;
 use crate::task::PickPlaceParams;
+use crate::util::Validate;
 
 /// The default configuration, embedded in the binary.
 pub const DEFAULT_TOML: &str = include_str!("../configs/default.toml");
@@ -96,33 +97,21 @@ impl Config {
             },
             reason: e.to_string(),
         })?;
-        config.scene.validate().map_err(|e| ConfigError::Field {
-            path: path.to_path_buf(),
-            field: format!("scene.{}", e.field),
-            reason: e.reason,
-        })?;
-        config.env.validate().map_err(|e| ConfigError::Field {
-            path: path.to_path_buf(),
-            field: format!("env.{}", e.field),
-            reason: e.reason,
-        })?;
-        config.ppo.validate().map_err(|e| ConfigError::Field {
-            path: path.to_path_buf(),
-            field: format!("ppo.{}", e.field),
-            reason: e.reason,
-        })?;
-        config.pick_place.validate().map_err(|e| ConfigError::Field {
-            path: path.to_path_buf(),
-            field: format!("pick_place.{}", e.field),
-            reason: e.reason,
-        })?;
-        config.dataset.validate().map_err(|e| ConfigError::Parse { path: path.to_path_buf(), message: format!("dataset: {e}") })?;
-        config.render.validate().map_err(|e| ConfigError::Field {
-            path: path.to_path_buf(),
-            field: format!("render.{}", e.field),
-            reason: e.reason,
-        })?;
+        fn check<T: Validate>(path: &Path, section: &T) -> Result<(), ConfigError> {
+            section.validate().map_err(|e| ConfigError::Field { path: path.to_path_buf(), field: e.path(), reason: e.reason })
+        }
+        check(path, &config.scene)?;
+        check(path, &config.env)?;
+        check(path, &config.ppo)?;
+        check(path, &config.pick_place)?;
+        check(path, &config.dataset)?;
+        check(path, &config.render)?;
         Ok(config)
+    }
+
+    /// The four sections an environment is made of.
+    pub fn env_spec(&self) -> crate::env::EnvSpec {
+        crate::env::EnvSpec { physics: self.physics.clone(), scene: self.scene.clone(), env: self.env.clone(), pick: self.pick_place }
     }
 
     /// The resolved configuration as TOML, to be saved next to outputs.

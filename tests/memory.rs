@@ -16,9 +16,9 @@ fn creating_and_dropping_many_worlds_does_not_grow_memory() {
         }
     };
     cycle(200);
-    let before = beltgrasp::bench::rss_kib();
+    let before = beltgrasp::app::bench::rss_kib();
     cycle(1000);
-    let after = beltgrasp::bench::rss_kib();
+    let after = beltgrasp::app::bench::rss_kib();
     // One reference world is ~1 MiB; a leak of even 1 KiB per world would add
     // 1000 KiB here. Allow allocator noise of 2 MiB.
     assert!(after < before + 2048, "RSS grew from {before} KiB to {after} KiB over 1000 worlds");

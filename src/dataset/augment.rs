@@ -515,7 +515,7 @@ mod tests {
     #[test]
     fn id_warps_copy_exactly_on_pixel_exact_maps() {
         let (w, h) = (13u32, 7u32);
-        let seg: Vec<u32> = (0..w * h).map(|i| (i * 7919 % 5) as u32).collect();
+        let seg: Vec<u32> = (0..w * h).map(|i| i * 7919 % 5).collect();
         for turn in [QuarterTurn::Cw90, QuarterTurn::Ccw90, QuarterTurn::Half] {
             let (map, tw, th) = quarter_turn_map(turn, w, h);
             let a = warp_ids_nearest(&seg, w, h, &map, tw, th);

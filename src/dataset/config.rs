@@ -4,11 +4,13 @@
 //! `validate` that names the offending field. Nothing here does any work.
 use serde::{Deserialize, Serialize};
 
+use crate::util::{FieldError, Validate};
+
 /// An invalid dataset config: a field out of range, or a file that does not parse.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DatasetConfigError {
-    #[error("dataset.{field}: {reason}")]
-    Field { field: String, reason: String },
+    #[error(transparent)]
+    Field(#[from] FieldError),
     #[error("invalid dataset config {origin}: {message}")]
     Parse { origin: String, message: String },
 }
@@ -131,11 +133,11 @@ pub struct DatasetConfig {
     pub export: ExportConfig,
 }
 
-fn field_error(field: &str, reason: impl Into<String>) -> DatasetConfigError {
-    DatasetConfigError::Field { field: field.to_string(), reason: reason.into() }
+fn field_error(field: &str, reason: impl Into<String>) -> FieldError {
+    DatasetConfig::invalid(field, reason)
 }
 
-fn check_unit(field: &str, value: f64) -> Result<(), DatasetConfigError> {
+fn check_unit(field: &str, value: f64) -> Result<(), FieldError> {
     if value.is_finite() && (0.0..=1.0).contains(&value) {
         Ok(())
     } else {
@@ -143,7 +145,7 @@ fn check_unit(field: &str, value: f64) -> Result<(), DatasetConfigError> {
     }
 }
 
-fn check_angle(field: &str, value_deg: f64, max_deg: f64) -> Result<(), DatasetConfigError> {
+fn check_angle(field: &str, value_deg: f64, max_deg: f64) -> Result<(), FieldError> {
     if value_deg.is_finite() && (0.0..max_deg).contains(&value_deg) {
         Ok(())
     } else {
@@ -151,9 +153,11 @@ fn check_angle(field: &str, value_deg: f64, max_deg: f64) -> Result<(), DatasetC
     }
 }
 
-impl DatasetConfig {
+impl Validate for DatasetConfig {
+    const SECTION: &'static str = "dataset";
+
     /// Checks every field's range; the error names the first bad field.
-    pub fn validate(&self) -> Result<(), DatasetConfigError> {
+    fn validate(&self) -> Result<(), FieldError> {
         check_unit("labels.min_visibility_fraction", self.labels.min_visibility_fraction)?;
         let a = &self.augment;
         check_unit("augment.hflip_probability", a.hflip_probability)?;
@@ -182,7 +186,9 @@ impl DatasetConfig {
         }
         Ok(())
     }
+}
 
+impl DatasetConfig {
     /// Parses a TOML text (any subset of the fields) and validates it; `origin`
     /// names the file in the error.
     pub fn from_toml(origin: &str, text: &str) -> Result<DatasetConfig, DatasetConfigError> {
@@ -211,7 +217,7 @@ mod tests {
     fn bad_field_is_named() {
         let mut cfg = DatasetConfig::default();
         cfg.split.val_fraction = 0.3;
-        assert!(matches!(cfg.validate().unwrap_err(), DatasetConfigError::Field { field, .. } if field == "split"));
+        assert_eq!(cfg.validate().unwrap_err().field, "split");
         cfg = DatasetConfig::default();
         cfg.augment.hflip_probability = 1.5;
         let e = cfg.validate().unwrap_err();

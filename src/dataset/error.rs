@@ -17,6 +17,8 @@ pub enum DatasetError {
     NoSources,
     #[error("source image {index}: {error}")]
     Source { index: usize, error: SourceError },
+    #[error(transparent)]
+    Write(#[from] crate::util::fs::WriteError),
     #[error("cannot {action} {path}: {error}")]
     Io { action: &'static str, path: PathBuf, error: std::io::Error },
     #[error("cannot write image {path}: {error}")]

@@ -218,65 +218,6 @@ pub fn hard_link_or_copy(from: &Path, to: &Path) -> Result<(), DatasetError> {
     std::fs::copy(from, to).map(|_| ()).map_err(DatasetError::io("copy image to", to))
 }
 
-/// The final dataset folder and the temporary one it is built in.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DatasetPaths {
-    /// The dataset folder, absolute.
-    pub final_dir: PathBuf,
-    /// `<final>.tmp-<pid>` beside it.
-    pub tmp_dir: PathBuf,
-}
-
-impl DatasetPaths {
-    pub fn new(out_dir: &Path) -> Result<DatasetPaths, DatasetError> {
-        let final_dir = std::path::absolute(out_dir).map_err(DatasetError::io("resolve", out_dir))?;
-        let name = final_dir.file_name().ok_or_else(|| DatasetError::BadPath { path: out_dir.to_path_buf() })?;
-        let tmp_dir = final_dir.with_file_name(format!("{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-        Ok(DatasetPaths { final_dir, tmp_dir })
-    }
-
-    /// Checks, before any work, that the final folder may be written.
-    pub fn check_free(&self, overwrite: bool) -> Result<(), DatasetError> {
-        if self.final_dir.exists() && !overwrite {
-            return Err(DatasetError::AlreadyExists { path: self.final_dir.clone() });
-        }
-        Ok(())
-    }
-
-    /// Makes an empty temporary folder (removing a stale one of this pid).
-    pub fn start(&self) -> Result<(), DatasetError> {
-        if self.tmp_dir.exists() {
-            std::fs::remove_dir_all(&self.tmp_dir).map_err(DatasetError::io("remove stale folder", &self.tmp_dir))?;
-        }
-        create_dir(&self.tmp_dir)
-    }
-
-    /// Renames the finished temporary folder into place. With `overwrite`, an
-    /// existing dataset is first moved aside (`<final>.old-<pid>`), then removed;
-    /// if the rename fails it is moved back.
-    pub fn finish(&self, overwrite: bool) -> Result<(), DatasetError> {
-        if !self.final_dir.exists() {
-            return std::fs::rename(&self.tmp_dir, &self.final_dir).map_err(DatasetError::io("rename into place", &self.final_dir));
-        }
-        if !overwrite {
-            return Err(DatasetError::AlreadyExists { path: self.final_dir.clone() });
-        }
-        let name = self.final_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let old = self.final_dir.with_file_name(format!("{name}.old-{}", std::process::id()));
-        std::fs::rename(&self.final_dir, &old).map_err(DatasetError::io("move aside", &self.final_dir))?;
-        if let Err(error) = std::fs::rename(&self.tmp_dir, &self.final_dir) {
-            let _ = std::fs::rename(&old, &self.final_dir);
-            return Err(DatasetError::Io { action: "rename into place", path: self.final_dir.clone(), error });
-        }
-        std::fs::remove_dir_all(&old).map_err(DatasetError::io("remove the replaced dataset", &old))
-    }
-
-    /// Removes the temporary folder after a failure (best effort).
-    pub fn abandon(&self) {
-        let _ = std::fs::remove_dir_all(&self.tmp_dir);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -295,13 +236,5 @@ mod tests {
         c.add(Split::Val, 2);
         c.add(Split::Test, 3);
         assert_eq!((c.get(Split::Val), c.total()), (2, 5));
-    }
-
-    #[test]
-    fn tmp_dir_sits_beside_the_final_one() {
-        let p = DatasetPaths::new(Path::new("/x/datasets/paper")).unwrap();
-        assert_eq!(p.final_dir, PathBuf::from("/x/datasets/paper"));
-        assert_eq!(p.tmp_dir, PathBuf::from(format!("/x/datasets/paper.tmp-{}", std::process::id())));
-        assert!(matches!(DatasetPaths::new(Path::new("/")), Err(DatasetError::BadPath { .. })));
     }
 }

@@ -160,14 +160,14 @@ pub fn offset_convex(hull: &[PixelPoint], margin_px: f64) -> Vec<PixelPoint> {
             let u = (hull[(i + 1) % n] - hull[i]).normalize();
             Vector2::new(u.y, -u.x)
         };
-        for i in 0..n {
+        for (i, &corner) in hull.iter().enumerate() {
             let (before, after) = (outward((i + n - 1) % n), outward(i));
             let bisector = before + after;
-            points.push(hull[i] + before * g);
+            points.push(corner + before * g);
             if bisector.norm() > 1e-12 {
-                points.push(hull[i] + bisector.normalize() * g);
+                points.push(corner + bisector.normalize() * g);
             }
-            points.push(hull[i] + after * g);
+            points.push(corner + after * g);
         }
     }
     convex_hull(&points)

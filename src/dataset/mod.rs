@@ -25,7 +25,7 @@ pub use augment::{
 };
 pub use config::{AugmentConfig, DatasetConfig, DatasetConfigError, ExportConfig, LabelConfig, SplitConfig};
 pub use error::DatasetError;
-pub use export::{data_yaml, images_dir, labels_dir, ClassCounts, DatasetPaths, DatasetReport, RngState, SplitCounts};
+pub use export::{data_yaml, images_dir, labels_dir, ClassCounts, DatasetReport, RngState, SplitCounts};
 pub use labels::{
     detect_label_text, detect_line, footprints, label_augmented, label_image, obb_label_text, obb_line, offset_convex, outline_margin_px,
     AxisBox, DropReason, DroppedInstance, Footprint, ImageLabels, InstanceLabel, RowSpan,

@@ -12,12 +12,15 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::util::fs::{Commit, StagedDir};
+use crate::util::Validate;
+
 use super::augment::{augment, AugmentParams};
 use super::config::DatasetConfig;
 use super::error::DatasetError;
 use super::export::{
-    create_dir, data_yaml, hard_link_or_copy, images_dir, labels_dir, readme_text, write_text, ClassCounts, DatasetPaths, DatasetReport,
-    RngState, SplitCounts,
+    create_dir, data_yaml, hard_link_or_copy, images_dir, labels_dir, readme_text, write_text, ClassCounts, DatasetReport, RngState,
+    SplitCounts,
 };
 use super::labels::{detect_label_text, label_image, obb_label_text, DroppedInstance, ImageLabels, InstanceLabel};
 use super::preview::draw_labels;
@@ -153,17 +156,15 @@ pub fn build_dataset<I>(
 where
     I: IntoIterator<Item = SourceImage>,
 {
-    cfg.validate()?;
-    let paths = DatasetPaths::new(out_dir)?;
-    paths.check_free(opts.overwrite)?;
-    paths.start()?;
-    match build_into(sources, cfg, opts, rng, &paths).and_then(|report| paths.finish(opts.overwrite).map(|_| report)) {
-        Ok(report) => Ok(report),
-        Err(error) => {
-            paths.abandon();
-            Err(error)
-        }
+    cfg.validate().map_err(super::DatasetConfigError::from)?;
+    if out_dir.exists() && !opts.overwrite {
+        return Err(DatasetError::AlreadyExists { path: out_dir.to_path_buf() });
     }
+    // Dropped on an error, the staged folder is removed.
+    let staged = StagedDir::new(out_dir)?;
+    let report = build_into(sources, cfg, opts, rng, &staged)?;
+    staged.commit(Commit::Replace)?;
+    Ok(report)
 }
 
 fn build_into<I>(
@@ -171,12 +172,12 @@ fn build_into<I>(
     cfg: &DatasetConfig,
     opts: &BuildOptions,
     rng: &mut ChaCha8Rng,
-    paths: &DatasetPaths,
+    staged: &StagedDir,
 ) -> Result<DatasetReport, DatasetError>
 where
     I: IntoIterator<Item = SourceImage>,
 {
-    let root = &paths.tmp_dir;
+    let root = &staged.path().to_path_buf();
     let rng_state = RngState::of(rng);
     let split_seed = rng.next_u64();
     let staging = root.join("staging");
@@ -301,13 +302,13 @@ where
     std::fs::remove_dir(&staging).map_err(DatasetError::io("remove", &staging))?;
 
     // METADATA
-    let final_dir = &paths.final_dir;
+    let final_dir = staged.final_path();
     write_text(&root.join("data.yaml"), &data_yaml(final_dir, "obb"))?;
     if cfg.export.detect_tree {
         write_text(&root.join("detect").join("data.yaml"), &data_yaml(&final_dir.join("detect"), "detect"))?;
     }
     let report = DatasetReport {
-        dataset_dir: final_dir.clone(),
+        dataset_dir: final_dir.to_path_buf(),
         sources: report_sources,
         images,
         instances,

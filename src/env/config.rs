@@ -3,6 +3,8 @@
 //! ablations) and the perception model.
 use serde::{Deserialize, Serialize};
 
+use crate::util::{FieldError, Validate};
+
 /// Reward of PAPER.md Eq. 14. Each term can be switched off.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -93,6 +95,17 @@ impl Default for PerceptionConfig {
     }
 }
 
+/// Everything one environment is made of: the engine settings, the scene's
+/// randomization, the env itself and the scripted grasp cycle (the four
+/// sections of a run's config that the env reads).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EnvSpec {
+    pub physics: crate::physics::WorldParams,
+    pub scene: crate::scene::SceneConfig,
+    pub env: EnvConfig,
+    pub pick: crate::task::PickPlaceParams,
+}
+
 /// The environment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -126,17 +139,11 @@ impl Default for EnvConfig {
     }
 }
 
-/// A field of `[env]` that makes no sense.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("env.{field}: {reason}")]
-pub struct EnvConfigError {
-    pub field: String,
-    pub reason: String,
-}
+impl Validate for EnvConfig {
+    const SECTION: &'static str = "env";
 
-impl EnvConfig {
-    pub fn validate(&self) -> Result<(), EnvConfigError> {
-        let bad = |field: &str, reason: String| Err(EnvConfigError { field: field.into(), reason });
+    fn validate(&self) -> Result<(), FieldError> {
+        let bad = |field: &str, reason: String| Err(EnvConfig::invalid(field, reason));
         if self.substeps == 0 || self.substeps > 240 {
             return bad("substeps", format!("{} is not in 1..=240", self.substeps));
         }
@@ -164,7 +171,9 @@ impl EnvConfig {
         }
         Ok(())
     }
+}
 
+impl EnvConfig {
     /// Control period (s).
     pub fn control_dt_s(&self, physics_dt_s: f64) -> f64 {
         self.substeps as f64 * physics_dt_s

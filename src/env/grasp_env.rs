@@ -15,9 +15,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::config::EnvConfig;
+use super::config::{EnvConfig, EnvSpec};
+use super::observation::Observation;
 use super::perception::{self, Percept, Perception};
-use crate::physics::{Contact, WorldParams};
+use crate::physics::Contact;
 use crate::robot::collision::{classify, Collision};
 use crate::robot::panda::READY_Q;
 use crate::robot::Panda;
@@ -25,8 +26,7 @@ use crate::scene::{Cell, ObjectKind, ObjectState, SceneConfig, SceneError};
 use crate::task::pick_place::{grasp_point, gripper_yaw, tilt_deg, MissReason};
 use crate::task::{Outcome, PickPlace, PickPlaceParams};
 
-/// Observation and action sizes.
-pub const OBS_DIM: usize = 15;
+/// Action size.
 pub const ACT_DIM: usize = 7;
 
 /// A box space: per-component bounds.
@@ -54,6 +54,10 @@ pub enum EnvError {
     ActionNotFinite { index: usize },
     #[error("step() after the episode ended: call reset()")]
     StepAfterDone,
+    /// The perception model failed (a camera frame that could not be
+    /// rendered, a detector error).
+    #[error("perception: {0}")]
+    Perception(Box<dyn std::error::Error + Send + Sync>),
 }
 
 impl From<crate::robot::RobotError> for EnvError {
@@ -113,7 +117,7 @@ struct Gripper {
 /// One transition.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
-    pub obs: [f32; OBS_DIM],
+    pub obs: Observation,
     pub reward: f64,
     pub terminated: bool,
     pub truncated: bool,
@@ -146,14 +150,9 @@ pub fn yaw_error_deg(gripper_yaw: f64, object_yaw: f64) -> f64 {
 
 impl GraspEnv {
     /// A new environment; call `reset` before `step`.
-    pub fn new(
-        panda: Arc<Panda>,
-        physics: &WorldParams,
-        scene: SceneConfig,
-        cfg: EnvConfig,
-        pick: PickPlaceParams,
-    ) -> Result<GraspEnv, EnvError> {
-        let cell = Cell::new(&panda, physics)?;
+    pub fn new(panda: Arc<Panda>, spec: &EnvSpec) -> Result<GraspEnv, EnvError> {
+        let EnvSpec { physics, scene, env: cfg, pick } = spec.clone();
+        let cell = Cell::new(&panda, &physics)?;
         let perception = perception::from_config(&cfg.perception);
         let joint_low = panda.arm.map(|j| panda.model.joints[j].lower);
         let joint_high = panda.arm.map(|j| panda.model.joints[j].upper);
@@ -174,28 +173,9 @@ impl GraspEnv {
         })
     }
 
-    /// The observation space: joint limits, a generous workspace box, class
-    /// ids 0-4, yaw in [-pi, pi].
+    /// The observation space (`Observation::space`).
     pub fn observation_space(&self) -> BoxSpace {
-        let mut low = vec![0.0f32; OBS_DIM];
-        let mut high = vec![0.0f32; OBS_DIM];
-        for k in 0..7 {
-            low[k] = self.joint_low[k] as f32 - 0.05;
-            high[k] = self.joint_high[k] as f32 + 0.05;
-        }
-        for k in [7, 8, 11, 12] {
-            low[k] = -1.5;
-            high[k] = 1.5;
-        }
-        for k in [9, 13] {
-            low[k] = -0.5;
-            high[k] = 1.5;
-        }
-        low[10] = 0.0;
-        high[10] = 4.0;
-        low[14] = -std::f32::consts::PI;
-        high[14] = std::f32::consts::PI;
-        BoxSpace { low, high }
+        Observation::space(&self.joint_low, &self.joint_high)
     }
 
     /// The action space: [-1, 1]^7.
@@ -208,13 +188,26 @@ impl GraspEnv {
         &self.cfg
     }
 
+    /// Replaces the perception model (the config's oracle or noise model by
+    /// default), for example by the camera pipeline; it takes effect at the
+    /// next reset.
+    pub fn set_perception(&mut self, perception: Box<dyn Perception>) {
+        self.perception = perception;
+        self.done = true;
+    }
+
+    /// The perception model, for its own figures.
+    pub fn perception(&self) -> &dyn Perception {
+        self.perception.as_ref()
+    }
+
     /// The cell, for inspection (rendering, debugging).
     pub fn cell(&self) -> &Cell {
         &self.cell
     }
 
     /// Starts an episode drawn from the scene config with `seed`.
-    pub fn reset(&mut self, seed: u64) -> Result<([f32; OBS_DIM], ResetInfo), EnvError> {
+    pub fn reset(&mut self, seed: u64) -> Result<(Observation, ResetInfo), EnvError> {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         let episode = self.scene.sample(&mut self.rng);
         self.cell.reset(&episode)?;
@@ -225,7 +218,7 @@ impl GraspEnv {
         let q = self.cell.panda.arm_q(&self.cell.world)?;
         let gripper = self.gripper(&q);
         self.last_distance_m = (gripper.point - grasp_point(&state, &self.pick)).norm();
-        let obs = self.observe(&q, &gripper.point, &state)?;
+        let obs = self.observe(&q, &gripper.point, &state, false)?;
         Ok((obs, ResetInfo { seed, speed_mps: episode.speed_mps, object: episode.object.kind }))
     }
 
@@ -236,26 +229,22 @@ impl GraspEnv {
         Gripper { point: Point3::from(g.translation.vector), yaw_rad: gripper_yaw(&g.rotation), tilt_deg: tilt_deg(&g.rotation) }
     }
 
-    fn observe(&mut self, q: &[f64; 7], g: &Point3<f64>, state: &ObjectState) -> Result<[f32; OBS_DIM], EnvError> {
+    /// The observation: the arm as measured, the object as perception reports
+    /// it (`ended`: the episode is over, nothing acts on it).
+    fn observe(&mut self, q: &[f64; 7], g: &Point3<f64>, state: &ObjectState, ended: bool) -> Result<Observation, EnvError> {
         // Observation-mode vibration moves what the camera sees.
         let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
         let yaw_rad = if kind.is_round() && !self.cfg.perception.yaw_of_round_objects { 0.0 } else { state.yaw_rad };
-        let truth = Percept { position: grasp_point(state, &self.pick) + self.cell.observation_offset(), yaw_rad };
-        let p = self.perception.observe(self.cell.time_s(), &truth, &mut self.rng);
-        let mut obs = [0.0f32; OBS_DIM];
-        for k in 0..7 {
-            obs[k] = q[k] as f32;
-        }
-        obs[7] = g.x as f32;
-        obs[8] = g.y as f32;
-        obs[9] = g.z as f32;
-        obs[10] = f32::from(kind.class_id());
-        obs[11] = p.position.x as f32;
-        obs[12] = p.position.y as f32;
-        obs[13] = p.position.z as f32;
-        let yaw = (p.yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-        obs[14] = yaw as f32;
-        Ok(obs)
+        let position = grasp_point(state, &self.pick) + self.cell.observation_offset();
+        let truth = Percept { class_id: kind.class_id(), position, yaw_rad };
+        let p = self.perception.observe(&self.cell, &truth, ended, &mut self.rng)?;
+        Ok(Observation {
+            joints_rad: q.map(|v| v as f32),
+            gripper_m: [g.x as f32, g.y as f32, g.z as f32],
+            class_id: f32::from(p.class_id),
+            object_m: [p.position.x as f32, p.position.y as f32, p.position.z as f32],
+            object_yaw_rad: p.yaw_rad as f32,
+        })
     }
 
     /// One action: clip, set joint targets, step the physics, score.
@@ -354,7 +343,7 @@ impl GraspEnv {
         let terminated = success || collision.is_some();
         let truncated = !terminated && (self.steps >= self.cfg.max_steps || object_lost);
         self.done = terminated || truncated;
-        let obs = self.observe(&q, &g, &state)?;
+        let obs = self.observe(&q, &g, &state, self.done)?;
         Ok(Step { obs, reward, terminated, truncated, info })
     }
 

@@ -1,29 +1,91 @@
-//! How the policy sees the object: a perception model behind a trait. For
-//! training: the oracle (truth) and the oracle with an error model (bias and
-//! Gaussian noise per axis, camera frames at a fixed rate held between
-//! frames, occlusion dropouts). The detector pipeline implements the same
-//! trait later.
+//! How the policy sees the object: a perception model behind a trait, a
+//! component the env owns. Here, for training: the oracle (truth) and the
+//! oracle with an error model (bias and Gaussian noise per axis, camera
+//! frames at a fixed rate held between frames, occlusion dropouts). The
+//! camera in the loop (`crate::vision::CameraPipeline`) implements the same
+//! trait, so evaluation, training and the bindings get it the same way.
+use std::any::Any;
+
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::config::PerceptionConfig;
+use super::grasp_env::EnvError;
+use crate::scene::Cell;
 
 /// What perception reports about the object.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Percept {
+    /// Class id of the object (`ObjectKind::class_id`).
+    pub class_id: u8,
     /// The object's grasp point in the robot (world) frame, m.
     pub position: Point3<f64>,
     /// Yaw about z, rad.
     pub yaw_rad: f64,
 }
 
-/// A perception model. `observe` is called every control step with the
-/// simulated time and the truth; it returns what the policy gets.
+/// A perception model. `observe` is called after every reset and every
+/// step with the cell as it is then; it returns what the policy gets.
 pub trait Perception: Send {
+    /// A new episode begins (called before its first `observe`).
     fn reset(&mut self);
-    fn observe(&mut self, time_s: f64, truth: &Percept, rng: &mut ChaCha8Rng) -> Percept;
+    /// What the policy is told now. `truth` is the object as the simulator
+    /// knows it (what the oracle models start from; a camera looks at `cell`
+    /// instead). `ended`: the episode has just ended, so nothing will act on
+    /// this observation.
+    fn observe(&mut self, cell: &Cell, truth: &Percept, ended: bool, rng: &mut ChaCha8Rng) -> Result<Percept, EnvError>;
+    /// The model itself, for reports that need its own figures.
+    fn as_any(&self) -> &dyn Any;
+}
+
+/// When camera frames are taken, in simulated time: one every `1 / rate`
+/// seconds from the episode's start, a frame due when its time has come
+/// (1 ns of slack for float drift). The one clock of every camera model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameClock {
+    period_s: f64,
+    next_s: f64,
+}
+
+impl FrameClock {
+    pub fn new(rate_hz: f64) -> FrameClock {
+        FrameClock { period_s: 1.0 / rate_hz, next_s: 0.0 }
+    }
+
+    /// Back to the episode's start: the next frame is due at once.
+    pub fn reset(&mut self) {
+        self.next_s = 0.0;
+    }
+
+    /// True when a frame is due at `time_s`.
+    pub fn is_due(&self, time_s: f64) -> bool {
+        time_s + 1e-9 >= self.next_s
+    }
+
+    /// Takes the frame of `time_s`: the next one is a period later (or a
+    /// period after `time_s`, when frames were skipped).
+    pub fn advance(&mut self, time_s: f64) {
+        self.next_s += self.period_s;
+        if self.next_s <= time_s {
+            self.next_s = time_s + self.period_s;
+        }
+    }
+
+    /// `is_due`, then `advance` if it was.
+    pub fn tick(&mut self, time_s: f64) -> bool {
+        let due = self.is_due(time_s);
+        if due {
+            self.advance(time_s);
+        }
+        due
+    }
+}
+
+/// A yaw wrapped into [-pi, pi).
+pub fn wrap_yaw(yaw_rad: f64) -> f64 {
+    (yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
 /// The truth, every step.
@@ -32,8 +94,11 @@ pub struct Oracle;
 
 impl Perception for Oracle {
     fn reset(&mut self) {}
-    fn observe(&mut self, _time_s: f64, truth: &Percept, _rng: &mut ChaCha8Rng) -> Percept {
-        *truth
+    fn observe(&mut self, _cell: &Cell, truth: &Percept, _ended: bool, _rng: &mut ChaCha8Rng) -> Result<Percept, EnvError> {
+        Ok(Percept { yaw_rad: wrap_yaw(truth.yaw_rad), ..*truth })
+    }
+    fn as_any(&self) -> &dyn Any {
+        self
     }
 }
 
@@ -41,31 +106,20 @@ impl Perception for Oracle {
 #[derive(Debug, Clone)]
 pub struct NoisyOracle {
     cfg: PerceptionConfig,
-    next_frame_s: f64,
+    clock: FrameClock,
     occluded_until_s: f64,
     held: Option<Percept>,
 }
 
 impl NoisyOracle {
     pub fn new(cfg: PerceptionConfig) -> NoisyOracle {
-        NoisyOracle { cfg, next_frame_s: 0.0, occluded_until_s: -1.0, held: None }
-    }
-}
-
-impl Perception for NoisyOracle {
-    fn reset(&mut self) {
-        self.next_frame_s = 0.0;
-        self.occluded_until_s = -1.0;
-        self.held = None;
+        NoisyOracle { cfg, clock: FrameClock::new(cfg.rate_hz), occluded_until_s: -1.0, held: None }
     }
 
-    fn observe(&mut self, time_s: f64, truth: &Percept, rng: &mut ChaCha8Rng) -> Percept {
-        // A new camera frame when its time has come (small epsilon for float drift).
-        if time_s + 1e-9 >= self.next_frame_s || self.held.is_none() {
-            self.next_frame_s += 1.0 / self.cfg.rate_hz;
-            if self.next_frame_s <= time_s {
-                self.next_frame_s = time_s + 1.0 / self.cfg.rate_hz;
-            }
+    /// The model at `time_s` (the part of `observe` that needs no cell).
+    fn sample(&mut self, time_s: f64, truth: &Percept, rng: &mut ChaCha8Rng) -> Percept {
+        if self.clock.is_due(time_s) || self.held.is_none() {
+            self.clock.advance(time_s);
             if self.cfg.dropout_prob > 0.0 && time_s >= self.occluded_until_s && rng.random::<f64>() < self.cfg.dropout_prob {
                 self.occluded_until_s = time_s + self.cfg.dropout_s;
             }
@@ -83,10 +137,27 @@ impl Perception for NoisyOracle {
                 let err =
                     Vector3::new(c.bias_m[0] + n(c.noise_std_m[0]), c.bias_m[1] + n(c.noise_std_m[1]), c.bias_m[2] + n(c.noise_std_m[2]));
                 let yaw = truth.yaw_rad + n(c.yaw_noise_deg.to_radians());
-                self.held = Some(Percept { position: truth.position + err, yaw_rad: yaw });
+                self.held = Some(Percept { class_id: truth.class_id, position: truth.position + err, yaw_rad: yaw });
             }
         }
         self.held.expect("set above")
+    }
+}
+
+impl Perception for NoisyOracle {
+    fn reset(&mut self) {
+        self.clock.reset();
+        self.occluded_until_s = -1.0;
+        self.held = None;
+    }
+
+    fn observe(&mut self, cell: &Cell, truth: &Percept, _ended: bool, rng: &mut ChaCha8Rng) -> Result<Percept, EnvError> {
+        let p = self.sample(cell.time_s(), truth, rng);
+        Ok(Percept { yaw_rad: wrap_yaw(p.yaw_rad), ..p })
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
     }
 }
 
@@ -114,8 +185,8 @@ mod tests {
         // 60 Hz control, 20 Hz camera: each frame is held for 3 steps.
         for k in 0..12 {
             let t = k as f64 / 60.0;
-            let truth = Percept { position: Point3::new(0.5, t * 0.1, 0.15), yaw_rad: 0.0 };
-            seen.push(p.observe(t, &truth, &mut rng));
+            let truth = Percept { class_id: 3, position: Point3::new(0.5, t * 0.1, 0.15), yaw_rad: 0.0 };
+            seen.push(p.sample(t, &truth, &mut rng));
         }
         for f in 0..4 {
             assert_eq!(seen[3 * f], seen[3 * f + 1]);
@@ -126,14 +197,26 @@ mod tests {
     }
 
     #[test]
+    fn the_frame_clock_ticks_at_its_rate_and_catches_up_after_a_gap() {
+        let mut c = FrameClock::new(20.0);
+        let ticks: Vec<bool> = (0..7).map(|k| c.tick(k as f64 / 60.0)).collect();
+        assert_eq!(ticks, [true, false, false, true, false, false, true]);
+        // A gap of several periods: the next frame is a period after the late one.
+        assert!(c.tick(1.0));
+        assert!(!c.tick(1.04) && c.tick(1.05));
+        c.reset();
+        assert!(c.tick(0.0));
+    }
+
+    #[test]
     fn occlusion_holds_the_last_seen_value() {
         let cfg = PerceptionConfig { dropout_prob: 1.0, dropout_s: 10.0, noise_std_m: [0.001; 3], ..Default::default() };
         let mut p = NoisyOracle::new(cfg);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let first = p.observe(0.0, &Percept { position: Point3::origin(), yaw_rad: 0.0 }, &mut rng);
+        let first = p.sample(0.0, &Percept { class_id: 3, position: Point3::origin(), yaw_rad: 0.0 }, &mut rng);
         for k in 1..30 {
             let t = k as f64 / 60.0;
-            let o = p.observe(t, &Percept { position: Point3::new(1.0, 1.0, 1.0), yaw_rad: 1.0 }, &mut rng);
+            let o = p.sample(t, &Percept { class_id: 3, position: Point3::new(1.0, 1.0, 1.0), yaw_rad: 1.0 }, &mut rng);
             assert_eq!(o, first, "occluded: the first frame is held");
         }
     }

@@ -7,13 +7,11 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::config::EnvConfig;
-use super::grasp_env::{EnvError, GraspEnv, StepInfo, ACT_DIM, OBS_DIM};
-use crate::physics::WorldParams;
+use super::config::EnvSpec;
+use super::grasp_env::{EnvError, GraspEnv, StepInfo, ACT_DIM};
+use super::observation::{Observation, OBS_DIM};
 use crate::robot::Panda;
-use crate::scene::SceneConfig;
 use crate::task::trials::mix;
-use crate::task::PickPlaceParams;
 
 /// Seed of episode `episode` of env `env`.
 pub fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
@@ -51,19 +49,8 @@ pub struct VecEnv {
 
 impl VecEnv {
     /// `n` environments over `threads` worker threads.
-    pub fn new(
-        panda: Arc<Panda>,
-        physics: &WorldParams,
-        scene: &SceneConfig,
-        cfg: &EnvConfig,
-        pick: &PickPlaceParams,
-        n: usize,
-        threads: usize,
-        seed: u64,
-    ) -> Result<VecEnv, EnvError> {
-        let envs = (0..n.max(1))
-            .map(|_| GraspEnv::new(panda.clone(), physics, scene.clone(), cfg.clone(), *pick))
-            .collect::<Result<Vec<_>, _>>()?;
+    pub fn new(panda: Arc<Panda>, spec: &EnvSpec, n: usize, threads: usize, seed: u64) -> Result<VecEnv, EnvError> {
+        let envs = (0..n.max(1)).map(|_| GraspEnv::new(panda.clone(), spec)).collect::<Result<Vec<_>, _>>()?;
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
         let n = envs.len();
         Ok(VecEnv {
@@ -104,7 +91,7 @@ impl VecEnv {
     pub fn reset(&mut self) -> Result<(), EnvError> {
         let seed = self.seed;
         let episodes = &mut self.episodes;
-        let results: Vec<Result<[f32; OBS_DIM], EnvError>> = self.pool.install(|| {
+        let results: Vec<Result<Observation, EnvError>> = self.pool.install(|| {
             self.envs
                 .par_iter_mut()
                 .zip(episodes.par_iter_mut())
@@ -117,7 +104,7 @@ impl VecEnv {
                 .collect()
         });
         for (i, r) in results.into_iter().enumerate() {
-            self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&r?);
+            self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&r?.to_array());
         }
         self.final_obs.copy_from_slice(&self.obs);
         self.returns.iter_mut().for_each(|r| *r = 0.0);
@@ -129,7 +116,7 @@ impl VecEnv {
         assert_eq!(actions.len(), self.envs.len() * ACT_DIM, "one action per env");
         let seed = self.seed;
         let episodes = &mut self.episodes;
-        type Out = Result<(crate::env::Step, Option<[f32; OBS_DIM]>), EnvError>;
+        type Out = Result<(crate::env::Step, Option<Observation>), EnvError>;
         let results: Vec<Out> = self.pool.install(|| {
             self.envs
                 .par_iter_mut()
@@ -156,14 +143,14 @@ impl VecEnv {
             self.terminated[i] = step.terminated;
             self.truncated[i] = step.truncated;
             self.returns[i] += step.reward;
-            self.final_obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&step.obs);
+            self.final_obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&step.obs.to_array());
             match reset_obs {
                 Some(o) => {
-                    self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&o);
+                    self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&o.to_array());
                     self.finished.push(EpisodeEnd { env: i, return_: self.returns[i], length: step.info.steps, info: step.info });
                     self.returns[i] = 0.0;
                 }
-                None => self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&step.obs),
+                None => self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&step.obs.to_array()),
             }
         }
         Ok(())

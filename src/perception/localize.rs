@@ -328,7 +328,7 @@ mod tests {
         let det = Detection { class: 0, confidence: 1.0, cx: 20.0, cy: 15.0, w: 12.0, h: 12.0, angle_rad: 0.0 };
         let (d, n) = Localizer::box_depth(&det, &depth, w, h).expect("depth");
         assert_eq!(d, 1.0);
-        assert!(n >= 40 && n <= 49, "{n}");
+        assert!((40..=49).contains(&n), "{n}");
     }
 
     #[test]

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::camera::{look_at, Camera, Intrinsics, D435I_COLOR_VFOV_DEG, PAPER_FRAME_RATE_HZ, PAPER_HEIGHT_PX, PAPER_WIDTH_PX};
 use super::noise::DepthNoise;
 use super::RenderError;
+use crate::util::{FieldError, Validate};
 
 /// Lights the shader takes at most.
 pub const MAX_LIGHTS: usize = 2;
@@ -49,8 +50,8 @@ impl Default for Lighting {
 
 impl Lighting {
     /// Checks counts and values; the error names the field.
-    pub fn validate(&self) -> Result<(), RenderConfigError> {
-        let bad = |field: String, reason: String| Err(RenderConfigError { field, reason });
+    pub fn validate(&self) -> Result<(), FieldError> {
+        let bad = |field: String, reason: String| Err(RenderConfig::invalid(field, reason));
         if self.lights.len() > MAX_LIGHTS {
             return bad("lighting.lights".into(), format!("{} lights, at most {MAX_LIGHTS}", self.lights.len()));
         }
@@ -68,14 +69,6 @@ impl Lighting {
         }
         Ok(())
     }
-}
-
-/// An invalid render setting.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("render.{field}: {reason}")]
-pub struct RenderConfigError {
-    pub field: String,
-    pub reason: String,
 }
 
 /// The camera and renderer settings.
@@ -133,10 +126,12 @@ impl Default for RenderConfig {
 /// Largest image side accepted (px).
 pub const MAX_SIDE_PX: u32 = 8192;
 
-impl RenderConfig {
+impl Validate for RenderConfig {
+    const SECTION: &'static str = "render";
+
     /// Checks every field; the error names it.
-    pub fn validate(&self) -> Result<(), RenderConfigError> {
-        let bad = |field: &str, reason: String| Err(RenderConfigError { field: field.to_string(), reason });
+    fn validate(&self) -> Result<(), FieldError> {
+        let bad = |field: &str, reason: String| Err(RenderConfig::invalid(field, reason));
         for (field, v) in [("width_px", self.width_px), ("height_px", self.height_px)] {
             if v == 0 || v > MAX_SIDE_PX {
                 return bad(field, format!("{v} px is not in 1..={MAX_SIDE_PX}"));
@@ -165,10 +160,12 @@ impl RenderConfig {
             return bad("camera_target_m", e.to_string());
         }
         self.lighting.validate()?;
-        self.depth_noise.validate().map_err(|reason| RenderConfigError { field: "depth_noise".into(), reason })?;
+        self.depth_noise.validate().map_err(|reason| RenderConfig::invalid("depth_noise", reason))?;
         Ok(())
     }
+}
 
+impl RenderConfig {
     /// The camera these settings describe.
     pub fn camera(&self) -> Result<Camera, RenderError> {
         let k = Intrinsics::from_vertical_fov(self.width_px, self.height_px, self.vertical_fov_deg)?;

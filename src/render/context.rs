@@ -13,7 +13,6 @@
 //! several contexts may live in one thread (each call makes its own current)
 //! or in several threads. This module knows nothing of scenes or cameras.
 use std::ffi::c_void;
-use std::marker::PhantomData;
 use std::path::PathBuf;
 use std::ptr::NonNull;
 
@@ -124,9 +123,14 @@ pub struct GlContext {
     meshes: Vec<Option<MeshRec>>,
     textures: Vec<Option<glow::NativeTexture>>,
     targets: Vec<Option<TargetRec>>,
-    /// OSMesa binds a context to a thread: never move one to another thread.
-    _not_send: PhantomData<*const ()>,
 }
+
+// SAFETY: OSMesa binds a context to the thread that makes it current, and
+// every method of GlContext (drop included) first makes it current on the
+// calling thread (`make_current`); `&mut self` keeps two threads from using
+// one context at once. Moved to another thread, a context is therefore made
+// current there before its next GL call. It is not `Sync`.
+unsafe impl Send for GlContext {}
 
 impl std::fmt::Debug for GlContext {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -242,7 +246,6 @@ impl GlContext {
             meshes: Vec::new(),
             textures: Vec::new(),
             targets: Vec::new(),
-            _not_send: PhantomData,
         };
         if (major, minor) < (3, 3) {
             return Err(RenderError::Context {

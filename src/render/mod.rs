@@ -29,7 +29,7 @@ pub mod segmentation;
 pub mod texture;
 
 pub use camera::{Camera, FrameClock, Intrinsics};
-pub use config::{DirectionalLight, Lighting, RenderConfig, RenderConfigError};
+pub use config::{DirectionalLight, Lighting, RenderConfig};
 pub use context::{ContextOptions, GlContext};
 pub use error::RenderError;
 pub use noise::DepthNoise;

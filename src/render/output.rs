@@ -11,6 +11,7 @@ use super::camera::Camera;
 use super::renderer::Frame;
 use super::segmentation::{colorize, SegEntry};
 use super::RenderError;
+use crate::util::fs::{Commit, StagedDir};
 
 /// Metres per depth.png unit: a value v means v mm.
 pub const DEPTH_PNG_M_PER_UNIT: f64 = 0.001;
@@ -130,17 +131,9 @@ pub fn write_frame_dir(
     if frame.rgb.len() != 3 * n || frame.depth_m.len() != n || frame.seg.len() != n {
         return Err(RenderError::invalid("frame", "buffers do not match its size"));
     }
-    let name = dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "frame".into());
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(|e| write_err(&parent, e))?;
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| write_err(&tmp, e))?;
-    }
-    std::fs::create_dir(&tmp).map_err(|e| write_err(&tmp, e))?;
+    // Dropped on an error, the staged folder is removed.
+    let staged = StagedDir::new(dir).map_err(|e| write_err(dir, e))?;
+    let tmp = staged.path();
     let result = (|| -> Result<Vec<String>, RenderError> {
         let mut names = Vec::new();
         let p = tmp.join("rgb.png");
@@ -174,24 +167,8 @@ pub fn write_frame_dir(
         }
         Ok(names)
     })();
-    let names = match result {
-        Ok(n) => n,
-        Err(e) => {
-            std::fs::remove_dir_all(&tmp).ok();
-            return Err(e);
-        }
-    };
-    if !dir.exists() {
-        std::fs::rename(&tmp, dir).map_err(|e| write_err(dir, e))?;
-    } else if dir.is_dir() {
-        for f in &names {
-            std::fs::rename(tmp.join(f), dir.join(f)).map_err(|e| write_err(&dir.join(f), e))?;
-        }
-        std::fs::remove_dir_all(&tmp).map_err(|e| write_err(&tmp, e))?;
-    } else {
-        std::fs::remove_dir_all(&tmp).ok();
-        return Err(write_err(dir, "exists and is not a folder"));
-    }
+    let names = result?;
+    staged.commit(Commit::Merge).map_err(|e| write_err(dir, e))?;
     Ok(names.iter().map(|f| dir.join(f)).collect())
 }
 

@@ -135,8 +135,10 @@ pub struct AdamStep {
 impl AdamStep {
     /// The Adam arithmetic in f32, one element at a time, in the order of
     /// `Adam::step_tensors`' expression (`m = m * b1 + g * (1 - b1)`, ...):
-    /// a sixth of its time on these small vectors, and the same bits but
-    /// for about one element in 100,000, one ulp apart (tested). Any slice
+    /// a sixth of its time on these small vectors. The moments come out the
+    /// same to the bit, the parameters within the rounding of the update
+    /// (tested on every CPU: a few elements in 10,000 per step differ by an
+    /// ulp, how many depends on the kernels torch dispatches to). Any slice
     /// of the parameters with its moments can be stepped on its own.
     pub fn apply(&self, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
         assert!(p.len() == g.len() && p.len() == m.len() && p.len() == v.len(), "mismatched Adam slices");
@@ -168,38 +170,64 @@ mod tests {
         assert!((v[0] + 0.1).abs() < 1e-3 && (v[1] + 0.1).abs() < 1e-3, "{v:?}");
     }
 
+    /// One ulp of `x` (the gap to the next float away from zero).
+    fn ulp(x: f32) -> f32 {
+        let a = x.abs();
+        f32::from_bits(a.to_bits() + 1) - a
+    }
+
+    /// Why the two steps may differ, and by how much, on any CPU: the moments
+    /// are the same three IEEE operations per element in the same order (a
+    /// product, a product, a sum), whichever vector width torch's kernels
+    /// use, so they agree to the bit (1 ulp allowed for a kernel that fuses
+    /// the sum). The update `(m / bc1) / (sqrt(v / bc2) + eps) * lr` may be
+    /// rounded differently at each of its five operations (torch divides by a
+    /// scalar as a multiplication by its reciprocal, some kernels fuse), one
+    /// ulp each of a value at most ~3.2 lr (|m^| / sqrt(v^) <= (1 - b1) /
+    /// sqrt(1 - b2) for these betas), plus one ulp of the parameter in its
+    /// own subtraction: |dp| <= ulp(p) + 16 eps lr.
+    fn step_bound(p: f32, lr: f32) -> f32 {
+        ulp(p) + 16.0 * f32::EPSILON * lr
+    }
+
     #[test]
-    fn the_native_step_matches_the_tensor_expression() {
+    fn the_native_step_matches_the_tensor_expression_to_rounding_on_any_cpu() {
         let _rng = crate::rl::agent::torch_rng();
         tch::manual_seed(7);
         let n = 10_895;
         let f = (tch::Kind::Float, tch::Device::Cpu);
         let start = Tensor::randn([n], f);
         let params = [("x".to_string(), start.shallow_clone())];
-        let (mut native, mut tensors) = (Adam::new(&params, 3e-4), Adam::new(&params, 3e-4));
-        let (mut p_native, mut p_tensors) = (start.copy(), start.copy());
-        let (mut differ, mut worst) = (0usize, 0.0f32);
+        let lr = 3e-4;
+        let (mut native, mut tensors, mut free) = (Adam::new(&params, lr), Adam::new(&params, lr), Adam::new(&params, lr));
+        let (mut p_native, mut p_free) = (start.copy(), start.copy());
+        let mut drift_bound = vec![0.0f32; n as usize];
         for step in 1..=20 {
             // Gradients of growing scale: clipped from the third step on.
             let g = Tensor::randn([n], f) * (0.001 * (step * step) as f64);
+            // One step of each from the native path's state.
+            let before = to_vec(&p_native);
+            let mut p_tensors = p_native.copy();
+            (tensors.m, tensors.v, tensors.step) = (native.m.clone(), native.v.clone(), native.step);
             let a = native.step_flat(&mut p_native, g.copy(), 0.5);
-            let b = tensors.step_tensors(&mut p_tensors, g, 0.5);
-            assert_eq!(a, b, "the norm before clipping");
-            for (x, y) in
-                [(to_vec(&p_native), to_vec(&p_tensors)), (native.m.clone(), tensors.m.clone()), (native.v.clone(), tensors.v.clone())]
-            {
-                for (x, y) in x.iter().zip(&y) {
-                    if x.to_bits() != y.to_bits() {
-                        differ += 1;
-                        worst = worst.max((x - y).abs() / y.abs());
-                    }
-                }
+            let b = tensors.step_tensors(&mut p_tensors, g.copy(), 0.5);
+            assert_eq!(a, b, "the norm before clipping is the same torch reduction");
+            for (x, y) in native.m.iter().chain(&native.v).zip(tensors.m.iter().chain(&tensors.v)) {
+                assert!((x - y).abs() <= ulp(*y), "step {step}: a moment {x} against {y}");
             }
+            for ((x, y), p0) in to_vec(&p_native).iter().zip(&to_vec(&p_tensors)).zip(&before) {
+                assert!((x - y).abs() <= step_bound(*p0, lr as f32), "step {step}: parameter {x} against {y}");
+            }
+            for (d, p0) in drift_bound.iter_mut().zip(&before) {
+                *d += step_bound(*p0, lr as f32);
+            }
+            // The tensor expression left to run on its own: the moments stay
+            // equal, so the parameters drift apart by at most the sum of the bounds.
+            free.step_tensors(&mut p_free, g, 0.5);
         }
-        // Of 20 steps x 3 vectors x 10,895 values, at most 0.01 % (a
-        // parameter once a ulp off stays off in later steps).
-        assert!(differ <= 65, "{differ} values differ");
-        assert!(worst <= 1e-6, "largest relative difference {worst}");
+        for ((x, y), d) in to_vec(&p_native).iter().zip(&to_vec(&p_free)).zip(&drift_bound) {
+            assert!((x - y).abs() <= *d, "after 20 steps: {x} against {y}");
+        }
     }
 
     #[test]

@@ -9,6 +9,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
+use crate::util::fs::{write_file, Commit, StagedDir, WriteError};
+
 use super::adam::Adam;
 use super::agent::{Agent, AgentShape};
 use super::loss::to_vec;
@@ -23,6 +25,8 @@ pub enum CheckpointError {
     Invalid { path: PathBuf, reason: String },
     #[error("checkpoint {path}: cannot {what}: {error}")]
     Io { path: PathBuf, what: &'static str, error: std::io::Error },
+    #[error(transparent)]
+    Write(#[from] WriteError),
     #[error("checkpoint {path}: {error}")]
     Torch { path: PathBuf, error: tch::TchError },
 }
@@ -70,31 +74,22 @@ const MODEL: &str = "model.safetensors";
 const OPTIM: &str = "optim.safetensors";
 const STATE: &str = "state.json";
 
-/// Writes a checkpoint into `dir/<name>` (via `dir/<name>.tmp`) and points
-/// `dir/latest` at it.
+/// Writes a checkpoint into `dir/<name>` (staged beside it and renamed into
+/// place) and then points `dir/latest` at it.
 pub fn save(dir: &Path, name: &str, agent: &Agent, adam: &Adam, state: &TrainState) -> Result<PathBuf, CheckpointError> {
-    let io = |what, error| CheckpointError::Io { path: dir.join(name), what, error };
-    std::fs::create_dir_all(dir).map_err(|e| io("create the checkpoint folder", e))?;
-    let tmp = dir.join(format!("{name}.tmp"));
     let fin = dir.join(name);
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| io("clear a stale temporary", e))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(|e| io("create the temporary", e))?;
+    // Dropped on an error, the staged folder is removed.
+    let staged = StagedDir::new(&fin)?;
+    let tmp = staged.path();
     let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
     agent.vs.save(tmp.join(MODEL)).map_err(torch)?;
     let (m, v) = (Tensor::from_slice(&adam.m), Tensor::from_slice(&adam.v));
     let named: Vec<(String, &Tensor)> = vec![("m".to_string(), &m), ("v".to_string(), &v)];
     Tensor::write_safetensors(&named, tmp.join(OPTIM)).map_err(torch)?;
     let json = serde_json::to_string_pretty(state).expect("state serializes");
-    std::fs::write(tmp.join(STATE), json).map_err(|e| io("write state.json", e))?;
-    if fin.exists() {
-        std::fs::remove_dir_all(&fin).map_err(|e| io("replace an older copy", e))?;
-    }
-    std::fs::rename(&tmp, &fin).map_err(|e| io("rename the temporary into place", e))?;
-    let latest_tmp = dir.join("latest.tmp");
-    std::fs::write(&latest_tmp, name).map_err(|e| io("write latest", e))?;
-    std::fs::rename(&latest_tmp, dir.join("latest")).map_err(|e| io("rename latest", e))?;
+    std::fs::write(tmp.join(STATE), json).map_err(|error| CheckpointError::Io { path: tmp.join(STATE), what: "write", error })?;
+    let fin = staged.commit(Commit::Replace)?;
+    write_file(&dir.join("latest"), name)?;
     Ok(fin)
 }
 

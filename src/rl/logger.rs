@@ -165,7 +165,7 @@ pub fn read_curve(csv: &Path, column: &str) -> std::io::Result<Vec<(f64, f64)>> 
 /// Draws the success-rate learning curve to a PNG.
 pub fn plot_curve(points: &[(f64, f64)], title: &str, path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
-    crate::plot::ensure_font()?;
+    crate::util::plot::ensure_font()?;
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let max_x = points.iter().map(|p| p.0).fold(1.0, f64::max);

@@ -24,11 +24,9 @@ use super::logger::RunLogger;
 use super::loss::{self, to_vec};
 use super::normalize::{RewardScaler, RunningMeanStd};
 use super::update;
-use crate::env::{EnvConfig, EnvError, VecEnv, ACT_DIM, OBS_DIM};
-use crate::physics::WorldParams;
+use crate::env::{EnvError, EnvSpec, VecEnv, ACT_DIM, OBS_DIM};
 use crate::robot::Panda;
-use crate::scene::SceneConfig;
-use crate::task::PickPlaceParams;
+use crate::util::{FieldError, Validate};
 
 /// PPO settings (`[ppo]` in TOML).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -110,16 +108,11 @@ impl Default for PpoConfig {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("ppo.{field}: {reason}")]
-pub struct PpoConfigError {
-    pub field: String,
-    pub reason: String,
-}
+impl Validate for PpoConfig {
+    const SECTION: &'static str = "ppo";
 
-impl PpoConfig {
-    pub fn validate(&self) -> Result<(), PpoConfigError> {
-        let bad = |f: &str, r: String| Err(PpoConfigError { field: f.into(), reason: r });
+    fn validate(&self) -> Result<(), FieldError> {
+        let bad = |f: &str, r: String| Err(PpoConfig::invalid(f, r));
         if self.num_envs == 0 || self.num_envs > 1024 {
             return bad("num_envs", format!("{} is not in 1..=1024", self.num_envs));
         }
@@ -157,7 +150,9 @@ impl PpoConfig {
         }
         Ok(())
     }
+}
 
+impl PpoConfig {
     pub fn num_updates(&self) -> u64 {
         self.total_steps.div_ceil(self.steps_per_update as u64)
     }
@@ -178,10 +173,8 @@ pub enum TrainError {
 /// Everything a training run needs.
 pub struct TrainSetup<'a> {
     pub panda: Arc<Panda>,
-    pub physics: WorldParams,
-    pub scene: SceneConfig,
-    pub env: EnvConfig,
-    pub pick: PickPlaceParams,
+    /// The environments (all alike).
+    pub spec: EnvSpec,
     pub ppo: PpoConfig,
     pub seed: u64,
     pub run_dir: PathBuf,
@@ -260,7 +253,7 @@ pub fn load_policy(path: &Path) -> Result<(Agent, Option<RunningMeanStd>, TrainS
 
 /// Trains. Returns after `ppo.total_steps` env steps.
 pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
-    let TrainSetup { panda, physics, scene, env, pick, ppo, seed, run_dir, config_toml, resume, init, on_update } = setup;
+    let TrainSetup { panda, spec, ppo, seed, run_dir, config_toml, resume, init, on_update } = setup;
     tch::set_num_threads(1);
     let n = ppo.num_envs;
     let t_len = ppo.steps_per_update / n;
@@ -274,8 +267,8 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let mut adam = Adam::new(&params, ppo.learning_rate);
     let mut obs_rms = ppo.norm_obs.then(|| RunningMeanStd::new(OBS_DIM));
     let mut rew_scaler = ppo.norm_reward.then(|| RewardScaler::new(n, ppo.gamma));
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_4C7);
-    let mut vec = VecEnv::new(panda, &physics, &scene, &env, &pick, n, ppo.threads, seed)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5_EED0_F4C7);
+    let mut vec = VecEnv::new(panda, &spec, n, ppo.threads, seed)?;
     let ckpt_dir = run_dir.join("checkpoints");
     let mut start_update = 0u64;
     let mut global_step = 0u64;

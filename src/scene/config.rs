@@ -5,6 +5,8 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::util::{FieldError, Validate};
+
 use super::objects::{ObjectKind, ObjectSpec};
 
 /// A closed interval `[min, max]`; `min == max` is a fixed value.
@@ -33,8 +35,8 @@ impl Range {
         }
     }
 
-    fn check(&self, field: &str, lo: f64, hi: f64) -> Result<(), SceneConfigError> {
-        let bad = |reason: String| Err(SceneConfigError { field: field.to_string(), reason });
+    fn check(&self, field: &str, lo: f64, hi: f64) -> Result<(), FieldError> {
+        let bad = |reason: String| Err(FieldError::new("scene", field, reason));
         if !self.min.is_finite() || !self.max.is_finite() {
             return bad("bounds must be finite".into());
         }
@@ -103,14 +105,6 @@ fn default_vibration_mode() -> VibrationMode {
     VibrationMode::Observation
 }
 
-/// An invalid scene setting.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("scene.{field}: {reason}")]
-pub struct SceneConfigError {
-    pub field: String,
-    pub reason: String,
-}
-
 /// Randomization of the conveyor cell. Defaults: PAPER.md Stage 1 (can,
 /// 0.05 m/s), spawned 0.30 m upstream of the robot's y, on the belt centre.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -159,12 +153,14 @@ impl Default for SceneConfig {
 /// Largest belt speed accepted (m/s): far above the paper's 0.22, below absurd.
 pub const MAX_SPEED_MPS: f64 = 1.0;
 
-impl SceneConfig {
+impl Validate for SceneConfig {
+    const SECTION: &'static str = "scene";
+
     /// Checks every field; the error names the field.
-    pub fn validate(&self) -> Result<(), SceneConfigError> {
+    fn validate(&self) -> Result<(), FieldError> {
         self.speed_mps.check("speed_mps", 0.0, MAX_SPEED_MPS)?;
         if self.objects.is_empty() {
-            return Err(SceneConfigError { field: "objects".into(), reason: "needs at least one object kind".into() });
+            return Err(SceneConfig::invalid("objects", "needs at least one object kind"));
         }
         self.spawn_along_m.check("spawn_along_m", -0.9, 0.9)?;
         self.spawn_lateral_m.check("spawn_lateral_m", -0.15, 0.15)?;
@@ -176,15 +172,17 @@ impl SceneConfig {
         if let Some(v) = &self.vibration {
             let field = |f: &str| format!("vibration.{f}");
             if !(v.amplitude_m >= 0.0 && v.amplitude_m <= 0.1) {
-                return Err(SceneConfigError { field: field("amplitude_m"), reason: format!("{} m is not in [0, 0.1]", v.amplitude_m) });
+                return Err(SceneConfig::invalid(field("amplitude_m"), format!("{} m is not in [0, 0.1]", v.amplitude_m)));
             }
             if !(v.frequency_hz > 0.0 && v.frequency_hz <= 30.0) {
-                return Err(SceneConfigError { field: field("frequency_hz"), reason: format!("{} Hz is not in (0, 30]", v.frequency_hz) });
+                return Err(SceneConfig::invalid(field("frequency_hz"), format!("{} Hz is not in (0, 30]", v.frequency_hz)));
             }
         }
         Ok(())
     }
+}
 
+impl SceneConfig {
     /// Samples one episode. The draw order is fixed (speed, kind, pose,
     /// sizes, colours, vibration phase) so a seed always gives the same episode.
     pub fn sample(&self, rng: &mut ChaCha8Rng) -> EpisodeSpec {

@@ -11,7 +11,7 @@ pub mod objects;
 pub mod reference;
 
 pub use cell::{Cell, CellObject, ObjectState, SpawnVelocity};
-pub use config::{EpisodeSpec, Range, SceneConfig, SceneConfigError};
+pub use config::{EpisodeSpec, Range, SceneConfig};
 pub use objects::{ObjectKind, ObjectShape, ObjectSpec};
 pub use reference::ReferenceScene;
 

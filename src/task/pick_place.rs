@@ -19,6 +19,7 @@ use crate::robot::Panda;
 use crate::scene::bins::BIN_WALL_HEIGHT_M;
 use crate::scene::conveyor::BELT_TOP_Z_M;
 use crate::scene::{Cell, ObjectState, SceneError};
+use crate::util::{FieldError, Validate};
 
 /// Settings of the scripted cycle. Every length in m, time in s.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
@@ -94,18 +95,12 @@ impl Default for PickPlaceParams {
     }
 }
 
-/// A `[pick_place]` value out of range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {reason}")]
-pub struct PickPlaceParamsError {
-    pub field: String,
-    pub reason: String,
-}
+impl Validate for PickPlaceParams {
+    const SECTION: &'static str = "pick_place";
 
-impl PickPlaceParams {
     /// Every length, time, force and rate must be finite and positive
     /// (clearances may be zero); the tilt is an angle in (0, 90].
-    pub fn validate(&self) -> Result<(), PickPlaceParamsError> {
+    fn validate(&self) -> Result<(), FieldError> {
         let positive = [
             ("zone_m", self.zone_m),
             ("hover_m", self.hover_m),
@@ -126,7 +121,7 @@ impl PickPlaceParams {
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(PickPlaceParamsError { field: field.into(), reason: format!("{v} must be a positive number") });
+                return Err(PickPlaceParams::invalid(field, format!("{v} must be a positive number")));
             }
         }
         let non_negative = [
@@ -137,14 +132,11 @@ impl PickPlaceParams {
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(PickPlaceParamsError { field: field.into(), reason: format!("{v} must be zero or more") });
+                return Err(PickPlaceParams::invalid(field, format!("{v} must be zero or more")));
             }
         }
         if !(self.max_grasp_tilt_deg > 0.0 && self.max_grasp_tilt_deg <= 90.0) {
-            return Err(PickPlaceParamsError {
-                field: "max_grasp_tilt_deg".into(),
-                reason: format!("{} is not in (0, 90]", self.max_grasp_tilt_deg),
-            });
+            return Err(PickPlaceParams::invalid("max_grasp_tilt_deg", format!("{} is not in (0, 90]", self.max_grasp_tilt_deg)));
         }
         Ok(())
     }

@@ -94,7 +94,9 @@ pub fn run_plan(panda: &Panda, plan: &TrialPlan, progress: &(dyn Fn() + Sync)) -
         .collect();
     let threads = plan.threads.max(1);
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<Result<Vec<(usize, Outcome, bool)>, SceneError>> = std::thread::scope(|s| {
+    /// Each thread's (job, outcome, reached) results.
+    type Done = Result<Vec<(usize, Outcome, bool)>, SceneError>;
+    let results: Vec<Done> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 s.spawn(|| {

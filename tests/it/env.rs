@@ -2,13 +2,12 @@
 //! the vectorized environment's determinism.
 use std::sync::Arc;
 
-use beltgrasp::env::{EnvConfig, EnvError, GraspEnv, VecEnv, ACT_DIM, OBS_DIM};
-use beltgrasp::physics::WorldParams;
+use beltgrasp::env::{EnvConfig, EnvError, EnvSpec, GraspEnv, Observation, VecEnv, ACT_DIM};
 use beltgrasp::robot::kinematics::IkParams;
 use beltgrasp::robot::Panda;
 use beltgrasp::scene::{ObjectKind, Range, SceneConfig};
 use beltgrasp::task::pick_place::down_with_yaw;
-use beltgrasp::task::{Outcome, PickPlaceParams};
+use beltgrasp::task::Outcome;
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -18,7 +17,7 @@ fn panda() -> Arc<Panda> {
 }
 
 fn env_with(panda: &Arc<Panda>, cfg: EnvConfig, scene: SceneConfig) -> GraspEnv {
-    GraspEnv::new(panda.clone(), &WorldParams::default(), scene, cfg, PickPlaceParams::default()).unwrap()
+    GraspEnv::new(panda.clone(), &EnvSpec { scene, env: cfg, ..EnvSpec::default() }).unwrap()
 }
 
 fn random_action(rng: &mut ChaCha8Rng, spread: f32) -> [f32; ACT_DIM] {
@@ -26,16 +25,19 @@ fn random_action(rng: &mut ChaCha8Rng, spread: f32) -> [f32; ACT_DIM] {
 }
 
 #[test]
-fn same_seed_gives_the_same_observations_and_rewards() {
+fn same_seed_gives_the_same_observations_and_rewards_and_another_seed_other_ones() {
     let panda = panda();
-    let run = || {
-        let mut env = env_with(&panda, EnvConfig::default(), SceneConfig::default());
+    // Stage 2's randomization: the episode seed draws speed, object, pose and size.
+    let scene =
+        SceneConfig { speed_mps: Range::new(0.03, 0.22), objects: vec![ObjectKind::Can, ObjectKind::Carton], ..SceneConfig::default() };
+    let run = |seed: u64| {
+        let mut env = env_with(&panda, EnvConfig::default(), scene.clone());
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let (obs0, _) = env.reset(42).unwrap();
-        let mut trace = vec![obs0.to_vec()];
+        let (obs0, _) = env.reset(seed).unwrap();
+        let mut trace = vec![obs0.to_array().to_vec()];
         for _ in 0..100 {
             let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
-            trace.push(s.obs.to_vec());
+            trace.push(s.obs.to_array().to_vec());
             trace.push(vec![s.reward as f32]);
             if s.terminated || s.truncated {
                 break;
@@ -43,7 +45,8 @@ fn same_seed_gives_the_same_observations_and_rewards() {
         }
         trace
     };
-    assert_eq!(run(), run());
+    assert_eq!(run(42), run(42));
+    assert_ne!(run(42), run(43), "another episode seed, another episode");
 }
 
 #[test]
@@ -60,10 +63,10 @@ fn observations_stay_in_the_space_and_nothing_is_nan_over_10000_random_steps() {
     let (mut obs, _) = env.reset(0).unwrap();
     let mut episodes = 1;
     for _ in 0..10_000 {
-        assert!(space.contains(&obs), "observation out of space: {obs:?}");
+        assert!(space.contains(&obs.to_array()), "observation out of space: {obs:?}");
         let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
         assert!(s.reward.is_finite());
-        assert!(s.obs.iter().all(|v| v.is_finite()));
+        assert!(s.obs.to_array().iter().all(|v| v.is_finite()));
         obs = s.obs;
         if s.terminated || s.truncated {
             obs = env.reset(episodes).unwrap().0;
@@ -90,9 +93,10 @@ fn out_of_range_actions_are_clipped_and_flagged_and_bad_ones_refused() {
 }
 
 /// Actions that follow IK to the object's target point: a scripted policy.
-fn scripted_action(panda: &Panda, obs: &[f32; OBS_DIM], scale: f64) -> [f32; ACT_DIM] {
-    let q: [f64; 7] = std::array::from_fn(|k| f64::from(obs[k]));
-    let target = Point3::new(f64::from(obs[11]), f64::from(obs[12]), f64::from(obs[13]));
+fn scripted_action(panda: &Panda, obs: &Observation, scale: f64) -> [f32; ACT_DIM] {
+    let q: [f64; 7] = obs.joints_rad.map(f64::from);
+    let [x, y, z] = obs.object_m.map(f64::from);
+    let target = Point3::new(x, y, z);
     let sol = panda.solve_grasp_ik(&Isometry3::identity(), &q, target, Some(down_with_yaw(0.0)), &IkParams::default());
     std::array::from_fn(|k| (((sol.q[panda.arm[k]] - q[k]) / scale) as f32).clamp(-1.0, 1.0))
 }
@@ -133,10 +137,7 @@ fn driving_into_the_belt_is_a_penalised_terminal_collision() {
     let (mut obs, _) = env.reset(9).unwrap();
     // IK towards a point 5 cm inside the belt, beside the can.
     for _ in 0..200 {
-        let mut o = obs;
-        o[11] = 0.45;
-        o[12] = 0.1;
-        o[13] = 0.05;
+        let o = Observation { object_m: [0.45, 0.1, 0.05], ..obs };
         let s = env.step(&scripted_action(&panda, &o, 0.03)).unwrap();
         obs = s.obs;
         if s.terminated {
@@ -168,17 +169,8 @@ fn the_time_limit_truncates() {
 fn vec_env_is_deterministic_for_a_seed_and_n_whatever_the_threads() {
     let panda = panda();
     let run = |threads: usize| {
-        let mut v = VecEnv::new(
-            panda.clone(),
-            &WorldParams::default(),
-            &SceneConfig::default(),
-            &EnvConfig { max_steps: 30, ..EnvConfig::default() },
-            &PickPlaceParams::default(),
-            4,
-            threads,
-            11,
-        )
-        .unwrap();
+        let spec = EnvSpec { env: EnvConfig { max_steps: 30, ..EnvConfig::default() }, ..EnvSpec::default() };
+        let mut v = VecEnv::new(panda.clone(), &spec, 4, threads, 11).unwrap();
         v.reset().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let mut trace = Vec::new();

@@ -106,8 +106,9 @@ fn config_prints_the_resolved_configuration() {
 fn demo_runs_one_cycle_and_names_the_outcome_last() {
     let (code, out, err) = beltgrasp(&["demo", "--object", "can", "--speed", "0.05", "--seed", "1"]);
     assert_eq!(code, 0, "{err}");
-    let last = out.trim().lines().last().unwrap();
-    assert!(["placed", "dropped", "missed"].contains(&last), "{out}");
+    // The scripted cycle places a can riding at 0.05 m/s (seed 1 reaches the
+    // zone at 0.91 s and places it after 5.08 s of simulated time).
+    assert_eq!(out.trim().lines().last(), Some("placed"), "{out}");
     assert!(out.contains("grasp") && out.contains("lift"), "phases are printed: {out}");
 }
 
@@ -115,7 +116,7 @@ fn demo_runs_one_cycle_and_names_the_outcome_last() {
 fn demo_rejects_a_negative_speed_and_an_unknown_object() {
     let (code, _, err) = beltgrasp(&["demo", "--speed", "-0.1"]);
     assert_ne!(code, 0);
-    assert!(err.contains("speed_mps"), "{err}");
+    assert!(err.contains("--speed") && err.contains("-0.1 m/s is outside [0, 1]"), "{err}");
     let (code, _, err) = beltgrasp(&["demo", "--object", "banana"]);
     assert_ne!(code, 0);
     assert!(err.contains("banana"), "{err}");

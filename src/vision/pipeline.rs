@@ -1,9 +1,11 @@
-//! The full perception pipeline in the loop (PAPER.md steps 2-5): at the
-//! camera's rate the cell is rendered, the detector finds the object,
-//! localization and the calibrated camera pose give its point in the robot
-//! frame, the bias regression corrects it, and the observation's object
-//! fields (class id, grasp point, yaw) are replaced by what was seen; they
-//! are held between frames and while the object is not detected.
+//! The full perception pipeline in the loop (PAPER.md steps 2-5), a
+//! perception model of the env (`env::Perception`): at the camera's rate the
+//! cell is rendered, the detector finds the object, localization and the
+//! calibrated camera pose give its point in the robot frame, the bias
+//! regression corrects it, and the policy is told what was seen (class id,
+//! grasp point, yaw), held between frames and while the object is not
+//! detected. No simulator truth reaches the policy; the truth is read only
+//! for the error statistics.
 //!
 //! The pipeline estimates the object's footprint centre at its centre of
 //! mass's height (what `calibrate` fits); the grasp point follows from the
@@ -22,23 +24,27 @@
 //! follows the object on the camera's side; its height is set on each
 //! episode's first frame so that the asked share of the object's pixels is
 //! hidden (measured with the segmentation, by bisection).
+use std::any::Any;
 use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::{Point3, Vector3};
+use rand_chacha::ChaCha8Rng;
 
-use super::grasp_env::OBS_DIM;
-use crate::config::Config;
+use super::VisionError;
+use crate::env::perception::{FrameClock, Percept, Perception};
+use crate::env::EnvError;
 use crate::perception::{Calibration, Detector, Localizer};
 use crate::physics::{BodyHandle, ColliderRef};
 use crate::render::mesh::box_mesh;
 use crate::render::mesh::BoxUv;
 use crate::render::scene_draw::{DrawSpec, Material, PoseSource};
-use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+use crate::render::{cell_scene, ContextOptions, Frame, RenderConfig, Renderer, RobotVisuals};
 use crate::robot::Panda;
 use crate::scene::conveyor::{belt_to_world, BELT_TOP_Z_M};
 use crate::scene::objects::DETECTOR_LABELS;
 use crate::scene::{Cell, ObjectKind, ObjectSpec};
+use crate::task::pick_place::grasp_point;
 use crate::task::PickPlaceParams;
 
 /// What the pipeline did over a run.
@@ -74,8 +80,9 @@ pub struct CameraPipeline {
     pick: PickPlaceParams,
     grasp_link: usize,
     frame: Frame,
-    frame_period_s: f64,
-    next_frame_s: f64,
+    clock: FrameClock,
+    /// `reset` was called: the next observation starts an episode.
+    new_episode: bool,
     object: Option<BodyHandle>,
     held: Option<(u8, Point3<f64>, f64)>,
     occlusion: f64,
@@ -105,31 +112,31 @@ fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams
 }
 
 impl CameraPipeline {
-    /// `track`: the track's settings, or None to pass each located point through as it is.
+    /// The pipeline of the `render` camera. `track`: the track's settings,
+    /// or None to pass each located point through as it is.
     pub fn new(
-        config: &Config,
+        render: &RenderConfig,
         panda: &Panda,
         calibration: Calibration,
         detector: Detector,
         pick: PickPlaceParams,
         occlusion: f64,
         track: Option<crate::perception::track::TrackParams>,
-    ) -> anyhow::Result<CameraPipeline> {
+    ) -> Result<CameraPipeline, VisionError> {
         if !(0.0..0.95).contains(&occlusion) {
-            anyhow::bail!("occlusion {occlusion}: the hidden share must be in [0, 0.95)");
+            return Err(VisionError::Setup(format!("occlusion {occlusion}: the hidden share must be in [0, 0.95)")));
         }
-        let camera = config.render.camera()?;
+        let camera = render.camera()?;
         if camera.intrinsics != calibration.intrinsics {
-            anyhow::bail!(
+            return Err(VisionError::Setup(format!(
                 "the calibration holds for intrinsics {:?}, the [render] camera has {:?}: run `beltgrasp calibrate` for this camera",
-                calibration.intrinsics,
-                camera.intrinsics
-            );
+                calibration.intrinsics, camera.intrinsics
+            )));
         }
-        let renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
-        let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
+        let renderer = Renderer::new(camera, render.lighting.clone(), render.background_rgb, &ContextOptions::default())?;
+        let visuals = RobotVisuals::load(&panda.model, render.robot_simplify_error_m)?;
         let localizer = calibration.localizer();
-        let depth_noise = crate::render::DepthNoise { enabled: calibration.depth_noise, ..config.render.depth_noise.clone() };
+        let depth_noise = crate::render::DepthNoise { enabled: calibration.depth_noise, ..render.depth_noise.clone() };
         Ok(CameraPipeline {
             renderer,
             visuals,
@@ -139,8 +146,8 @@ impl CameraPipeline {
             pick,
             grasp_link: panda.grasp_link,
             frame: Frame::default(),
-            frame_period_s: 1.0 / config.render.frame_rate_hz,
-            next_frame_s: 0.0,
+            clock: FrameClock::new(render.frame_rate_hz),
+            new_episode: true,
             object: None,
             held: None,
             occlusion,
@@ -158,7 +165,7 @@ impl CameraPipeline {
     }
 
     /// The scene to draw: the cell, plus the occluding plate if asked for.
-    fn scene(&self, cell: &Cell, plate_height_m: f64) -> anyhow::Result<crate::render::SceneSpec> {
+    fn scene(&self, cell: &Cell, plate_height_m: f64) -> Result<crate::render::SceneSpec, VisionError> {
         let mut spec = cell_scene(cell, &self.visuals)?;
         if self.occlusion > 0.0 {
             if let Some(obj) = cell.object() {
@@ -190,7 +197,7 @@ impl CameraPipeline {
     }
 
     /// Object pixels in the current render (segmentation).
-    fn object_pixels(&mut self, cell: &Cell, plate_height_m: f64) -> anyhow::Result<usize> {
+    fn object_pixels(&mut self, cell: &Cell, plate_height_m: f64) -> Result<usize, VisionError> {
         let spec = self.scene(cell, plate_height_m)?;
         self.renderer.set_scene(&spec)?;
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
@@ -200,7 +207,7 @@ impl CameraPipeline {
     }
 
     /// Sets the plate's height for this episode's object by bisection on the hidden share.
-    fn fit_occluder(&mut self, cell: &Cell) -> anyhow::Result<()> {
+    fn fit_occluder(&mut self, cell: &Cell) -> Result<(), VisionError> {
         let full = self.object_pixels(cell, 0.0)? as f64;
         if full == 0.0 {
             self.plate_height_m = 0.0;
@@ -222,15 +229,15 @@ impl CameraPipeline {
         Ok(())
     }
 
-    /// Replaces `obs`'s object fields by what the camera sees (called after
-    /// every reset and step, with the cell as it is now).
-    pub fn observe(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>, obs: &mut [f32; OBS_DIM]) -> anyhow::Result<()> {
+    /// What the camera sees now: a frame when one is due, the held
+    /// detection between frames, the prior before the first one.
+    fn see(&mut self, cell: &Cell) -> Result<Percept, VisionError> {
         let t = cell.time_s();
         let current = cell.object().map(|o| o.body);
-        if current != self.object || t == 0.0 {
-            // A new episode.
+        if self.new_episode || current != self.object || t == 0.0 {
+            self.new_episode = false;
             self.object = current;
-            self.next_frame_s = 0.0;
+            self.clock.reset();
             self.held = None;
             if let Some(track) = &mut self.track {
                 track.reset();
@@ -243,31 +250,25 @@ impl CameraPipeline {
             let spec = self.scene(cell, self.plate_height_m)?;
             self.renderer.set_scene(&spec)?;
         }
-        if t + 1e-9 >= self.next_frame_s {
-            self.next_frame_s += self.frame_period_s;
-            if self.next_frame_s <= t {
-                self.next_frame_s = t + self.frame_period_s;
-            }
-            self.capture(cell, truth_grasp)?;
+        if self.clock.tick(t) {
+            let truth = cell.object_state()?.map(|s| grasp_point(&s, &self.pick));
+            self.capture(cell, truth)?;
         }
-        let (class_id, p, yaw) = match self.held {
-            Some(h) => h,
-            None => {
-                // The prior: the belt centre line at the spawn position, at can height.
-                let along = cell.episode().map(|e| e.along_m).unwrap_or(0.0);
-                let c = belt_to_world(along, 0.0, ObjectSpec::nominal(ObjectKind::Can).shape.bottom_offset_m());
-                (ObjectKind::Can.class_id(), grasp_point_of(ObjectKind::Can, &c, &self.pick), 0.0)
-            }
-        };
-        obs[10] = f32::from(class_id);
-        obs[11] = p.x as f32;
-        obs[12] = p.y as f32;
-        obs[13] = p.z as f32;
-        obs[14] = yaw as f32;
-        Ok(())
+        Ok(self.held_or_prior(cell))
     }
 
-    fn capture(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>) -> anyhow::Result<()> {
+    /// The held detection, or before the first one the prior: the belt's
+    /// centre line at the spawn position, at can height.
+    fn held_or_prior(&self, cell: &Cell) -> Percept {
+        let (class_id, position, yaw_rad) = self.held.unwrap_or_else(|| {
+            let along = cell.episode().map(|e| e.along_m).unwrap_or(0.0);
+            let c = belt_to_world(along, 0.0, ObjectSpec::nominal(ObjectKind::Can).shape.bottom_offset_m());
+            (ObjectKind::Can.class_id(), grasp_point_of(ObjectKind::Can, &c, &self.pick), 0.0)
+        });
+        Percept { class_id, position, yaw_rad }
+    }
+
+    fn capture(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>) -> Result<(), VisionError> {
         let t0 = Instant::now();
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
         let k = self.calibration.intrinsics;
@@ -327,6 +328,24 @@ impl CameraPipeline {
             self.held = Some((kind.class_id(), p, yaw));
         }
         Ok(())
+    }
+}
+
+impl Perception for CameraPipeline {
+    fn reset(&mut self) {
+        self.new_episode = true;
+    }
+
+    /// No frame is processed for an episode's last observation (nothing acts on it).
+    fn observe(&mut self, cell: &Cell, _truth: &Percept, ended: bool, _rng: &mut ChaCha8Rng) -> Result<Percept, EnvError> {
+        if ended {
+            return Ok(self.held_or_prior(cell));
+        }
+        self.see(cell).map_err(|e| EnvError::Perception(Box::new(e)))
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
     }
 }
 

@@ -15,7 +15,7 @@
 //!    raw point; the truth is the object's footprint centre at its centre of
 //!    mass's height. The first `fit` instances fit the per-axis regression,
 //!    the others validate it.
-//! 3. Outputs (DIR written as DIR.tmp-<pid> and renamed into place):
+//! 3. Outputs (DIR staged as .DIR.tmp-<pid> beside it and renamed into place):
 //!    calibration.json (camera pose, regression, error model), report.json,
 //!    instances.csv, table1.md (PAPER.md Table 1 side by side), fig4.png and
 //!    fig5.png (PAPER.md Figures 4 and 5), noise_model.toml (the fitted error
@@ -29,6 +29,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::env::PerceptionConfig;
 use crate::perception::calibration::{Calibration, ErrorModel, CALIBRATION_VERSION};
 use crate::perception::correction::{axis_stats, rmse};
 use crate::perception::handeye::{kabsch, pose_error};
@@ -42,6 +43,7 @@ use crate::robot::Panda;
 use crate::scene::objects::DETECTOR_LABELS;
 use crate::scene::{Cell, EpisodeSpec, ObjectKind, ObjectState, Range, SceneConfig};
 use crate::task::pick_place::down_with_yaw;
+use crate::util::fs::{Commit, StagedDir};
 
 /// The marker: radius, and its centre's distance beyond the grasp point on the tool axis (m).
 pub const MARKER_RADIUS_M: f64 = 0.02;
@@ -486,9 +488,9 @@ fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) 
 }
 
 fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationReport, study: &[StudyInstance]) -> anyhow::Result<()> {
-    let tmp = PathBuf::from(format!("{}.tmp-{}", out.display(), std::process::id()));
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    // Dropped on an error, the staged folder is removed.
+    let staged = StagedDir::new(out)?;
+    let tmp = staged.path();
     let w =
         |name: &str, text: String| std::fs::write(tmp.join(name), text).with_context(|| format!("writing {}", tmp.join(name).display()));
     w("calibration.json", serde_json::to_string_pretty(calibration)? + "\n")?;
@@ -517,30 +519,27 @@ fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationRepo
     }
     w("instances.csv", csv)?;
     w("table1.md", table1(report))?;
-    let e = &calibration.error_model;
-    w(
-        "noise_model.toml",
-        format!(
-            "# Fitted by `beltgrasp calibrate` from the corrected validation errors (bias = prediction - truth).\n\
-             [env.perception]\nbias_m = [{:.6}, {:.6}, {:.6}]\nnoise_std_m = [{:.6}, {:.6}, {:.6}]\nrate_hz = 20.0\n\
-             dropout_prob = {:.4}\ndropout_s = 0.05\n",
-            e.bias_m[0],
-            e.bias_m[1],
-            e.bias_m[2],
-            e.std_m[0],
-            e.std_m[1],
-            e.std_m[2],
-            1.0 - e.detection_rate
-        ),
-    )?;
+    w("noise_model.toml", noise_model_toml(&calibration.error_model))?;
     let val: Vec<[[f64; 3]; 3]> = study.iter().filter(|s| !s.fit_set).map(|s| [s.truth, s.raw, s.corrected]).collect();
     crate::perception::figures::figure4(&val, &tmp.join("fig4.png")).map_err(|e| anyhow::anyhow!("fig4.png: {e}"))?;
     crate::perception::figures::figure5(&val, &tmp.join("fig5.png")).map_err(|e| anyhow::anyhow!("fig5.png: {e}"))?;
-    if out.exists() {
-        std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
-    }
-    std::fs::rename(&tmp, out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
+    staged.commit(Commit::Replace)?;
     Ok(())
+}
+
+/// The fitted error model as the `[env.perception]` table a training config takes.
+fn noise_model_toml(e: &ErrorModel) -> String {
+    #[derive(Serialize)]
+    struct Env {
+        perception: PerceptionConfig,
+    }
+    #[derive(Serialize)]
+    struct File {
+        env: Env,
+    }
+    let table =
+        toml::to_string(&File { env: Env { perception: PerceptionConfig::from_error_model(e) } }).expect("a perception config serializes");
+    format!("# Fitted by `beltgrasp calibrate` from the corrected validation errors (bias = prediction - truth).\n{table}")
 }
 
 /// A length in millimetres to three significant digits ("36.5 mm", "0.00140 mm").

@@ -90,6 +90,7 @@ fn box_dropped_on_plane_falls_and_rests_like_pybullet() {
         world.step().unwrap();
         z.push(world.body_pose(b).unwrap().translation.z);
     }
+    assert_eq!(z.len(), expected.len(), "one height per step and the start, as the golden");
     let errors: Vec<f64> = z.iter().zip(&expected).map(|(a, e)| a - e).collect();
     let max_err = errors.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     // Same engine, same settings, same order: only floating-point differences
@@ -112,11 +113,12 @@ fn can_slides_to_rest_with_friction_like_pybullet() {
     assert!((inertia - v3(&g["dynamics_can"]["localInertiaDiagonal"])).norm() < 1e-15);
     world.set_body_velocity(c, Vector3::new(1.0, 0.0, 0.0), Vector3::zeros()).unwrap();
     let expected: Vec<Vector3<f64>> = g["position"].as_array().unwrap().iter().map(v3).collect();
+    assert_eq!(expected.len(), g["num_steps"].as_u64().unwrap() as usize + 1, "the start and one position per step");
     let mut errors = vec![0.0];
-    for k in 1..=g["num_steps"].as_u64().unwrap() as usize {
+    for want in &expected[1..] {
         world.step().unwrap();
         let p = world.body_pose(c).unwrap().translation.vector;
-        errors.push((p - expected[k]).norm());
+        errors.push((p - want).norm());
     }
     let max_err = errors.iter().fold(0.0f64, |m, e| m.max(*e));
     // Friction 0.5 x 0.5 stops the can after ~0.2 m: a 0.1 mm bound is 0.05 %.
@@ -163,6 +165,7 @@ fn panda_link_masses_inertias_and_joint_frames_match_pybullet() {
 
 /// Joint angles over the run compared per joint; returns the RMS over all.
 fn joint_rms(ours: &[[f64; 7]], theirs: &[[f64; 7]]) -> (f64, f64) {
+    assert_eq!(ours.len(), theirs.len(), "one joint sample per golden sample");
     let errors: Vec<f64> = ours.iter().zip(theirs).flat_map(|(a, b)| (0..7).map(move |i| a[i] - b[i])).collect();
     (rms(&errors), errors.iter().fold(0.0f64, |m, e| m.max(e.abs())))
 }
@@ -215,6 +218,7 @@ fn fingers_close_on_can_without_ejecting_or_penetrating_it_like_pybullet() {
         std::array::from_fn(|i| v[i])
     };
     let expected_q: Vec<Vec<f64>> = g["finger_q"].as_array().unwrap().iter().map(vec_of).collect();
+    assert_eq!(expected_q.len(), finger_targets.len() + 1, "the golden's start and one sample per step");
     let mut contacts: Vec<Contact> = Vec::new();
     let (mut sum_err, mut diff_err): (f64, f64) = (0.0, 0.0);
     let mut forces = [0.0; 2];
@@ -300,6 +304,7 @@ fn hand_pushed_into_belt_reports_finger_contacts_and_forces_like_pybullet() {
     let (ours_first, ref_first) = (first(&forces).unwrap(), first(&expected_force).unwrap());
     assert!(ours_first.abs_diff(ref_first) <= 1, "first contact at {ours_first}, PyBullet {ref_first}");
     // Only the fingers (links 9 and 10) touch the belt, as in PyBullet.
+    assert_eq!(link_sets.len(), expected_links.len(), "one contact set per golden step");
     for (k, (a, e)) in link_sets.iter().zip(&expected_links).enumerate() {
         assert!(a.iter().all(|l| *l == 9 || *l == 10), "step {k}: links {a:?}");
         if k > ref_first + 5 {

@@ -1,0 +1,101 @@
+//! `bench perception`: the per-frame latency of each stage of the camera
+//! loop (render, detector pre-processing / inference / NMS, localization,
+//! the policy's decision).
+use std::path::PathBuf;
+
+use crate::perception::Detector;
+use crate::scene::objects::DETECTOR_LABELS;
+
+/// `bench perception`'s settings.
+#[derive(Debug, Clone)]
+pub struct PerceptionBenchOptions {
+    /// Frames measured (after 5 warm-up frames).
+    pub frames: usize,
+    pub detector: PathBuf,
+    pub calibration: PathBuf,
+    /// The policy whose decision is timed.
+    pub checkpoint: PathBuf,
+    /// Torch intra-op threads for the detector (default: torch's own choice).
+    pub torch_threads: Option<i32>,
+}
+
+/// Median and mean of a series (ms).
+fn summary(v: &mut [f64]) -> serde_json::Value {
+    v.sort_by(f64::total_cmp);
+    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    serde_json::json!({"median": v.get(v.len() / 2).copied().unwrap_or(0.0), "mean": mean})
+}
+
+/// `bench perception`: per-frame latency of each stage of the camera loop.
+pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBenchOptions) -> anyhow::Result<serde_json::Value> {
+    use crate::perception::Calibration;
+    use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+    use rand::SeedableRng;
+    use std::time::Instant;
+    if let Some(t) = a.torch_threads {
+        tch::set_num_threads(t);
+    }
+    let panda = crate::app::load_panda(config)?;
+    let cal = Calibration::load(&a.calibration)?;
+    let mut det = Detector::load(&a.detector, &DETECTOR_LABELS)?;
+    let (agent, rms, state, _) = crate::rl::load_policy(&a.checkpoint)?;
+    let clip_obs = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?.ppo.clip_obs;
+    let localizer = cal.localizer();
+    let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
+    let mut renderer =
+        Renderer::new(config.render.camera()?, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut cell = crate::scene::Cell::new(&panda, &config.physics)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let episode = config.scene.sample(&mut rng);
+    cell.reset(&episode)?;
+    renderer.set_scene(&cell_scene(&cell, &visuals)?)?;
+    let mut frame = Frame::default();
+    let steps_per_frame = ((1.0 / config.render.frame_rate_hz) / config.physics.dt_s).round().max(1.0) as usize;
+    let (mut render, mut pre, mut inf, mut post, mut loc, mut policy, mut cycle) = (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let mut detected = 0;
+    for k in 0..a.frames + 5 {
+        for _ in 0..steps_per_frame {
+            cell.step()?;
+        }
+        cell.world.forward_kinematics(cell.panda.spawned.handle)?;
+        let t0 = Instant::now();
+        renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
+        let t1 = Instant::now();
+        let dets = det.detect(&frame.rgb, frame.width, frame.height)?;
+        let t2 = Instant::now();
+        let l = dets.first().and_then(|d| localizer.localize(d, true, &frame.depth_m)).map(|l| cal.correction.apply(&l.robot_point));
+        let t3 = Instant::now();
+        let mut obs = crate::env::Observation::default();
+        if let Some(p) = l {
+            obs.object_m = [p.x as f32, p.y as f32, p.z as f32];
+        }
+        let act = crate::rl::policy_action(&agent, rms.as_ref(), clip_obs, &obs.to_array());
+        let t4 = Instant::now();
+        std::hint::black_box(act);
+        if k < 5 {
+            continue;
+        }
+        detected += l.is_some() as usize;
+        let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+        render.push(ms(t0, t1));
+        pre.push(det.last_timing.preprocess_ms);
+        inf.push(det.last_timing.inference_ms);
+        post.push(det.last_timing.postprocess_ms);
+        loc.push(ms(t2, t3));
+        policy.push(ms(t3, t4));
+        cycle.push(ms(t0, t4));
+    }
+    let mut detector: Vec<f64> = pre.iter().zip(&inf).zip(&post).map(|((a, b), c)| a + b + c).collect();
+    let out = serde_json::json!({
+        "bench": "perception", "frames": a.frames, "detected_frames": detected,
+        "width": frame.width, "height": frame.height, "detector_imgsz": det.imgsz,
+        "render_ms": summary(&mut render),
+        "detector_ms": summary(&mut detector),
+        "detector_preprocess_ms": summary(&mut pre), "detector_inference_ms": summary(&mut inf), "detector_nms_ms": summary(&mut post),
+        "localization_ms": summary(&mut loc), "policy_ms": summary(&mut policy), "cycle_ms": summary(&mut cycle),
+        "paper": {"detector_ms": 35.0, "policy_ms": 2.0, "cycle_ms": 90.0, "hardware": "i7-11800H + RTX 3060 laptop"},
+        "torch_threads": tch::get_num_threads(), "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        "git_rev": env!("BELTGRASP_GIT_REV"),
+    });
+    Ok(out)
+}

@@ -1,0 +1,99 @@
+//! The detector's commands: `detect` (the Rust detector on image files) and
+//! `train-detector` (Ultralytics through tools/train_detector.py).
+use std::path::{Path, PathBuf};
+use std::process::Command as Process;
+
+use anyhow::{bail, Context};
+
+use crate::perception::Detector;
+use crate::scene::objects::DETECTOR_LABELS;
+
+/// The Python interpreter with Ultralytics (BELTGRASP_PYTHON, else python3).
+pub fn python() -> String {
+    std::env::var("BELTGRASP_PYTHON").unwrap_or_else(|_| "python3".to_string())
+}
+
+/// A script under the repository's tools/.
+pub fn tool(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tools").join(name)
+}
+
+/// Runs the detector on each image; `each` gets one JSON value per image
+/// (its path and detections: class, label, confidence, centre, sides and
+/// angle in frame pixels), in order.
+pub fn detect_images(model: &Path, conf: f32, iou: f32, images: &[PathBuf], mut each: impl FnMut(serde_json::Value)) -> anyhow::Result<()> {
+    let mut det = Detector::load(model, &DETECTOR_LABELS)?;
+    det.conf = conf;
+    det.iou = iou;
+    for path in images {
+        let img = image::open(path).with_context(|| format!("{}: cannot read the image", path.display()))?.to_rgb8();
+        let dets = det.detect(img.as_raw(), img.width(), img.height())?;
+        let list: Vec<_> = dets
+            .iter()
+            .map(|d| {
+                serde_json::json!({"class": d.class, "label": det.names[d.class], "confidence": d.confidence,
+                    "cx": d.cx, "cy": d.cy, "w": d.w, "h": d.h, "angle_rad": d.angle_rad})
+            })
+            .collect();
+        each(serde_json::json!({"image": path, "detections": list}));
+    }
+    Ok(())
+}
+
+/// Which model `train-detector` trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DetectorTask {
+    /// yolov8n-obb.yaml on the oriented boxes.
+    Obb,
+    /// The axis-aligned yolov8n.yaml on the detect tree, for the comparison.
+    Detect,
+}
+
+impl DetectorTask {
+    pub fn name(self) -> &'static str {
+        match self {
+            DetectorTask::Obb => "obb",
+            DetectorTask::Detect => "detect",
+        }
+    }
+}
+
+/// `train-detector`'s settings.
+#[derive(Debug, Clone)]
+pub struct TrainDetectorOptions {
+    pub dataset: PathBuf,
+    pub out: PathBuf,
+    pub task: DetectorTask,
+    /// Input size, a multiple of the model's stride 32.
+    pub imgsz: u32,
+    pub epochs: u32,
+    pub batch: u32,
+    pub threads: u32,
+    pub resume: bool,
+    pub seed: u64,
+}
+
+/// Trains the detector with Ultralytics and exports TorchScript into `out`.
+pub fn train_detector(a: &TrainDetectorOptions) -> anyhow::Result<()> {
+    let yaml = match a.task {
+        DetectorTask::Obb => a.dataset.join("data.yaml"),
+        DetectorTask::Detect => a.dataset.join("detect/data.yaml"),
+    };
+    if !yaml.is_file() {
+        bail!("{}: no such file (--dataset must be a gen-dataset output)", yaml.display());
+    }
+    let script = tool("train_detector.py");
+    let mut cmd = Process::new(python());
+    cmd.arg(&script)
+        .args(["--data".as_ref(), a.dataset.as_os_str(), "--out".as_ref(), a.out.as_os_str()])
+        .args(["--task", a.task.name(), "--imgsz", &a.imgsz.to_string(), "--epochs", &a.epochs.to_string()])
+        .args(["--batch", &a.batch.to_string(), "--seed", &a.seed.to_string(), "--threads", &a.threads.to_string()]);
+    if a.resume {
+        cmd.arg("--resume");
+    }
+    let status = cmd.status().with_context(|| format!("running {} {}", python(), script.display()))?;
+    if !status.success() {
+        bail!("{} failed ({status})", script.display());
+    }
+    Ok(())
+}

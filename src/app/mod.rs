@@ -1,0 +1,30 @@
+//! The application layer: the orchestrators behind the commands. Each takes
+//! typed options and the resolved config, does the work through the library
+//! layers below and returns a serializable report; the CLI only parses flags,
+//! shows progress and prints. Errors here are `anyhow` with context (this is
+//! the shell around the typed library).
+
+pub mod bench;
+pub mod calibrate;
+pub mod demo;
+pub mod detector;
+pub mod eval;
+pub mod gen_dataset;
+pub mod render;
+pub mod train;
+
+use crate::config::Config;
+use crate::robot::Panda;
+
+/// The config's Panda, with a hint at the setup step when its files are missing.
+pub fn load_panda(config: &Config) -> anyhow::Result<Panda> {
+    use anyhow::Context;
+    let path = config.assets.panda_urdf_path();
+    Panda::load(&path)
+        .with_context(|| format!("loading the Panda (run tools/setup.sh to install the assets; assets.panda_urdf = {})", path.display()))
+}
+
+/// Worker threads by default: the available cores.
+pub fn available_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}

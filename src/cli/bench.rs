@@ -1,0 +1,193 @@
+//! `beltgrasp bench ...`: every throughput figure as JSON.
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+
+use beltgrasp::app::{self, bench};
+
+use super::values::count;
+use super::{print_json, set_lp_threads, Context};
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Steps per second of the reference scene.
+    Physics(PhysicsArgs),
+    /// Resident memory across many worlds and a long run with contacts.
+    Memory(MemoryArgs),
+    /// Vectorized environment steps per second with random actions.
+    Env(EnvBenchArgs),
+    /// Training throughput: env steps per second including PPO updates.
+    Ppo(PpoBenchArgs),
+    /// Milliseconds per camera frame of the reference scene (RGB + depth +
+    /// segmentation read back).
+    Render(RenderBenchArgs),
+    /// The default dataset (190 sources -> 570 images) rendered, augmented
+    /// and exported into a temporary folder: seconds and images per second.
+    Dataset(DatasetBenchArgs),
+    /// Per-frame latency of the camera loop: render, detector (pre-processing,
+    /// inference, NMS), localization, policy decision.
+    Perception(PerceptionBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PhysicsArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
+    #[arg(long)]
+    json: bool,
+    /// Independent worlds stepped in parallel, one per thread.
+    #[arg(long, default_value_t = 1, value_parser = count(1..=256))]
+    threads: usize,
+    /// Timed runs (the median is reported).
+    #[arg(long, default_value_t = 5, value_parser = count(1..=10_000))]
+    runs: usize,
+    /// Steps per timed run.
+    #[arg(long, default_value_t = 5000, value_parser = count(1..=100_000_000))]
+    steps: usize,
+    /// Untimed warm-up steps.
+    #[arg(long, default_value_t = 1000)]
+    warmup: usize,
+    /// Send motor commands once before timing instead of before every step.
+    #[arg(long)]
+    hold_once: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct MemoryArgs {
+    #[arg(long)]
+    json: bool,
+    /// Worlds to create and drop.
+    #[arg(long, default_value_t = 10_000)]
+    worlds: usize,
+    /// Steps of one world afterwards.
+    #[arg(long, default_value_t = 1_000_000)]
+    steps: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct EnvBenchArgs {
+    #[arg(long)]
+    json: bool,
+    #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
+    envs: usize,
+    #[arg(long, default_value_t = 2, value_parser = count(1..=256))]
+    threads: usize,
+    /// Vector steps to time (each steps every env once).
+    #[arg(long, default_value_t = 500, value_parser = count(1..=100_000_000))]
+    steps: usize,
+    /// Physics steps per action (default: the config's env.substeps).
+    #[arg(long)]
+    substeps: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+pub struct PpoBenchArgs {
+    #[arg(long)]
+    json: bool,
+    #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
+    envs: usize,
+    #[arg(long, default_value_t = 2, value_parser = count(1..=256))]
+    threads: usize,
+    /// PPO updates (each 2048 env steps by default); the first is an untimed warm-up.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(2..=100_000))]
+    updates: u64,
+    /// Physics steps per action (default: the config's env.substeps).
+    #[arg(long)]
+    substeps: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderBenchArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
+    #[arg(long)]
+    json: bool,
+    /// Timed frames (the median is reported).
+    #[arg(long, default_value_t = 20, value_parser = count(1..=10_000))]
+    frames: usize,
+    /// Untimed frames first.
+    #[arg(long, default_value_t = 3)]
+    warmup: usize,
+    /// Renderers drawing at once, one per thread (each its own world and
+    /// context; llvmpipe's rasterizer threads are shared by the process).
+    #[arg(long, default_value_t = 1, value_parser = count(1..=64))]
+    threads: usize,
+    /// llvmpipe rasterizer threads: sets LP_NUM_THREADS before the context
+    /// is created (default: the environment's, else one per core).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=32))]
+    lp_threads: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+pub struct DatasetBenchArgs {
+    #[arg(long)]
+    json: bool,
+    /// Source images (default 190: the paper's 570-image dataset).
+    #[arg(long, default_value_t = 190, value_parser = count(1..=1_000_000))]
+    sources: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct PerceptionBenchArgs {
+    #[arg(long)]
+    json: bool,
+    /// Frames measured (after 5 warm-up frames).
+    #[arg(long, default_value_t = 60, value_parser = count(1..=100_000))]
+    frames: usize,
+    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    detector: PathBuf,
+    #[arg(long, default_value = "models/calibration")]
+    calibration: PathBuf,
+    /// The policy whose decision is timed.
+    #[arg(long, default_value = "models/stage1")]
+    checkpoint: PathBuf,
+    /// Torch intra-op threads for the detector (default: torch's own choice).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=256))]
+    torch_threads: Option<i32>,
+}
+
+pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
+    let (config, seed) = (&cx.config, cx.seed);
+    match command {
+        BenchCommand::Physics(a) => {
+            let panda = app::load_panda(config)?;
+            let opts = bench::PhysicsBenchOptions {
+                threads: a.threads,
+                runs: a.runs,
+                steps_per_run: a.steps,
+                warmup_steps: a.warmup,
+                control_every_step: !a.hold_once,
+                params: config.physics.clone(),
+            };
+            print_json(&bench::physics(&panda, &opts)?, a.json)
+        }
+        BenchCommand::Memory(a) => {
+            let panda = app::load_panda(config)?;
+            print_json(&bench::memory(&panda, &config.physics, a.worlds, a.steps)?, a.json)
+        }
+        BenchCommand::Env(a) => {
+            let opts = bench::EnvBenchOptions { envs: a.envs, threads: a.threads, steps: a.steps, substeps: a.substeps };
+            print_json(&bench::env(config, seed, &opts)?, a.json)
+        }
+        BenchCommand::Ppo(a) => {
+            let opts = bench::PpoBenchOptions { envs: a.envs, threads: a.threads, updates: a.updates, substeps: a.substeps };
+            print_json(&bench::ppo(config, seed, &opts)?, a.json)
+        }
+        BenchCommand::Render(a) => {
+            set_lp_threads(a.lp_threads);
+            let panda = app::load_panda(config)?;
+            let opts =
+                bench::RenderBenchOptions { frames: a.frames, warmup_frames: a.warmup, threads: a.threads, render: config.render.clone() };
+            print_json(&bench::render(&panda, &config.physics, &opts)?, a.json)
+        }
+        BenchCommand::Dataset(a) => print_json(&bench::dataset(config, seed, a.sources)?, a.json),
+        BenchCommand::Perception(a) => {
+            let opts = bench::PerceptionBenchOptions {
+                frames: a.frames,
+                detector: a.detector,
+                calibration: a.calibration,
+                checkpoint: a.checkpoint,
+                torch_threads: a.torch_threads,
+            };
+            print_json(&bench::perception(config, seed, &opts)?, a.json)
+        }
+    }
+}

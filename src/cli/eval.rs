@@ -1,0 +1,178 @@
+//! `beltgrasp eval`: a trained policy (`--checkpoint`) or the scripted
+//! baseline over PAPER.md Table 4's speed bins (`eval scripted`).
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::{Args, Subcommand, ValueEnum};
+
+use beltgrasp::app::eval::{evaluate, EvalOptions, PerceptionMode};
+use beltgrasp::scene::{ObjectKind, Range};
+use beltgrasp::task::trials::{run_plan, TrialPlan};
+
+use super::values::{count, degree_range, number_in, object, speed, speed_bins, SpeedBins};
+use super::{print_json, progress_bar, Context};
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct EvalArgs {
+    #[command(subcommand)]
+    command: Option<EvalCommand>,
+    /// Checkpoint: a checkpoint folder, a run folder, or its checkpoints/ folder.
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 100, value_parser = count(1..=10_000_000))]
+    episodes: usize,
+    /// Belt speed in m/s, one value or a range "a-b" (default: the checkpoint's config).
+    #[arg(long, value_parser = speed)]
+    speed: Option<Range>,
+    /// Object kind: can, carton, apple, prism or cylinder (default: the checkpoint's config).
+    #[arg(long, value_parser = object)]
+    object: Option<ObjectKind>,
+    /// Sample actions instead of taking the mean.
+    #[arg(long)]
+    stochastic: bool,
+    /// How the policy sees the object: as the checkpoint's config says, the
+    /// oracle (truth), the noise model fitted by `calibrate`, or the full
+    /// camera -> detector -> localization -> correction pipeline at 20 Hz.
+    #[arg(long, value_enum, default_value_t = PerceptionArg::Config)]
+    perception: PerceptionArg,
+    /// Calibration folder or file (`calibrate --out`), for --perception noise|full.
+    #[arg(long, default_value = "models/calibration")]
+    calibration: PathBuf,
+    /// Detector for --perception full.
+    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    detector: PathBuf,
+    /// Share of the object hidden from the camera by an occluder (--perception full), e.g. 0.2 or 0.5.
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, 0.95, true, ""))]
+    occlusion: f64,
+    /// Pass the located points through the gated track (perception/track.rs) before the
+    /// policy sees them (--perception full).
+    #[arg(long)]
+    track: bool,
+    /// Print one JSON line.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `--perception`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PerceptionArg {
+    Config,
+    Oracle,
+    Noise,
+    Full,
+}
+
+impl From<PerceptionArg> for PerceptionMode {
+    fn from(p: PerceptionArg) -> PerceptionMode {
+        match p {
+            PerceptionArg::Config => PerceptionMode::Config,
+            PerceptionArg::Oracle => PerceptionMode::Oracle,
+            PerceptionArg::Noise => PerceptionMode::Noise,
+            PerceptionArg::Full => PerceptionMode::Full,
+        }
+    }
+}
+
+#[derive(Debug, Subcommand)]
+enum EvalCommand {
+    /// The scripted approach + grasp-lift-place over objects and the speed
+    /// bins of PAPER.md Table 4.
+    Scripted(ScriptedArgs),
+}
+
+#[derive(Debug, Args)]
+struct ScriptedArgs {
+    /// Objects (comma-separated).
+    #[arg(long, value_delimiter = ',', value_parser = object, default_value = "can,carton,apple,prism")]
+    objects: Vec<ObjectKind>,
+    /// Trials per object and speed bin.
+    #[arg(long, default_value_t = 100, value_parser = count(1..=1_000_000))]
+    trials: usize,
+    /// Speed bins: "paper" (Table 4's eight) or one speed or range in m/s.
+    #[arg(long, default_value = "paper", value_parser = speed_bins)]
+    speeds: SpeedBins,
+    /// Carton yaw range in degrees, "min,max" (PAPER.md study: 0,20).
+    #[arg(long, default_value = "0,20", value_parser = degree_range)]
+    carton_yaw: Range,
+    /// Worker threads (default: available cores).
+    #[arg(long, value_parser = count(1..=256))]
+    threads: Option<usize>,
+    /// Print one JSON line instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
+    if let Some(EvalCommand::Scripted(s)) = &a.command {
+        return scripted(cx, s);
+    }
+    let Some(checkpoint) = a.checkpoint else {
+        anyhow::bail!("eval needs --checkpoint FILE (or `eval scripted` for the scripted baseline)");
+    };
+    let opts = EvalOptions {
+        checkpoint,
+        episodes: a.episodes,
+        speed_mps: a.speed,
+        object: a.object,
+        stochastic: a.stochastic,
+        perception: a.perception.into(),
+        calibration: a.calibration,
+        detector: a.detector,
+        occlusion: a.occlusion,
+        track: a.track,
+        seed: cx.seed,
+    };
+    print_json(&evaluate(&cx.config, &opts)?, a.json)
+}
+
+fn scripted(cx: &Context, a: &ScriptedArgs) -> anyhow::Result<()> {
+    let (config, seed) = (&cx.config, cx.seed);
+    let panda = beltgrasp::app::load_panda(config)?;
+    let threads = a.threads.unwrap_or_else(beltgrasp::app::available_threads);
+    let plan = TrialPlan {
+        objects: a.objects.clone(),
+        speed_bins: a.speeds.0.clone(),
+        trials_per_cell: a.trials,
+        seed,
+        threads,
+        scene: config.scene.clone(),
+        carton_yaw_deg: a.carton_yaw,
+        params: config.pick_place,
+        physics: config.physics.clone(),
+    };
+    let total = (plan.objects.len() * plan.speed_bins.len() * plan.trials_per_cell) as u64;
+    let bar = progress_bar(total, "{bar:40} {pos}/{len} trials  {elapsed} (eta {eta})", a.json);
+    let wall = Instant::now();
+    let table = run_plan(&panda, &plan, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    if a.json {
+        let out = serde_json::json!({
+            "eval": "scripted", "seed": seed, "threads": threads, "trials_per_cell": plan.trials_per_cell,
+            "wall_s": wall.elapsed().as_secs_f64(), "cells": table,
+        });
+        return print_json(&out, true);
+    }
+    println!("scripted approach + grasp-lift-place, {} trials per cell, seed {seed}", plan.trials_per_cell);
+    println!(
+        "{:<8} {:>11} {:>8} {:>7} {:>8} {:>7} {:>8} {:>9}",
+        "object", "speed m/s", "success", "placed", "dropped", "missed", "reached", "paper(RL)"
+    );
+    for c in &table {
+        println!(
+            "{:<8} {:>5.2}-{:<5.2} {:>7.1}% {:>7} {:>8} {:>7} {:>8} {:>9}",
+            c.object.name(),
+            c.speed_min_mps,
+            c.speed_max_mps,
+            c.success_pct,
+            c.placed,
+            c.dropped,
+            c.missed,
+            c.reached,
+            c.paper_pct.map(|p| format!("{p:.0}%")).unwrap_or_else(|| "-".into())
+        );
+    }
+    println!("wall time {:.1} s on {threads} threads", wall.elapsed().as_secs_f64());
+    Ok(())
+}

@@ -1,0 +1,148 @@
+//! The perception commands: `detect`, `train-detector` and `calibrate`.
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+
+use beltgrasp::app::calibrate::{calibrate as run_calibration, CalibrateOptions};
+use beltgrasp::app::detector::{detect_images, train_detector as run_training, DetectorTask, TrainDetectorOptions};
+use beltgrasp::perception::Method;
+
+use super::values::{count, image_size, number_in};
+use super::{print_json, Context};
+
+#[derive(Debug, Args)]
+pub struct DetectArgs {
+    /// Ultralytics YOLOv8n-OBB TorchScript export.
+    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    model: PathBuf,
+    /// Confidence threshold (Ultralytics' predict default 0.25).
+    #[arg(long, default_value_t = beltgrasp::perception::detector::DEFAULT_CONF, value_parser = unit_f32(true))]
+    conf: f32,
+    /// NMS ProbIoU threshold (Ultralytics' predict default 0.7).
+    #[arg(long, default_value_t = beltgrasp::perception::detector::DEFAULT_IOU, value_parser = unit_f32(false))]
+    iou: f32,
+    /// PNG or JPEG images.
+    #[arg(required = true)]
+    images: Vec<PathBuf>,
+}
+
+/// A threshold in [0, 1] (`open`: in [0, 1)).
+fn unit_f32(open: bool) -> impl Fn(&str) -> Result<f32, String> + Clone + Send + Sync + 'static {
+    let f = number_in(0.0, 1.0, open, "");
+    move |s: &str| f(s).map(|v| v as f32)
+}
+
+/// `--task`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum TaskArg {
+    /// yolov8n-obb.yaml on the oriented boxes.
+    Obb,
+    /// The axis-aligned yolov8n.yaml, for the comparison.
+    Detect,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainDetectorArgs {
+    /// A gen-dataset output (data.yaml, detect/data.yaml).
+    #[arg(long, default_value = "datasets/beltgrasp-obb")]
+    dataset: PathBuf,
+    /// Output folder: Ultralytics' run, detector.torchscript, metrics.json.
+    #[arg(long, default_value = "runs/detector")]
+    out: PathBuf,
+    #[arg(long, value_enum, default_value_t = TaskArg::Obb)]
+    task: TaskArg,
+    /// Input size in px, a multiple of the model's stride 32.
+    #[arg(long, default_value_t = 416, value_parser = image_size)]
+    imgsz: u32,
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    epochs: u32,
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    batch: u32,
+    /// Torch threads for training.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=256))]
+    threads: u32,
+    /// Continue --out's last checkpoint.
+    #[arg(long)]
+    resume: bool,
+}
+
+/// `--method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum MethodArg {
+    /// A surface fit on the depth point cloud.
+    SurfaceFit,
+    /// The box's median depth (PAPER.md Eq. 1-2).
+    BoxMedian,
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Output folder (staged beside it and renamed into place).
+    #[arg(long, default_value = "runs/calibration")]
+    out: PathBuf,
+    /// The detector the localization study runs.
+    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    detector: PathBuf,
+    /// Grasp instances of the localization study (PAPER.md: 200).
+    #[arg(long, default_value_t = 200, value_parser = count(8..=1_000_000))]
+    instances: usize,
+    /// Instances that fit the regression; the rest validate it (PAPER.md: 100).
+    #[arg(long, default_value_t = 100, value_parser = count(4..=1_000_000))]
+    fit: usize,
+    /// Marker poses for the hand-eye calibration.
+    #[arg(long, default_value_t = 40, value_parser = count(4..=100_000))]
+    poses: usize,
+    /// Localization method the calibration is made for; the study reports both.
+    #[arg(long, value_enum, default_value_t = MethodArg::SurfaceFit)]
+    method: MethodArg,
+    /// Cartons at random yaw for the yaw study (0: skip it).
+    #[arg(long, default_value_t = 50)]
+    yaw_instances: usize,
+    /// Replace an existing --out.
+    #[arg(long)]
+    overwrite: bool,
+    /// One JSON line (default: pretty JSON).
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn detect(a: &DetectArgs) -> anyhow::Result<()> {
+    detect_images(&a.model, a.conf, a.iou, &a.images, |line| println!("{line}"))
+}
+
+pub fn train_detector(cx: &Context, a: &TrainDetectorArgs) -> anyhow::Result<()> {
+    let task = match a.task {
+        TaskArg::Obb => DetectorTask::Obb,
+        TaskArg::Detect => DetectorTask::Detect,
+    };
+    run_training(&TrainDetectorOptions {
+        dataset: a.dataset.clone(),
+        out: a.out.clone(),
+        task,
+        imgsz: a.imgsz,
+        epochs: a.epochs,
+        batch: a.batch,
+        threads: a.threads,
+        resume: a.resume,
+        seed: cx.seed,
+    })
+}
+
+pub fn calibrate(cx: &Context, a: &CalibrateArgs) -> anyhow::Result<()> {
+    let panda = beltgrasp::app::load_panda(&cx.config)?;
+    let opts = CalibrateOptions {
+        out: &a.out,
+        detector: &a.detector,
+        instances: a.instances,
+        fit: a.fit,
+        poses: a.poses,
+        yaw_instances: a.yaw_instances,
+        method: match a.method {
+            MethodArg::SurfaceFit => Method::SurfaceFit,
+            MethodArg::BoxMedian => Method::BoxMedian,
+        },
+        seed: cx.seed,
+        overwrite: a.overwrite,
+    };
+    print_json(&run_calibration(&cx.config, &panda, &opts)?, a.json)
+}

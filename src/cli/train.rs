@@ -1,0 +1,66 @@
+//! `beltgrasp train`: PPO on the config's stage, with a progress bar.
+use std::path::PathBuf;
+
+use clap::Args;
+
+use beltgrasp::app::train::{train, TrainOptions};
+use beltgrasp::rl::UpdateStats;
+
+use super::values::number_in;
+use super::{print_json, progress_bar, Context};
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Run name: outputs go to <runs-dir>/<name>/ (default: stage name from the config file, else "default").
+    #[arg(long)]
+    name: Option<String>,
+    #[arg(long, default_value = "runs")]
+    runs_dir: PathBuf,
+    /// Continue the run from its latest checkpoint.
+    #[arg(long, conflicts_with = "init")]
+    resume: bool,
+    /// Start from another run's checkpoint (curriculum transfer).
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Override ppo.total_steps.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    total_steps: Option<u64>,
+    /// Set [env.perception] to the error model a calibration fitted
+    /// (`calibrate --out DIR`): bias and noise per axis, missed frames.
+    #[arg(long)]
+    noise_model: Option<PathBuf>,
+    /// With --noise-model: each axis's noise standard deviation is at least this (m). The
+    /// study's cylinders understate what cans, other objects and the closing hand cause, and
+    /// Stage 1's object never moves in x or z, so without a floor the observation statistics
+    /// make a millimetre of error look like tens of sigmas.
+    #[arg(long, default_value_t = 0.002, value_parser = number_in(0.0, 0.05, true, " m"))]
+    noise_floor_m: f64,
+}
+
+pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
+    let opts = TrainOptions {
+        name: a.name.clone(),
+        runs_dir: a.runs_dir.clone(),
+        resume: a.resume,
+        init: a.init.clone(),
+        total_steps: a.total_steps,
+        noise_model: a.noise_model.clone(),
+        noise_floor_m: a.noise_floor_m,
+        config_path: cx.config_path.clone(),
+        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        seed: cx.seed,
+    };
+    let total = a.total_steps.unwrap_or(cx.config.ppo.total_steps);
+    let bar = progress_bar(total, "{bar:32} {pos:>9}/{len} steps  {msg}  {elapsed} (eta {eta})", false);
+    let mut smoothed: Option<f64> = None;
+    let mut on_update = |s: &UpdateStats| {
+        bar.set_position(s.global_step.min(total));
+        if s.success_rate.is_finite() {
+            smoothed = Some(smoothed.map_or(s.success_rate, |m| 0.8 * m + 0.2 * s.success_rate));
+        }
+        bar.set_message(format!("{:>6.0} steps/s  success {:>5.1}%", s.sps, 100.0 * smoothed.unwrap_or(0.0)));
+    };
+    let report = train(&cx.config, &opts, &mut on_update)?;
+    bar.finish_and_clear();
+    print_json(&report, true)
+}

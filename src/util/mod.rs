@@ -1,0 +1,9 @@
+//! Small pieces every layer shares, below all of them: atomic outputs
+//! ([`fs`]), the config field error and its validation trait ([`field`]),
+//! and the plotting set-up ([`plot`]). Depends on no other module of the crate.
+
+mod field;
+pub mod fs;
+pub mod plot;
+
+pub use field::{FieldError, Validate};

@@ -1,0 +1,14 @@
+//! The integration tests, one binary (one link of libtorch, Bullet and
+//! OSMesa for all of them). tests/memory.rs has its own binary: it measures
+//! the process's resident memory, which other tests would disturb.
+mod cell;
+mod cli;
+mod dataset;
+mod env;
+mod layers;
+mod parity;
+mod perception;
+mod physics;
+mod render;
+mod train;
+mod ultralytics;
