@@ -31,9 +31,13 @@ fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
-        // Keep libtorch_cuda linked when present so a GPU can be seen; the
-        // binary still runs without one.
-        if std::path::Path::new(&lib).join("libtorch_cuda.so").exists() {
+        // libtorch_cuda (and the CUDA libraries it pulls in) only on request:
+        // linked, it costs every command ~0.5 s and ~400 MB of resident
+        // memory at start-up on a machine without a GPU. With
+        // BELTGRASP_LINK_CUDA=1 at build time a GPU can be seen.
+        println!("cargo:rerun-if-env-changed=BELTGRASP_LINK_CUDA");
+        let cuda = std::env::var("BELTGRASP_LINK_CUDA").is_ok_and(|v| v == "1");
+        if cuda && std::path::Path::new(&lib).join("libtorch_cuda.so").exists() {
             println!("cargo:rustc-link-arg=-Wl,--no-as-needed,-ltorch_cuda,--as-needed");
         }
     }

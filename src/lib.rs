@@ -18,6 +18,7 @@
 #[allow(unsafe_code)]
 pub mod physics;
 
+#[cfg(feature = "torch")]
 pub mod app;
 pub mod config;
 pub mod dataset;
@@ -29,4 +30,5 @@ pub mod robot;
 pub mod scene;
 pub mod task;
 pub mod util;
+#[cfg(feature = "torch")]
 pub mod vision;

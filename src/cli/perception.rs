@@ -16,10 +16,10 @@ pub struct DetectArgs {
     #[arg(long, default_value = "models/detector/detector.torchscript")]
     model: PathBuf,
     /// Confidence threshold (Ultralytics' predict default 0.25).
-    #[arg(long, default_value_t = beltgrasp::perception::detector::DEFAULT_CONF, value_parser = unit_f32(true))]
+    #[arg(long, default_value_t = beltgrasp::perception::DEFAULT_CONF, value_parser = unit_f32(true))]
     conf: f32,
     /// NMS ProbIoU threshold (Ultralytics' predict default 0.7).
-    #[arg(long, default_value_t = beltgrasp::perception::detector::DEFAULT_IOU, value_parser = unit_f32(false))]
+    #[arg(long, default_value_t = beltgrasp::perception::DEFAULT_IOU, value_parser = unit_f32(false))]
     iou: f32,
     /// PNG or JPEG images.
     #[arg(required = true)]

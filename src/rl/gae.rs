@@ -1,24 +1,24 @@
 //! Generalized advantage estimation (Schulman et al. 2016), as cleanrl's
 //! ppo_continuous_action computes it. Pure: plain slices in, vectors out.
 
-/// Advantages and returns for a rollout of `steps` x `envs` (row-major by
-/// step). `dones[t][e]` is true when the transition at step t ended its
-/// episode by termination (no bootstrap); `truncated_values[t][e]` is the
-/// value of the final observation of an episode truncated at step t (0
-/// otherwise), bootstrapped as SB3 does for time limits. `last_values` are
-/// the values of the observations after the last step.
-#[allow(clippy::too_many_arguments)]
-pub fn gae(
-    rewards: &[f32],
-    values: &[f32],
-    terminated: &[bool],
-    truncated: &[bool],
-    truncated_values: &[f32],
-    last_values: &[f32],
-    envs: usize,
-    gamma: f32,
-    lambda: f32,
-) -> (Vec<f32>, Vec<f32>) {
+/// The transitions GAE reads, `steps` x `envs`, row-major by step.
+/// `terminated[i]` ends an episode with no bootstrap; `truncated_values[i]`
+/// is the value of the final observation of an episode truncated at row `i`
+/// (0 otherwise), bootstrapped as SB3 does for time limits.
+#[derive(Debug, Clone, Copy)]
+pub struct Transitions<'a> {
+    pub envs: usize,
+    pub rewards: &'a [f32],
+    pub values: &'a [f32],
+    pub terminated: &'a [bool],
+    pub truncated: &'a [bool],
+    pub truncated_values: &'a [f32],
+}
+
+/// Advantages and returns of `tr`; `last_values` are the values of the
+/// observations after the last step.
+pub fn gae(tr: &Transitions, last_values: &[f32], gamma: f32, lambda: f32) -> (Vec<f32>, Vec<f32>) {
+    let Transitions { envs, rewards, values, terminated, truncated, truncated_values } = *tr;
     let steps = rewards.len() / envs;
     let mut adv = vec![0.0f32; rewards.len()];
     let mut last_gae = vec![0.0f32; envs];
@@ -44,13 +44,18 @@ pub fn gae(
 mod tests {
     use super::*;
 
+    /// A rollout given as plain slices.
+    fn tr<'a>(r: &'a [f32], v: &'a [f32], term: &'a [bool], trunc: &'a [bool], tv: &'a [f32], envs: usize) -> Transitions<'a> {
+        Transitions { envs, rewards: r, values: v, terminated: term, truncated: trunc, truncated_values: tv }
+    }
+
     #[test]
     fn three_steps_one_env_by_hand() {
         // r = [1, 2, 3], V = [0.5, 1.0, 1.5], V(last) = 2, gamma 0.9, lambda 0.8.
         // delta2 = 3 + 0.9*2 - 1.5 = 3.3            A2 = 3.3
         // delta1 = 2 + 0.9*1.5 - 1.0 = 2.35         A1 = 2.35 + 0.72*3.3 = 4.726
         // delta0 = 1 + 0.9*1.0 - 0.5 = 1.4          A0 = 1.4 + 0.72*4.726 = 4.80272
-        let (adv, ret) = gae(&[1.0, 2.0, 3.0], &[0.5, 1.0, 1.5], &[false; 3], &[false; 3], &[0.0; 3], &[2.0], 1, 0.9, 0.8);
+        let (adv, ret) = gae(&tr(&[1.0, 2.0, 3.0], &[0.5, 1.0, 1.5], &[false; 3], &[false; 3], &[0.0; 3], 1), &[2.0], 0.9, 0.8);
         let expect = [4.80272, 4.726, 3.3];
         for (a, e) in adv.iter().zip(expect) {
             assert!((a - e).abs() < 1e-5, "{adv:?}");
@@ -61,17 +66,17 @@ mod tests {
     #[test]
     fn termination_cuts_the_chain_and_truncation_bootstraps() {
         // Step 0 terminates: A0 = r0 - V0 = 1 - 0.5; step 1 continues to last value.
-        let (adv, _) = gae(&[1.0, 2.0], &[0.5, 1.0], &[true, false], &[false, false], &[0.0, 0.0], &[3.0], 1, 0.9, 0.8);
+        let (adv, _) = gae(&tr(&[1.0, 2.0], &[0.5, 1.0], &[true, false], &[false, false], &[0.0, 0.0], 1), &[3.0], 0.9, 0.8);
         assert!((adv[0] - 0.5).abs() < 1e-6);
         assert!((adv[1] - (2.0 + 0.9 * 3.0 - 1.0)).abs() < 1e-6);
         // Step 0 truncated with V(final obs) = 4: A0 = 1 + 0.9*4 - 0.5, chain cut.
-        let (adv, _) = gae(&[1.0, 2.0], &[0.5, 1.0], &[false, false], &[true, false], &[4.0, 0.0], &[3.0], 1, 0.9, 0.8);
+        let (adv, _) = gae(&tr(&[1.0, 2.0], &[0.5, 1.0], &[false, false], &[true, false], &[4.0, 0.0], 1), &[3.0], 0.9, 0.8);
         assert!((adv[0] - (1.0 + 3.6 - 0.5)).abs() < 1e-6);
     }
 
     #[test]
     fn envs_are_independent_columns() {
-        let (adv, _) = gae(&[1.0, 10.0, 2.0, 20.0], &[0.0; 4], &[false; 4], &[false; 4], &[0.0; 4], &[0.0, 0.0], 2, 1.0, 1.0);
+        let (adv, _) = gae(&tr(&[1.0, 10.0, 2.0, 20.0], &[0.0; 4], &[false; 4], &[false; 4], &[0.0; 4], 2), &[0.0, 0.0], 1.0, 1.0);
         assert_eq!(adv, vec![3.0, 30.0, 2.0, 20.0]);
     }
 }

@@ -6,6 +6,8 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use super::ppo::UpdateStats;
+
 /// Encodes a protobuf varint.
 fn varint(mut v: u64, out: &mut Vec<u8>) {
     while v >= 0x80 {
@@ -92,21 +94,26 @@ impl EventWriter {
 }
 
 /// Metrics of one update, in cleanrl's key names.
-pub const CSV_KEYS: [&str; 14] = [
-    "global_step",
-    "update",
-    "charts/success_rate",
-    "charts/collision_rate",
-    "charts/episodic_return",
-    "charts/episodic_length",
-    "charts/episodes",
-    "charts/SPS",
-    "losses/value_loss",
-    "losses/policy_loss",
-    "losses/entropy",
-    "losses/approx_kl",
-    "losses/clipfrac",
-    "losses/explained_variance",
+/// A column's key and the figure of an update it holds.
+pub type Column = (&'static str, fn(&UpdateStats) -> f64);
+
+/// The CSV's columns and the TensorBoard tags (cleanrl's keys), in order,
+/// each with the figure of an update it holds.
+pub const COLUMNS: [Column; 14] = [
+    ("global_step", |s| s.global_step as f64),
+    ("update", |s| s.update as f64),
+    ("charts/success_rate", |s| s.success_rate),
+    ("charts/collision_rate", |s| s.collision_rate),
+    ("charts/episodic_return", |s| s.episodic_return),
+    ("charts/episodic_length", |s| s.episodic_length),
+    ("charts/episodes", |s| s.episodes as f64),
+    ("charts/SPS", |s| s.sps),
+    ("losses/value_loss", |s| s.value_loss),
+    ("losses/policy_loss", |s| s.policy_loss),
+    ("losses/entropy", |s| s.entropy),
+    ("losses/approx_kl", |s| s.approx_kl),
+    ("losses/clipfrac", |s| s.clipfrac),
+    ("losses/explained_variance", |s| s.explained_variance),
 ];
 
 /// CSV + TensorBoard for one run directory.
@@ -123,19 +130,22 @@ impl RunLogger {
         let fresh = !csv_path.exists();
         let mut csv = BufWriter::new(OpenOptions::new().create(true).append(true).open(&csv_path)?);
         if fresh {
-            writeln!(csv, "{}", CSV_KEYS.join(","))?;
+            let header: Vec<&str> = COLUMNS.iter().map(|(key, _)| *key).collect();
+            writeln!(csv, "{}", header.join(","))?;
         }
         Ok(RunLogger { csv, events: EventWriter::create(&dir.join("tb"), wall_time)?, csv_path })
     }
 
-    /// One row: values in the order of `CSV_KEYS`.
-    pub fn log(&mut self, values: &[f64; 14], wall_time: f64) -> std::io::Result<()> {
-        let row: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
+    /// One update's row; its finite figures also go to TensorBoard at its
+    /// global step (all but the first two columns).
+    pub fn log(&mut self, stats: &UpdateStats, wall_time: f64) -> std::io::Result<()> {
+        let row: Vec<String> = COLUMNS.iter().map(|(_, value)| format!("{}", value(stats))).collect();
         writeln!(self.csv, "{}", row.join(","))?;
-        let step = values[0] as i64;
-        for (k, v) in CSV_KEYS.iter().zip(values).skip(2) {
+        let step = stats.global_step as i64;
+        for (key, value) in COLUMNS.iter().skip(2) {
+            let v = value(stats);
             if v.is_finite() {
-                self.events.scalar(k, step, *v, wall_time)?;
+                self.events.scalar(key, step, v, wall_time)?;
             }
         }
         self.csv.flush()?;

@@ -17,7 +17,11 @@ use tch::Tensor;
 
 use super::adam::Adam;
 use super::agent::{Agent, Mlp};
-use super::loss::{actor_gradient, critic_gradient, gather_rows, to_vec, ActorGradient, Coefs, LossTerms};
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+
+use super::config::Gradients;
+use super::loss::{actor_gradient, autograd, critic_gradient, gather_rows, to_vec, ActorGradient, Coefs, LossTerms, Minibatch};
 
 /// The rollout, flat, as the update reads it.
 pub struct Batch<'a> {
@@ -41,6 +45,18 @@ pub struct Sums {
     pub minibatches: usize,
 }
 
+impl Sums {
+    /// Adds one minibatch's terms.
+    pub fn add(&mut self, t: &LossTerms) {
+        self.pg_loss += t.pg_loss;
+        self.v_loss += t.v_loss;
+        self.entropy += t.entropy;
+        self.approx_kl += t.approx_kl;
+        self.clipfrac += t.clipfrac;
+        self.minibatches += 1;
+    }
+}
+
 /// Settings of one update.
 #[derive(Debug, Clone, Copy)]
 pub struct Settings {
@@ -49,6 +65,48 @@ pub struct Settings {
     /// Stop after the minibatch whose approx_kl exceeds this.
     pub target_kl: Option<f64>,
     pub two_threads: bool,
+    /// Passes over the rollout, and rows per minibatch.
+    pub epochs: usize,
+    pub minibatch_size: usize,
+    pub gradients: Gradients,
+}
+
+/// One PPO update over `batch`: `epochs` passes in an order drawn from
+/// `rng` (one shuffle per epoch), Adam stepped after every minibatch, the
+/// gradient computed as `s.gradients` says. Returns the sums to log.
+pub fn update(agent: &mut Agent, adam: &mut Adam, batch: &Batch, rng: &mut ChaCha8Rng, s: Settings) -> Sums {
+    let mut order: Vec<i64> = (0..batch.logprobs.len() as i64).collect();
+    match s.gradients {
+        Gradients::Analytic => {
+            // Every epoch's order is drawn first (the same draws as one
+            // shuffle per epoch, unless target_kl stops the update early).
+            let epochs: Vec<Vec<Vec<i64>>> = (0..s.epochs)
+                .map(|_| {
+                    order.shuffle(rng);
+                    order.chunks(s.minibatch_size).map(<[i64]>::to_vec).collect()
+                })
+                .collect();
+            analytic(agent, adam, batch, &epochs, s)
+        }
+        Gradients::Autograd => {
+            let params = agent.parameters();
+            let mut sums = Sums::default();
+            'epochs: for _ in 0..s.epochs {
+                order.shuffle(rng);
+                for mb in order.chunks(s.minibatch_size) {
+                    let minibatch = Minibatch::gather(batch.obs, batch.actions, batch.logprobs, batch.advantages, batch.returns, mb);
+                    Adam::zero_grad(&params);
+                    let terms = autograd(agent, &minibatch, s.coefs);
+                    adam.step_clipped(&params, &mut agent.flat, s.max_grad_norm);
+                    sums.add(&terms);
+                    if s.target_kl.is_some_and(|t| terms.approx_kl > t) {
+                        break 'epochs;
+                    }
+                }
+            }
+            sums
+        }
+    }
 }
 
 /// Runs the minibatches of `epochs` (row indices, in order) and steps Adam
@@ -343,7 +401,15 @@ mod tests {
         let mut a = copy_of(start);
         let mut adam = Adam::new(&a.parameters(), 3e-4);
         let batch = Batch { obs: &r.obs, actions: &r.actions, logprobs: &r.old_logp, advantages: &r.advantages, returns: &r.returns };
-        let s = Settings { coefs: COEFS, max_grad_norm: 0.5, target_kl, two_threads };
+        let s = Settings {
+            coefs: COEFS,
+            max_grad_norm: 0.5,
+            target_kl,
+            two_threads,
+            epochs: 3,
+            minibatch_size: 64,
+            gradients: Gradients::Analytic,
+        };
         let sums = analytic(&mut a, &mut adam, &batch, &epochs(256, 3), s);
         (to_vec(&a.flat), adam, sums)
     }

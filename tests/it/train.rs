@@ -25,13 +25,17 @@ fn tiny_config(dir: &Path) -> PathBuf {
     p
 }
 
-fn csv_rows(run: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(run.join("metrics.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
-        .collect()
+/// metrics.csv's rows as (column name, value) pairs, in order.
+fn csv_rows(run: &Path) -> Vec<Vec<(String, f64)>> {
+    let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    lines.map(|l| header.iter().cloned().zip(l.split(',').map(|v| v.parse().unwrap_or(f64::NAN))).collect()).collect()
+}
+
+/// One column of metrics.csv by name.
+fn column(run: &Path, key: &str) -> Vec<f64> {
+    csv_rows(run).iter().map(|r| r.iter().find(|(k, _)| k == key).unwrap_or_else(|| panic!("no column {key}")).1).collect()
 }
 
 #[test]
@@ -60,9 +64,7 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     let tb: Vec<_> = std::fs::read_dir(run.join("tb")).unwrap().collect();
     assert_eq!(tb.len(), 1);
     assert!(std::fs::metadata(tb[0].as_ref().unwrap().path()).unwrap().len() > 100);
-    let rows = csv_rows(&run);
-    assert_eq!(rows.len(), 4);
-    assert_eq!(rows.iter().map(|r| r[1]).collect::<Vec<_>>(), vec![1.0, 2.0, 3.0, 4.0]);
+    assert_eq!(column(&run, "update"), vec![1.0, 2.0, 3.0, 4.0]);
 
     // A second start without --resume refuses to overwrite the run.
     let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "t", "--runs-dir", runs.to_str().unwrap()]);
@@ -91,9 +93,8 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
     assert_eq!(summary["global_step"], 512);
     // No update lost or repeated: updates 1..4 exactly once, steps continuous.
-    let rows = csv_rows(&run);
-    assert_eq!(rows.iter().map(|r| r[1]).collect::<Vec<_>>(), vec![1.0, 2.0, 3.0, 4.0]);
-    assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), vec![128.0, 256.0, 384.0, 512.0]);
+    assert_eq!(column(&run, "update"), vec![1.0, 2.0, 3.0, 4.0]);
+    assert_eq!(column(&run, "global_step"), vec![128.0, 256.0, 384.0, 512.0]);
 
     // Eval reads the checkpoint and reports every rate.
     let (code, out, err) = beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "2", "--json"]);
@@ -142,13 +143,10 @@ fn same_seed_gives_the_same_training_curve() {
         ]);
         assert_eq!(code, 0, "{err}");
     }
-    // Every metric but the wall-clock rate (charts/SPS, column 7) is identical.
-    let strip = |rows: Vec<Vec<f64>>| {
+    // Every metric but the wall-clock rate (charts/SPS) is identical.
+    let strip = |rows: Vec<Vec<(String, f64)>>| {
         rows.into_iter()
-            .map(|mut r| {
-                r.remove(7);
-                r.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-            })
+            .map(|r| r.into_iter().filter(|(k, _)| k != "charts/SPS").map(|(k, v)| (k, v.to_bits())).collect::<Vec<_>>())
             .collect::<Vec<_>>()
     };
     assert_eq!(strip(csv_rows(&runs.join("a"))), strip(csv_rows(&runs.join("b"))));
