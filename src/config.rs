@@ -47,7 +47,7 @@ impl AssetsConfig {
         if self.panda_urdf.is_absolute() {
             self.panda_urdf.clone()
         } else {
-            crate::robot::panda::assets_dir().join(&self.panda_urdf)
+            crate::robot::assets_dir().join(&self.panda_urdf)
         }
     }
 }

@@ -30,20 +30,20 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::env::PerceptionConfig;
-use crate::perception::calibration::{Calibration, ErrorModel, CALIBRATION_VERSION};
-use crate::perception::correction::{axis_stats, rmse};
-use crate::perception::handeye::{kabsch, pose_error};
+use crate::perception::{axis_stats, rmse};
+use crate::perception::{kabsch, pose_error};
 use crate::perception::{AxisStats, BiasCorrection, Detection, Detector, Localizer, Method};
-use crate::render::mesh::sphere_mesh;
-use crate::render::scene_draw::{DrawSpec, Material, PoseSource};
-use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
-use crate::robot::kinematics::{link_frames, IkParams};
-use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
+use crate::perception::{Calibration, ErrorModel, CALIBRATION_VERSION};
+use crate::render::sphere_mesh;
+use crate::render::{cell_scene, Frame, Renderer, RobotVisuals};
+use crate::render::{DrawSpec, Material, PoseSource};
 use crate::robot::Panda;
-use crate::scene::objects::DETECTOR_LABELS;
+use crate::robot::{link_frames, IkParams};
+use crate::robot::{FINGERS_OPEN_M, READY_Q};
+use crate::scene::DETECTOR_LABELS;
 use crate::scene::{Cell, EpisodeSpec, ObjectKind, ObjectState, Range, SceneConfig};
-use crate::task::pick_place::down_with_yaw;
-use crate::util::fs::{Commit, StagedDir};
+use crate::task::down_with_yaw;
+use crate::util::{Commit, StagedDir};
 
 /// The marker: radius, and its centre's distance beyond the grasp point on the tool axis (m).
 pub const MARKER_RADIUS_M: f64 = 0.02;
@@ -221,7 +221,7 @@ fn hand_eye(
         cell.panda.reset(&mut cell.world, &q, FINGERS_OPEN_M)?;
         cell.world.forward_kinematics(cell.panda.spawned.handle)?;
         renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
-        crate::render::noise::apply_depth_noise(
+        crate::render::apply_depth_noise(
             &mut frame.depth_m,
             frame.width as usize,
             frame.height as usize,
@@ -271,12 +271,12 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     let mut detector = Detector::load(opts.detector, &DETECTOR_LABELS)?;
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
     let camera = config.render.camera()?;
-    let mut renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer = Renderer::configured(&config.render)?;
     let mut cell = Cell::new(panda, &config.physics)?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let (robot_from_camera, hand_eye) = hand_eye(config, panda, &mut cell, &visuals, &mut renderer, opts.poses, &mut rng)?;
     let localizer =
-        Localizer { intrinsics: camera.intrinsics, robot_from_camera, belt_z_m: crate::scene::conveyor::BELT_TOP_Z_M, method: opts.method };
+        Localizer { intrinsics: camera.intrinsics, robot_from_camera, belt_z_m: crate::scene::BELT_TOP_Z_M, method: opts.method };
     let paper_localizer = Localizer { method: Method::BoxMedian, ..localizer };
 
     let mut scene = config.scene.clone();
@@ -393,7 +393,7 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         robot_from_camera_quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
         intrinsics: camera.intrinsics,
         method: opts.method,
-        belt_z_m: crate::scene::conveyor::BELT_TOP_Z_M,
+        belt_z_m: crate::scene::BELT_TOP_Z_M,
         depth_noise: config.render.depth_noise.enabled,
         correction,
         error_model: ErrorModel {
@@ -442,7 +442,7 @@ impl StudyContext<'_> {
         self.renderer.render(&self.cell.world, self.cell.conveyor.travel_m(), self.frame)?;
         let k = self.renderer.camera().intrinsics;
         let f = &mut *self.frame;
-        crate::render::noise::apply_depth_noise(
+        crate::render::apply_depth_noise(
             &mut f.depth_m,
             f.width as usize,
             f.height as usize,
@@ -521,8 +521,8 @@ fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationRepo
     w("table1.md", table1(report))?;
     w("noise_model.toml", noise_model_toml(&calibration.error_model))?;
     let val: Vec<[[f64; 3]; 3]> = study.iter().filter(|s| !s.fit_set).map(|s| [s.truth, s.raw, s.corrected]).collect();
-    crate::perception::figures::figure4(&val, &tmp.join("fig4.png")).map_err(|e| anyhow::anyhow!("fig4.png: {e}"))?;
-    crate::perception::figures::figure5(&val, &tmp.join("fig5.png")).map_err(|e| anyhow::anyhow!("fig5.png: {e}"))?;
+    crate::perception::figure4(&val, &tmp.join("fig4.png")).map_err(|e| anyhow::anyhow!("fig4.png: {e}"))?;
+    crate::perception::figure5(&val, &tmp.join("fig5.png")).map_err(|e| anyhow::anyhow!("fig5.png: {e}"))?;
     staged.commit(Commit::Replace)?;
     Ok(())
 }

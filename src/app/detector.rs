@@ -6,7 +6,7 @@ use std::process::Command as Process;
 use anyhow::{bail, Context};
 
 use crate::perception::Detector;
-use crate::scene::objects::DETECTOR_LABELS;
+use crate::scene::DETECTOR_LABELS;
 
 /// The Python interpreter with Ultralytics (BELTGRASP_PYTHON, else python3).
 pub fn python() -> String {

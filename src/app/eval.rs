@@ -18,7 +18,7 @@ use crate::env::{EnvSpec, GraspEnv, PerceptionConfig, ACT_DIM};
 use crate::perception::{Calibration, Detector};
 use crate::rl;
 use crate::scene::{ObjectKind, Range};
-use crate::task::pick_place::MissReason;
+use crate::task::MissReason;
 use crate::task::Outcome;
 use crate::util::Validate;
 use crate::vision::{CameraPipeline, PipelineStats};
@@ -136,8 +136,8 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         }
         PerceptionMode::Full => {
             let cal = Calibration::load(&a.calibration)?;
-            let det = Detector::load(&a.detector, &crate::scene::objects::DETECTOR_LABELS)?;
-            let track = a.track.then(crate::perception::track::TrackParams::default);
+            let det = Detector::load(&a.detector, &crate::scene::DETECTOR_LABELS)?;
+            let track = a.track.then(crate::perception::TrackParams::default);
             camera = Some(CameraPipeline::new(&config.render, &panda, cal, det, run_config.pick_place, a.occlusion, track)?);
         }
     }
@@ -154,7 +154,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
     let std: Vec<f32> = Vec::<f32>::try_from(agent.log_std.exp()).unwrap_or_default();
     for ep in 0..a.episodes {
-        let (mut obs, _) = env.reset(crate::env::vec_env::episode_seed(seed, usize::MAX, ep as u64))?;
+        let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep as u64))?;
         loop {
             let mut act = rl::policy_action(&agent, rms.as_ref(), run_config.ppo.clip_obs, &obs.to_array());
             if a.stochastic {

@@ -19,14 +19,14 @@ use rand_chacha::ChaCha8Rng;
 use crate::config::Config;
 use crate::dataset::{build_dataset, BuildOptions, DatasetReport, Instance, SourceImage};
 use crate::physics::ColliderRef;
-use crate::render::scene_draw::object_spec;
-use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
-use crate::robot::kinematics::IkParams;
-use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
+use crate::render::object_spec;
+use crate::render::{cell_scene, Frame, Renderer, RobotVisuals};
+use crate::robot::IkParams;
 use crate::robot::Panda;
-use crate::scene::conveyor::{belt_to_world, BELT_TOP_Z_M};
+use crate::robot::{FINGERS_OPEN_M, READY_Q};
+use crate::scene::{belt_to_world, BELT_TOP_Z_M};
 use crate::scene::{Cell, ObjectKind, ObjectSpec, SceneConfig};
-use crate::task::pick_place::down_with_yaw;
+use crate::task::down_with_yaw;
 
 /// The five label classes in equal shares.
 const KINDS: [ObjectKind; 5] = [ObjectKind::Apple, ObjectKind::Carton, ObjectKind::Cylinder, ObjectKind::Can, ObjectKind::Prism];
@@ -50,9 +50,7 @@ fn sample_object(kind: ObjectKind, scene: &SceneConfig, rng: &mut ChaCha8Rng) ->
 /// Renders `opts.sources` scenes and builds the dataset from them.
 pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow::Result<DatasetReport> {
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
-    let base_camera = config.render.camera()?;
-    let mut renderer =
-        Renderer::new(base_camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer = Renderer::configured(&config.render)?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let mut scene_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5CE4E);
     let mut frame = Frame::default();
@@ -111,7 +109,7 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
                 let z = BELT_TOP_Z_M + obj.shape.bottom_offset_m();
                 let yaw = scene_rng.random_range(0.0..std::f64::consts::TAU);
                 let pose = Isometry3::from_parts(Translation3::new(p.x, p.y, z), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
-                let (body, _) = crate::scene::cell::add_object_body(&mut cell.world, obj, &pose)?;
+                let (body, _) = crate::scene::add_object_body(&mut cell.world, obj, &pose)?;
                 spec.parts.push(object_spec(obj, body)?);
                 bodies.push(body);
                 instances.push(Instance { id: i as u32 + 1, kind: *kind, total_pixels_unoccluded: None });
@@ -144,7 +142,7 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
             for (k, part) in spec.parts[first_object..].iter().enumerate() {
                 renderer.set_scene(&crate::render::SceneSpec { parts: vec![part.clone()] })?;
                 renderer.render(&cell.world, cell.conveyor.travel_m(), &mut frame)?;
-                let own = crate::render::segmentation::encode(ColliderRef::Body(bodies[k]))?;
+                let own = crate::render::encode_seg_id(ColliderRef::Body(bodies[k]))?;
                 let alone = frame.seg.iter().filter(|id| **id == own).count() as u32;
                 instances[k].total_pixels_unoccluded = Some(alone);
             }
@@ -153,7 +151,7 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
             // Segmentation ids -> instance ids (everything else is background).
             let mut seg_ids = vec![0u32; frame.seg.len()];
             for (dst, id) in seg_ids.iter_mut().zip(&frame.seg) {
-                if let Some(Some(ColliderRef::Body(b))) = crate::render::segmentation::decode(*id) {
+                if let Some(Some(ColliderRef::Body(b))) = crate::render::decode_seg_id(*id) {
                     if let Some(k) = bodies.iter().position(|x| *x == b) {
                         *dst = k as u32 + 1;
                     }

@@ -7,7 +7,7 @@ use anyhow::Context;
 use rand::SeedableRng;
 
 use crate::config::Config;
-use crate::render::{cell_scene, reference_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+use crate::render::{cell_scene, reference_scene, Frame, Renderer, RobotVisuals};
 use crate::scene::{Cell, ReferenceScene};
 
 /// Which scene `render` draws.
@@ -36,7 +36,7 @@ pub fn render_frame(config: &Config, seed: u64, scene: RenderScene, time_s: f64,
     let panda = super::load_panda(config)?;
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m).context("loading the Panda's visual meshes")?;
     let camera = config.render.camera()?;
-    let mut renderer = Renderer::new(camera, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer = Renderer::configured(&config.render)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut frame = Frame::default();
     let steps = (time_s / config.physics.dt_s).round() as u64;
@@ -73,7 +73,7 @@ pub fn render_frame(config: &Config, seed: u64, scene: RenderScene, time_s: f64,
     };
     let mut depth_noise = config.render.depth_noise.clone();
     depth_noise.enabled |= noise;
-    crate::render::noise::apply_depth_noise(
+    crate::render::apply_depth_noise(
         &mut frame.depth_m,
         frame.width as usize,
         frame.height as usize,
@@ -83,6 +83,6 @@ pub fn render_frame(config: &Config, seed: u64, scene: RenderScene, time_s: f64,
     );
     let legend = spec.legend()?;
     let extra = [("scene.json", serde_json::to_vec_pretty(&scene_json)?), ("config.toml", config.to_toml().into_bytes())];
-    let files = crate::render::output::write_frame_dir(out, &frame, &camera, config.render.frame_rate_hz, &legend, &extra)?;
+    let files = crate::render::write_frame_dir(out, &frame, &camera, config.render.frame_rate_hz, &legend, &extra)?;
     Ok(RenderReport { width: frame.width, height: frame.height, triangles: renderer.triangles(), segmentation_ids: legend.len(), files })
 }

@@ -13,7 +13,7 @@ use crate::config::Config;
 use crate::env::PerceptionConfig;
 use crate::perception::Calibration;
 use crate::rl::{self, TrainSetup, UpdateStats};
-use crate::util::fs::write_file;
+use crate::util::write_file;
 
 /// Where a run goes and how it starts.
 #[derive(Debug, Clone)]
@@ -139,10 +139,10 @@ pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&Up
     let panda = Arc::new(super::load_panda(&config)?);
     let started = Instant::now();
     let summary = rl::train(setup(&config, panda, opts.seed, run_dir.clone(), opts.resume, opts.init.clone(), on_update))?;
-    let curve = rl::logger::read_curve(&run_dir.join("metrics.csv"), "charts/success_rate").context("reading metrics.csv")?;
+    let curve = rl::read_curve(&run_dir.join("metrics.csv"), "charts/success_rate").context("reading metrics.csv")?;
     let smoothed = smooth(&curve, 10);
     let png = run_dir.join("learning_curve.png");
-    rl::logger::plot_curve(&smoothed, &format!("{name}: success rate (10-update mean)"), &png)
+    rl::plot_curve(&smoothed, &format!("{name}: success rate (10-update mean)"), &png)
         .map_err(|e| anyhow::anyhow!("plotting {}: {e}", png.display()))?;
     Ok(TrainReport {
         run: run_dir,

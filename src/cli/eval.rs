@@ -7,7 +7,7 @@ use clap::{Args, Subcommand, ValueEnum};
 
 use beltgrasp::app::eval::{evaluate, EvalOptions, PerceptionMode};
 use beltgrasp::scene::{ObjectKind, Range};
-use beltgrasp::task::trials::{run_plan, TrialPlan};
+use beltgrasp::task::{run_plan, TrialPlan};
 
 use super::values::{count, degree_range, number_in, object, speed, speed_bins, SpeedBins};
 use super::{print_json, progress_bar, Context};

@@ -4,9 +4,9 @@ use std::ops::RangeInclusive;
 
 use clap::builder::RangedU64ValueParser;
 
-use beltgrasp::scene::config::MAX_SPEED_MPS;
+use beltgrasp::scene::MAX_SPEED_MPS;
 use beltgrasp::scene::{ObjectKind, Range};
-use beltgrasp::task::trials::PAPER_SPEED_BINS;
+use beltgrasp::task::PAPER_SPEED_BINS;
 
 /// A count flag within `range` (`--envs`, `--frames`, ...).
 pub fn count(range: RangeInclusive<u64>) -> RangedU64ValueParser<usize> {

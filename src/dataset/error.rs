@@ -18,7 +18,7 @@ pub enum DatasetError {
     #[error("source image {index}: {error}")]
     Source { index: usize, error: SourceError },
     #[error(transparent)]
-    Write(#[from] crate::util::fs::WriteError),
+    Write(#[from] crate::util::WriteError),
     #[error("cannot {action} {path}: {error}")]
     Io { action: &'static str, path: PathBuf, error: std::io::Error },
     #[error("cannot write image {path}: {error}")]

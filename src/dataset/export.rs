@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use super::error::DatasetError;
 use super::split::Split;
-use crate::scene::objects::DETECTOR_LABELS;
+use crate::scene::DETECTOR_LABELS;
 
 /// Counts per split.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]

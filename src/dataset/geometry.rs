@@ -60,24 +60,6 @@ pub fn signed_area_px2(polygon: &[PixelPoint]) -> f64 {
         * 0.5
 }
 
-/// Whether `p` lies inside or on a convex polygon (either orientation).
-pub fn convex_polygon_contains(polygon: &[PixelPoint], p: &PixelPoint) -> bool {
-    let n = polygon.len();
-    if n < 3 {
-        return false;
-    }
-    let (mut pos, mut neg) = (false, false);
-    for i in 0..n {
-        let t = turn(&polygon[i], &polygon[(i + 1) % n], p);
-        pos |= t > 1e-12;
-        neg |= t < -1e-12;
-        if pos && neg {
-            return false;
-        }
-    }
-    true
-}
-
 /// The part of a convex polygon inside the axis-aligned box [x_min, x_max] x
 /// [y_min, y_max] (Sutherland-Hodgman, exact for convex input); empty when
 /// nothing is inside. Keeps the input's orientation.
@@ -451,15 +433,5 @@ mod tests {
         let c = clip_to_box(&diamond, 0.0, 0.0, 10.0, 10.0);
         assert_eq!(c.len(), 8);
         assert!((signed_area_px2(&c) - (98.0 - 4.0 * 4.0)).abs() < 1e-9);
-    }
-
-    #[test]
-    fn point_in_convex_polygon() {
-        let sq = [p(0.0, 0.0), p(2.0, 0.0), p(2.0, 2.0), p(0.0, 2.0)];
-        assert!(convex_polygon_contains(&sq, &p(1.0, 1.0)));
-        assert!(convex_polygon_contains(&sq, &p(2.0, 1.0)));
-        assert!(!convex_polygon_contains(&sq, &p(2.1, 1.0)));
-        let rev: Vec<_> = sq.iter().rev().cloned().collect();
-        assert!(convex_polygon_contains(&rev, &p(0.5, 1.5)));
     }
 }

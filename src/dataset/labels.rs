@@ -32,7 +32,7 @@ use serde::Serialize;
 use super::config::LabelConfig;
 use super::geometry::{clip_to_box, convex_hull, min_area_rect, signed_area_px2, OrientedRect, PixelAffine, PixelPoint};
 use super::source::Instance;
-use crate::scene::objects::detector_class;
+use crate::scene::detector_class;
 use crate::scene::ObjectKind;
 
 /// An axis-aligned box, image frame, pixels (a pixel set spanning columns
@@ -207,7 +207,7 @@ pub fn footprints(seg_ids: &[u32], width_px: u32) -> BTreeMap<u32, Footprint> {
 pub struct InstanceLabel {
     pub instance_id: u32,
     pub kind: ObjectKind,
-    /// YOLO class index into `scene::objects::DETECTOR_LABELS`.
+    /// YOLO class index into `scene::DETECTOR_LABELS`.
     pub class_index: usize,
     pub visible_pixels: u32,
     /// Visible over unoccluded pixels, 0-1, where the renderer gave the total.

@@ -11,7 +11,7 @@ mod augment;
 mod config;
 mod error;
 mod export;
-pub mod geometry;
+mod geometry;
 mod labels;
 mod pipeline;
 mod preview;
@@ -26,6 +26,7 @@ pub use augment::{
 pub use config::{AugmentConfig, DatasetConfig, DatasetConfigError, ExportConfig, LabelConfig, SplitConfig};
 pub use error::DatasetError;
 pub use export::{data_yaml, images_dir, labels_dir, ClassCounts, DatasetReport, RngState, SplitCounts};
+pub use geometry::{clip_to_box, convex_hull, min_area_rect, signed_area_px2, OrientedRect, PixelAffine, PixelPoint};
 pub use labels::{
     detect_label_text, detect_line, footprints, label_augmented, label_image, obb_label_text, obb_line, offset_convex, outline_margin_px,
     AxisBox, DropReason, DroppedInstance, Footprint, ImageLabels, InstanceLabel, RowSpan,

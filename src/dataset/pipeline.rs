@@ -12,8 +12,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::util::fs::{Commit, StagedDir};
 use crate::util::Validate;
+use crate::util::{Commit, StagedDir};
 
 use super::augment::{augment, AugmentParams};
 use super::config::DatasetConfig;
@@ -26,7 +26,7 @@ use super::labels::{detect_label_text, label_image, obb_label_text, DroppedInsta
 use super::preview::draw_labels;
 use super::source::SourceImage;
 use super::split::{assign_splits, Split};
-use crate::scene::objects::DETECTOR_LABELS;
+use crate::scene::DETECTOR_LABELS;
 
 /// Run-level choices that are not part of the dataset's recipe.
 #[derive(Debug, Clone, Default, PartialEq)]

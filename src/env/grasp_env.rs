@@ -19,11 +19,11 @@ use super::config::{EnvConfig, EnvSpec};
 use super::observation::Observation;
 use super::perception::{self, Percept, Perception};
 use crate::physics::Contact;
-use crate::robot::collision::{classify, Collision};
-use crate::robot::panda::READY_Q;
 use crate::robot::Panda;
+use crate::robot::READY_Q;
+use crate::robot::{classify, Collision};
 use crate::scene::{Cell, ObjectKind, ObjectState, SceneConfig, SceneError};
-use crate::task::pick_place::{grasp_point, gripper_yaw, tilt_deg, MissReason};
+use crate::task::{grasp_point, gripper_yaw, tilt_deg, MissReason};
 use crate::task::{Outcome, PickPlace, PickPlaceParams};
 
 /// Action size.
@@ -268,7 +268,7 @@ impl GraspEnv {
         let mut collision = None;
         for _ in 0..self.cfg.substeps {
             self.cell.panda.command_arm(&mut self.cell.world, &targets)?;
-            self.cell.panda.command_fingers(&mut self.cell.world, crate::robot::panda::FINGERS_OPEN_M, self.cell.panda.finger_effort[0])?;
+            self.cell.panda.command_fingers(&mut self.cell.world, crate::robot::FINGERS_OPEN_M, self.cell.panda.finger_effort[0])?;
             self.cell.step()?;
             self.cell.contacts(&mut self.contacts)?;
             if let Some(c) = classify(&self.contacts, |r| self.cell.role_of(r), allowed) {

@@ -2,13 +2,14 @@
 //! perception models, and the vectorized version stepped on worker threads.
 //! Knows nothing of the learner.
 
-pub mod config;
-pub mod grasp_env;
-pub mod observation;
-pub mod perception;
-pub mod vec_env;
+mod config;
+mod grasp_env;
+mod observation;
+mod perception;
+mod vec_env;
 
 pub use config::{EnvConfig, EnvSpec, PerceptionConfig, RewardConfig};
 pub use grasp_env::{BoxSpace, EnvError, GraspEnv, ResetInfo, Step, StepInfo, ACT_DIM};
 pub use observation::{Observation, OBS_DIM};
-pub use vec_env::{EpisodeEnd, VecEnv};
+pub use perception::{FrameClock, Percept, Perception};
+pub use vec_env::{episode_seed, EpisodeEnd, VecEnv};

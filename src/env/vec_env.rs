@@ -11,11 +11,11 @@ use super::config::EnvSpec;
 use super::grasp_env::{EnvError, GraspEnv, StepInfo, ACT_DIM};
 use super::observation::{Observation, OBS_DIM};
 use crate::robot::Panda;
-use crate::task::trials::mix;
+use crate::task::mix_seed;
 
 /// Seed of episode `episode` of env `env`.
 pub fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
-    mix(mix(seed ^ ((env as u64) << 32)) ^ episode)
+    mix_seed(mix_seed(seed ^ ((env as u64) << 32)) ^ episode)
 }
 
 /// One finished episode, reported when an env auto-resets.

@@ -23,7 +23,7 @@ fn span(rows: &[Row], k: usize) -> std::ops::Range<f64> {
 /// Figure 4: predicted vs true points in 3D, and the histogram of the
 /// Euclidean errors, before and after correction.
 pub fn figure4(rows: &[Row], path: &Path) -> Result<(), String> {
-    crate::util::plot::ensure_font()?;
+    crate::util::ensure_font()?;
     let root = BitMapBackend::new(path, (1400, 620)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let (left, right) = root.split_horizontally(720);
@@ -79,7 +79,7 @@ pub fn figure4(rows: &[Row], path: &Path) -> Result<(), String> {
 /// Figure 5: per-axis errors of every validation instance with their MAE,
 /// before (red) and after (blue) correction.
 pub fn figure5(rows: &[Row], path: &Path) -> Result<(), String> {
-    crate::util::plot::ensure_font()?;
+    crate::util::ensure_font()?;
     let root = BitMapBackend::new(path, (1400, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let panels = root.split_evenly((3, 1));

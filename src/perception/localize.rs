@@ -334,7 +334,7 @@ mod tests {
     #[test]
     fn a_pixel_and_its_depth_come_back_to_the_point() {
         let k = Intrinsics::d435i_color_1280x960();
-        let pose = crate::render::camera::look_at(&Point3::new(1.6, 0.0, 1.55), &Point3::new(0.35, 0.0, 0.3)).expect("pose");
+        let pose = crate::render::look_at(&Point3::new(1.6, 0.0, 1.55), &Point3::new(0.35, 0.0, 0.3)).expect("pose");
         let loc = Localizer { intrinsics: k, robot_from_camera: pose, belt_z_m: 0.10, method: Method::BoxMedian };
         let p = Point3::new(0.5, 0.1, 0.15);
         let pc = pose.inverse_transform_point(&p);

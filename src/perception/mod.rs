@@ -13,21 +13,24 @@
 //!   and the error statistics the training noise model is fitted from.
 //!
 //! Nothing here renders or steps physics: frames come in, points go out.
-pub mod calibration;
-pub mod correction;
-pub mod detection;
+mod calibration;
+mod correction;
+mod detection;
 #[cfg(feature = "torch")]
-pub mod detector;
-pub mod figures;
-pub mod handeye;
-pub mod letterbox;
-pub mod localize;
-pub mod track;
+mod detector;
+mod figures;
+mod handeye;
+mod letterbox;
+mod localize;
+mod track;
 
-pub use calibration::{Calibration, ErrorModel};
-pub use correction::{AxisStats, BiasCorrection};
-pub use detection::{Detection, DEFAULT_CONF, DEFAULT_IOU};
+pub use calibration::{Calibration, ErrorModel, CALIBRATION_VERSION};
+pub use correction::{axis_stats, rmse, AxisStats, BiasCorrection};
+pub use detection::{decode, probiou, Detection, DEFAULT_CONF, DEFAULT_IOU};
 #[cfg(feature = "torch")]
 pub use detector::{Detector, DetectorError};
-pub use handeye::{kabsch, RigidFit};
+pub use figures::{figure4, figure5};
+pub use handeye::{kabsch, pose_error, RigidFit};
+pub use letterbox::{resize_linear_u8c3, Letterbox};
 pub use localize::{Localization, Localizer, Method};
+pub use track::{Track, TrackParams};

@@ -2,7 +2,7 @@
 //! colour camera, its pose, the pinhole `project` / `deproject` pair that
 //! localization uses, and the OpenGL projection the renderer draws with,
 //! built from the same intrinsics (tests hold the two to 1e-9 px). Also the
-//! depth-buffer linearization and the 20 Hz frame clock. Pure maths: nothing
+//! depth-buffer linearization (the reference of the renderer's depth tests). Pure maths: nothing
 //! here touches GL or a world.
 //!
 //! Frames and pixels (OpenCV / RealSense conventions): the camera's optical
@@ -130,6 +130,8 @@ impl Intrinsics {
 
 /// Metric depth (optical z, m) from a depth-buffer value `d` in [0, 1] of a
 /// projection with planes `near_m`, `far_m`: 2 n f / (f + n - (2 d - 1)(f - n)).
+/// The reference the renderer's depth read-back is tested against.
+#[cfg(test)]
 pub fn linearize_depth(d: f64, near_m: f64, far_m: f64) -> f64 {
     2.0 * near_m * far_m / (far_m + near_m - (2.0 * d - 1.0) * (far_m - near_m))
 }
@@ -197,37 +199,6 @@ impl Camera {
     /// Camera centre in the world.
     pub fn position(&self) -> Point3<f64> {
         Point3::from(self.world_from_camera.translation.vector)
-    }
-}
-
-/// When frames are taken in simulated time: every `steps_per_frame` physics
-/// steps (20 Hz at 1/240 s is every 12 steps).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FrameClock {
-    pub steps_per_frame: u64,
-}
-
-impl FrameClock {
-    /// The clock for a frame rate and a physics step; the frame period must
-    /// be a whole number of steps (within 1e-6).
-    pub fn new(frame_rate_hz: f64, dt_s: f64) -> Result<FrameClock, RenderError> {
-        if !(frame_rate_hz > 0.0 && dt_s > 0.0) {
-            return Err(RenderError::invalid("frame_rate_hz", format!("{frame_rate_hz} Hz with a step of {dt_s} s")));
-        }
-        let ratio = 1.0 / (frame_rate_hz * dt_s);
-        let steps = ratio.round();
-        if steps < 1.0 || (ratio - steps).abs() > 1e-6 {
-            return Err(RenderError::invalid(
-                "frame_rate_hz",
-                format!("a frame every {ratio} steps of {dt_s} s at {frame_rate_hz} Hz is not a whole number of steps"),
-            ));
-        }
-        Ok(FrameClock { steps_per_frame: steps as u64 })
-    }
-
-    /// True when the camera takes a frame after `step` steps (frame 0 at step 0).
-    pub fn is_frame(&self, step: u64) -> bool {
-        step % self.steps_per_frame == 0
     }
 }
 
@@ -301,14 +272,6 @@ mod tests {
     fn linearization_hits_the_planes() {
         assert!((linearize_depth(0.0, 0.1, 5.0) - 0.1).abs() < 1e-12);
         assert!((linearize_depth(1.0, 0.1, 5.0) - 5.0).abs() < 1e-9);
-    }
-
-    #[test]
-    fn twenty_hertz_at_240_hz_physics_is_every_twelfth_step() {
-        let clock = FrameClock::new(20.0, 1.0 / 240.0).unwrap();
-        assert_eq!(clock.steps_per_frame, 12);
-        assert!(clock.is_frame(0) && clock.is_frame(24) && !clock.is_frame(13));
-        assert!(FrameClock::new(7.0, 1.0 / 240.0).is_err());
     }
 
     #[test]

@@ -833,7 +833,7 @@ mod tests {
 
     #[test]
     fn hull_of_a_prism_has_five_faces_and_its_volume() {
-        let pts = crate::scene::objects::prism_hull([0.05, 0.05, 0.12]);
+        let pts = crate::scene::prism_hull([0.05, 0.05, 0.12]);
         let v: Vec<Vector3<f64>> = pts.iter().map(|p| Vector3::from(*p)).collect();
         let faces = convex_hull_faces(&v).unwrap();
         assert_eq!(faces.len(), 5);
@@ -846,7 +846,7 @@ mod tests {
 
     #[test]
     fn hull_of_the_apple_is_closed_and_smooth() {
-        let pts = crate::scene::objects::apple_hull([0.046, 0.046, 0.075]);
+        let pts = crate::scene::apple_hull([0.046, 0.046, 0.075]);
         let m = hull_mesh(&pts, HullShading::Smooth, HullUv::Spherical, [1.0; 4]).unwrap();
         assert_outward(&m);
         // Close to the volume of the spheroid of its extents (faceted and

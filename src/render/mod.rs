@@ -15,23 +15,28 @@
 //!
 //! This layer reads worlds and never steps or changes them.
 #[allow(unsafe_code)]
-pub mod context;
+mod context;
 
-pub mod camera;
-pub mod config;
+mod camera;
+mod config;
 mod error;
-pub mod mesh;
-pub mod noise;
-pub mod output;
-pub mod renderer;
-pub mod scene_draw;
-pub mod segmentation;
-pub mod texture;
+mod mesh;
+mod noise;
+mod output;
+mod renderer;
+mod scene_draw;
+mod segmentation;
+mod texture;
 
-pub use camera::{Camera, FrameClock, Intrinsics};
+pub use camera::{look_at, Camera, Intrinsics, GRASP_REGION_MAX_M, GRASP_REGION_MIN_M};
 pub use config::{DirectionalLight, Lighting, RenderConfig};
-pub use context::{ContextOptions, GlContext};
+pub use context::{ContextInfo, ContextOptions, GlContext};
 pub use error::RenderError;
-pub use noise::DepthNoise;
+pub use mesh::{box_mesh, sphere_mesh, BoxUv};
+pub use noise::{apply_depth_noise, DepthNoise};
+pub use output::write_frame_dir;
 pub use renderer::{Frame, Renderer};
-pub use scene_draw::{cell_scene, reference_scene, RobotVisuals, SceneSpec};
+pub use scene_draw::{
+    cell_scene, object_spec, primitive_spec, reference_scene, DrawSpec, Material, PoseSource, RobotVisuals, SceneSpec, BELT_PERIOD_M,
+};
+pub use segmentation::{decode_seg_id, encode_seg_id};

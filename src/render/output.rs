@@ -11,7 +11,7 @@ use super::camera::Camera;
 use super::renderer::Frame;
 use super::segmentation::{colorize, SegEntry};
 use super::RenderError;
-use crate::util::fs::{Commit, StagedDir};
+use crate::util::{Commit, StagedDir};
 
 /// Metres per depth.png unit: a value v means v mm.
 pub const DEPTH_PNG_M_PER_UNIT: f64 = 0.001;

@@ -13,11 +13,11 @@ use std::sync::Arc;
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 
 use super::camera::Camera;
-use super::config::{Lighting, MAX_LIGHTS};
+use super::config::{Lighting, RenderConfig, MAX_LIGHTS};
 use super::context::{ContextInfo, ContextOptions, GlContext, MeshId, ProgramId, Sampling, TargetId, TextureId, Uniform, UniformLoc};
 use super::mesh::{MeshData, NO_UV_THRESHOLD};
 use super::scene_draw::SceneSpec;
-use super::segmentation::{encode, BACKGROUND_ID};
+use super::segmentation::{encode_seg_id, BACKGROUND_ID};
 use super::texture::TextureData;
 use super::RenderError;
 use crate::physics::{MultiBodyHandle, World};
@@ -285,6 +285,12 @@ fn mat3_f32(m: &Matrix3<f64>) -> [f32; 9] {
 }
 
 impl Renderer {
+    /// The renderer of the camera `cfg` describes (its intrinsics and pose,
+    /// lights and background), in a context with the default options.
+    pub fn configured(cfg: &RenderConfig) -> Result<Renderer, RenderError> {
+        Renderer::new(cfg.camera()?, cfg.lighting.clone(), cfg.background_rgb, &ContextOptions::default())
+    }
+
     /// A renderer for `camera` with its own OSMesa context.
     pub fn new(camera: Camera, lighting: Lighting, background_rgb: [f32; 3], options: &ContextOptions) -> Result<Renderer, RenderError> {
         lighting.validate().map_err(|e| RenderError::invalid(e.field.clone(), e.reason))?;
@@ -384,7 +390,7 @@ impl Renderer {
                 None => None,
             };
             let seg_id = match p.seg {
-                Some(c) => encode(c)?,
+                Some(c) => encode_seg_id(c)?,
                 None => BACKGROUND_ID,
             };
             parts.push(GpuPart { mesh, texture, seg_id });

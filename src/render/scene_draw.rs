@@ -21,10 +21,10 @@ use super::texture::{self, load_texture, TextureData};
 use super::RenderError;
 use crate::physics::{BodyHandle, ColliderRef, MultiBodyHandle, World};
 use crate::robot::{Geometry, RobotModel, SpawnedRobot};
-use crate::scene::bins::{BIN_INNER_M, BIN_WALL_HEIGHT_M, BIN_WALL_THICKNESS_M};
-use crate::scene::conveyor::{BELT_LENGTH_M, BELT_TOP_Z_M, BELT_WIDTH_M, SURFACE_LENGTH_M};
-use crate::scene::objects::{ObjectShape, ObjectSpec, Texture};
 use crate::scene::{Cell, ReferenceScene};
+use crate::scene::{ObjectShape, ObjectSpec, Texture};
+use crate::scene::{BELT_LENGTH_M, BELT_TOP_Z_M, BELT_WIDTH_M, SURFACE_LENGTH_M};
+use crate::scene::{BIN_INNER_M, BIN_WALL_HEIGHT_M, BIN_WALL_THICKNESS_M};
 
 /// Sides of tessellated cylinders (silhouette error r (1 - cos(pi / 64)):
 /// 27 um on the can) and sphere segments x rings.
@@ -460,7 +460,7 @@ pub fn reference_scene(scene: &ReferenceScene, robot: &RobotVisuals) -> Result<S
     parts.extend(robot.draw_specs(&scene.panda.spawned));
     parts.extend(belt_specs(PoseSource::Body(scene.belt), scene.belt));
     let mut can = ObjectSpec::nominal(crate::scene::ObjectKind::Can);
-    can.shape = ObjectShape::Cylinder { radius_m: crate::scene::reference::CAN_RADIUS_M, height_m: crate::scene::reference::CAN_HEIGHT_M };
+    can.shape = ObjectShape::Cylinder { radius_m: crate::scene::CAN_RADIUS_M, height_m: crate::scene::CAN_HEIGHT_M };
     parts.push(object_spec(&can, scene.can)?);
     Ok(SceneSpec { parts })
 }

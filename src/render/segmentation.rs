@@ -21,7 +21,7 @@ const MAX_MULTIBODY: i32 = (1 << 18) - 1;
 const MAX_LINK: i32 = (1 << 12) - 2;
 
 /// The id of a collider.
-pub fn encode(collider: ColliderRef) -> Result<u32, RenderError> {
+pub fn encode_seg_id(collider: ColliderRef) -> Result<u32, RenderError> {
     match collider {
         ColliderRef::Body(BodyHandle(b)) => {
             if !(0..=MAX_BODY).contains(&b) {
@@ -40,7 +40,7 @@ pub fn encode(collider: ColliderRef) -> Result<u32, RenderError> {
 
 /// What an id names: `Some(None)` for the background, `None` for a value
 /// no collider encodes to.
-pub fn decode(id: u32) -> Option<Option<ColliderRef>> {
+pub fn decode_seg_id(id: u32) -> Option<Option<ColliderRef>> {
     if id == BACKGROUND_ID {
         return Some(None);
     }
@@ -108,7 +108,7 @@ pub struct SegEntry {
 pub fn legend(parts: &[(ColliderRef, String, String)]) -> Result<Vec<SegEntry>, RenderError> {
     let mut out: Vec<SegEntry> = Vec::new();
     for (collider, name, role) in parts {
-        let id = encode(*collider)?;
+        let id = encode_seg_id(*collider)?;
         if out.iter().any(|e| e.id == id) {
             continue;
         }
@@ -149,17 +149,17 @@ mod tests {
             ColliderRef::Link(MultiBodyHandle(0), -1),
             ColliderRef::Link(MultiBodyHandle(3), 10),
         ] {
-            let id = encode(c).unwrap();
+            let id = encode_seg_id(c).unwrap();
             assert_ne!(id, BACKGROUND_ID);
-            assert_eq!(decode(id), Some(Some(c)));
+            assert_eq!(decode_seg_id(id), Some(Some(c)));
         }
-        assert_eq!(decode(0), Some(None));
-        assert_eq!(decode(3 << 30), None);
-        assert!(encode(ColliderRef::Body(BodyHandle(-1))).is_err());
-        assert!(encode(ColliderRef::Link(MultiBodyHandle(0), -2)).is_err());
+        assert_eq!(decode_seg_id(0), Some(None));
+        assert_eq!(decode_seg_id(3 << 30), None);
+        assert!(encode_seg_id(ColliderRef::Body(BodyHandle(-1))).is_err());
+        assert!(encode_seg_id(ColliderRef::Link(MultiBodyHandle(0), -2)).is_err());
         // Base and first link of a multibody differ from a body of the same number.
-        let a = encode(ColliderRef::Link(MultiBodyHandle(1), -1)).unwrap();
-        let b = encode(ColliderRef::Body(BodyHandle(1))).unwrap();
+        let a = encode_seg_id(ColliderRef::Link(MultiBodyHandle(1), -1)).unwrap();
+        let b = encode_seg_id(ColliderRef::Body(BodyHandle(1))).unwrap();
         assert_ne!(a, b);
     }
 

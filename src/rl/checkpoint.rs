@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
-use crate::util::fs::{write_file, Commit, StagedDir, WriteError};
+use crate::util::{write_file, Commit, StagedDir, WriteError};
 
 use super::adam::Adam;
 use super::agent::{Agent, AgentShape};

@@ -4,7 +4,7 @@
 //! `Summary.Value`), a few dozen lines instead of a stale dependency tree.
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use super::ppo::UpdateStats;
 
@@ -120,7 +120,6 @@ pub const COLUMNS: [Column; 14] = [
 pub struct RunLogger {
     csv: BufWriter<File>,
     events: EventWriter,
-    csv_path: PathBuf,
 }
 
 impl RunLogger {
@@ -133,7 +132,7 @@ impl RunLogger {
             let header: Vec<&str> = COLUMNS.iter().map(|(key, _)| *key).collect();
             writeln!(csv, "{}", header.join(","))?;
         }
-        Ok(RunLogger { csv, events: EventWriter::create(&dir.join("tb"), wall_time)?, csv_path })
+        Ok(RunLogger { csv, events: EventWriter::create(&dir.join("tb"), wall_time)? })
     }
 
     /// One update's row; its finite figures also go to TensorBoard at its
@@ -150,10 +149,6 @@ impl RunLogger {
         }
         self.csv.flush()?;
         self.events.flush()
-    }
-
-    pub fn csv_path(&self) -> &Path {
-        &self.csv_path
     }
 }
 
@@ -175,7 +170,7 @@ pub fn read_curve(csv: &Path, column: &str) -> std::io::Result<Vec<(f64, f64)>> 
 /// Draws the success-rate learning curve to a PNG.
 pub fn plot_curve(points: &[(f64, f64)], title: &str, path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
-    crate::util::plot::ensure_font()?;
+    crate::util::ensure_font()?;
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let max_x = points.iter().map(|p| p.0).fold(1.0, f64::max);

@@ -5,25 +5,29 @@
 //! `[ppo]` settings) is built without the `torch` feature.
 
 #[cfg(feature = "torch")]
-pub mod adam;
+mod adam;
 #[cfg(feature = "torch")]
-pub mod agent;
+mod agent;
 #[cfg(feature = "torch")]
-pub mod checkpoint;
-pub mod config;
-pub mod gae;
+mod checkpoint;
+mod config;
 #[cfg(feature = "torch")]
-pub mod logger;
+mod gae;
 #[cfg(feature = "torch")]
-pub mod loss;
-pub mod normalize;
+mod logger;
 #[cfg(feature = "torch")]
-pub mod ppo;
+mod loss;
 #[cfg(feature = "torch")]
-pub mod rollout;
+mod normalize;
 #[cfg(feature = "torch")]
-pub mod update;
+mod ppo;
+#[cfg(feature = "torch")]
+mod rollout;
+#[cfg(feature = "torch")]
+mod update;
 
 pub use config::{Gradients, PpoConfig};
+#[cfg(feature = "torch")]
+pub use logger::{plot_curve, read_curve};
 #[cfg(feature = "torch")]
 pub use ppo::{load_policy, policy_action, train, TrainError, TrainSetup, TrainSummary, UpdateStats};

@@ -2,12 +2,14 @@
 //! kinematics (forward, Jacobian, damped-least-squares IK) in nalgebra.
 //! This module owns no world; it adds models to the worlds it is given.
 
-pub mod collision;
+mod collision;
 mod error;
-pub mod kinematics;
-pub mod panda;
-pub mod urdf;
+mod kinematics;
+mod panda;
+mod urdf;
 
+pub use collision::{classify, Collision, CollisionKind, Role};
 pub use error::RobotError;
-pub use panda::{Panda, PandaInstance};
+pub use kinematics::{jacobian, link_frames, IkParams};
+pub use panda::{assets_dir, Panda, PandaInstance, FINGERS_OPEN_M, READY_Q};
 pub use urdf::{Geometry, JointModel, JointType, LinkModel, RobotModel, SpawnOptions, SpawnedRobot, VisualModel};

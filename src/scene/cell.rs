@@ -10,9 +10,9 @@ use super::conveyor::{belt_to_world, Conveyor, BELT_LENGTH_M, BELT_TOP_Z_M};
 use super::objects::{ObjectKind, ObjectShape, ObjectSpec};
 use super::SceneError;
 use crate::physics::{BodyHandle, BodyKind, ColliderRef, Contact, Material, RigidBodyDesc, ShapeDesc, ShapeHandle, World, WorldParams};
-use crate::robot::collision::Role;
-use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
+use crate::robot::Role;
 use crate::robot::{Panda, PandaInstance};
+use crate::robot::{FINGERS_OPEN_M, READY_Q};
 
 /// The object of the current episode.
 #[derive(Debug, Clone)]

@@ -3,17 +3,17 @@
 //! randomization, bins). Scenes own handles into their world; they know
 //! nothing of learning or of the scripted task.
 
-pub mod bins;
-pub mod cell;
-pub mod config;
-pub mod conveyor;
-pub mod objects;
-pub mod reference;
+mod bins;
+mod cell;
+mod config;
+mod conveyor;
+mod objects;
+mod reference;
 
-pub use cell::{Cell, CellObject, ObjectState, SpawnVelocity};
-pub use config::{EpisodeSpec, Range, SceneConfig};
-pub use objects::{ObjectKind, ObjectShape, ObjectSpec};
-pub use reference::ReferenceScene;
+pub use cell::{add_object_body, Cell, CellObject, ObjectState, SpawnVelocity};
+pub use config::{Axis, EpisodeSpec, Range, SceneConfig, Vibration, VibrationMode, MAX_SPEED_MPS};
+pub use objects::{apple_hull, detector_class, prism_hull, ObjectKind, ObjectShape, ObjectSpec, Texture, DETECTOR_LABELS};
+pub use reference::{ReferenceScene, CAN_HEIGHT_M, CAN_RADIUS_M};
 
 use crate::physics::PhysicsError;
 use crate::robot::RobotError;
@@ -28,3 +28,5 @@ pub enum SceneError {
     #[error("the cell has no object (reset it with an episode first)")]
     NoObject,
 }
+pub use bins::{BIN_INNER_M, BIN_WALL_HEIGHT_M, BIN_WALL_THICKNESS_M};
+pub use conveyor::{belt_to_world, BELT_LENGTH_M, BELT_TOP_Z_M, BELT_WIDTH_M, SURFACE_LENGTH_M};

@@ -9,8 +9,8 @@ use nalgebra::{Isometry3, Vector3};
 
 use super::SceneError;
 use crate::physics::{BodyHandle, BodyKind, RigidBodyDesc, ShapeDesc, World, WorldParams};
-use crate::robot::panda::{FINGERS_OPEN_M, READY_Q};
 use crate::robot::{Panda, PandaInstance};
+use crate::robot::{FINGERS_OPEN_M, READY_Q};
 
 /// Belt half extents (m): 0.40 wide (x), 2.0 long (y), 0.10 tall (z).
 pub const BELT_HALF_EXTENTS_M: [f64; 3] = [0.2, 1.0, 0.05];

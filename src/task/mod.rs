@@ -2,7 +2,11 @@
 //! scripted approach), and the success tables it produces. Uses the scene
 //! and the robot; nothing below reaches up to it.
 
-pub mod pick_place;
-pub mod trials;
+mod pick_place;
+mod trials;
 
-pub use pick_place::{run_scripted_cycle, CycleReport, MissReason, Outcome, Phase, PhaseEvent, PickPlace, PickPlaceParams};
+pub use pick_place::{
+    down_with_yaw, grasp_point, gripper_yaw, run_scripted_cycle, tilt_deg, CycleReport, MissReason, Outcome, Phase, PhaseEvent, PickPlace,
+    PickPlaceParams,
+};
+pub use trials::{mix_seed, run_plan, TrialPlan, PAPER_SPEED_BINS};

@@ -12,12 +12,12 @@
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use crate::robot::collision::{classify, Collision};
-use crate::robot::kinematics::IkParams;
-use crate::robot::panda::FINGERS_OPEN_M;
+use crate::robot::IkParams;
 use crate::robot::Panda;
-use crate::scene::bins::BIN_WALL_HEIGHT_M;
-use crate::scene::conveyor::BELT_TOP_Z_M;
+use crate::robot::FINGERS_OPEN_M;
+use crate::robot::{classify, Collision};
+use crate::scene::BELT_TOP_Z_M;
+use crate::scene::BIN_WALL_HEIGHT_M;
 use crate::scene::{Cell, ObjectState, SceneError};
 use crate::util::{FieldError, Validate};
 

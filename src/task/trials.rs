@@ -54,7 +54,7 @@ pub struct TrialPlan {
 
 /// SplitMix64 finalizer: decorrelates neighbouring seeds (used for every
 /// derived seed: trials here, episodes in env::vec_env).
-pub fn mix(mut x: u64) -> u64 {
+pub fn mix_seed(mut x: u64) -> u64 {
     x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -63,7 +63,7 @@ pub fn mix(mut x: u64) -> u64 {
 
 /// Seed of one trial.
 pub fn trial_seed(seed: u64, object: usize, bin: usize, trial: usize) -> u64 {
-    mix(mix(mix(seed ^ (object as u64) << 40) ^ (bin as u64) << 20) ^ trial as u64)
+    mix_seed(mix_seed(mix_seed(seed ^ (object as u64) << 40) ^ (bin as u64) << 20) ^ trial as u64)
 }
 
 /// Scene config of one table cell.

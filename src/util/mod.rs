@@ -3,7 +3,9 @@
 //! and the plotting set-up ([`plot`]). Depends on no other module of the crate.
 
 mod field;
-pub mod fs;
-pub mod plot;
+mod fs;
+mod plot;
 
 pub use field::{FieldError, Validate};
+pub use fs::{write_file, Commit, StagedDir, WriteError};
+pub use plot::ensure_font;

@@ -32,19 +32,19 @@ use nalgebra::{Point3, Vector3};
 use rand_chacha::ChaCha8Rng;
 
 use super::VisionError;
-use crate::env::perception::{FrameClock, Percept, Perception};
 use crate::env::EnvError;
+use crate::env::{FrameClock, Percept, Perception};
 use crate::perception::{Calibration, Detector, Localizer};
 use crate::physics::{BodyHandle, ColliderRef};
-use crate::render::mesh::box_mesh;
-use crate::render::mesh::BoxUv;
-use crate::render::scene_draw::{DrawSpec, Material, PoseSource};
-use crate::render::{cell_scene, ContextOptions, Frame, RenderConfig, Renderer, RobotVisuals};
+use crate::render::box_mesh;
+use crate::render::BoxUv;
+use crate::render::{cell_scene, Frame, RenderConfig, Renderer, RobotVisuals};
+use crate::render::{DrawSpec, Material, PoseSource};
 use crate::robot::Panda;
-use crate::scene::conveyor::{belt_to_world, BELT_TOP_Z_M};
-use crate::scene::objects::DETECTOR_LABELS;
+use crate::scene::DETECTOR_LABELS;
+use crate::scene::{belt_to_world, BELT_TOP_Z_M};
 use crate::scene::{Cell, ObjectKind, ObjectSpec};
-use crate::task::pick_place::grasp_point;
+use crate::task::grasp_point;
 use crate::task::PickPlaceParams;
 
 /// What the pipeline did over a run.
@@ -86,7 +86,7 @@ pub struct CameraPipeline {
     object: Option<BodyHandle>,
     held: Option<(u8, Point3<f64>, f64)>,
     occlusion: f64,
-    track: Option<crate::perception::track::Track>,
+    track: Option<crate::perception::Track>,
     located_error_sum: f64,
     plate_height_m: f64,
     occlusion_sum: f64,
@@ -121,7 +121,7 @@ impl CameraPipeline {
         detector: Detector,
         pick: PickPlaceParams,
         occlusion: f64,
-        track: Option<crate::perception::track::TrackParams>,
+        track: Option<crate::perception::TrackParams>,
     ) -> Result<CameraPipeline, VisionError> {
         if !(0.0..0.95).contains(&occlusion) {
             return Err(VisionError::Setup(format!("occlusion {occlusion}: the hidden share must be in [0, 0.95)")));
@@ -133,7 +133,7 @@ impl CameraPipeline {
                 calibration.intrinsics, camera.intrinsics
             )));
         }
-        let renderer = Renderer::new(camera, render.lighting.clone(), render.background_rgb, &ContextOptions::default())?;
+        let renderer = Renderer::configured(render)?;
         let visuals = RobotVisuals::load(&panda.model, render.robot_simplify_error_m)?;
         let localizer = calibration.localizer();
         let depth_noise = crate::render::DepthNoise { enabled: calibration.depth_noise, ..render.depth_noise.clone() };
@@ -151,7 +151,7 @@ impl CameraPipeline {
             object: None,
             held: None,
             occlusion,
-            track: track.map(crate::perception::track::Track::new),
+            track: track.map(crate::perception::Track::new),
             located_error_sum: 0.0,
             plate_height_m: 0.0,
             occlusion_sum: 0.0,
@@ -202,7 +202,7 @@ impl CameraPipeline {
         self.renderer.set_scene(&spec)?;
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
         let Some(obj) = cell.object() else { return Ok(0) };
-        let id = crate::render::segmentation::encode(ColliderRef::Body(obj.body))?;
+        let id = crate::render::encode_seg_id(ColliderRef::Body(obj.body))?;
         Ok(self.frame.seg.iter().filter(|s| **s == id).count())
     }
 
@@ -272,7 +272,7 @@ impl CameraPipeline {
         let t0 = Instant::now();
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
         let k = self.calibration.intrinsics;
-        crate::render::noise::apply_depth_noise(
+        crate::render::apply_depth_noise(
             &mut self.frame.depth_m,
             self.frame.width as usize,
             self.frame.height as usize,

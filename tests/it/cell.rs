@@ -3,14 +3,14 @@
 //! classified, and the scripted grasp-lift-place works for every object,
 //! reproducibly.
 use beltgrasp::physics::{Contact, WorldParams};
-use beltgrasp::robot::collision::{classify, CollisionKind};
-use beltgrasp::robot::kinematics::IkParams;
-use beltgrasp::robot::panda::READY_Q;
+use beltgrasp::robot::IkParams;
 use beltgrasp::robot::Panda;
-use beltgrasp::scene::config::{Axis, Vibration, VibrationMode};
-use beltgrasp::scene::conveyor::{belt_to_world, BELT_TOP_Z_M};
+use beltgrasp::robot::READY_Q;
+use beltgrasp::robot::{classify, CollisionKind};
+use beltgrasp::scene::{belt_to_world, BELT_TOP_Z_M};
+use beltgrasp::scene::{Axis, Vibration, VibrationMode};
 use beltgrasp::scene::{Cell, ObjectKind, ObjectSpec, Range, SceneConfig, SpawnVelocity};
-use beltgrasp::task::pick_place::down_with_yaw;
+use beltgrasp::task::down_with_yaw;
 use beltgrasp::task::{run_scripted_cycle, Outcome, PickPlaceParams};
 use nalgebra::{Isometry3, Point3, Vector3};
 use rand::SeedableRng;
@@ -272,7 +272,7 @@ fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset
     for k in 0..360 {
         let t = k as f64 / 240.0;
         let s = cell.object_state().unwrap().unwrap();
-        let goal = beltgrasp::task::pick_place::grasp_point(&s, &params).coords + offset;
+        let goal = beltgrasp::task::grasp_point(&s, &params).coords + offset;
         // From the ready pose to 6 cm above the goal, then down onto it.
         let target = if t < 1.0 {
             from + (goal + Vector3::new(0.0, 0.0, 0.06) - from) * t
@@ -284,7 +284,7 @@ fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset
     }
     let s = cell.object_state().unwrap().unwrap();
     let g = panda.grasp_pose(&base, &cell.panda.arm_q(&cell.world).unwrap());
-    let d = (Point3::from(g.translation.vector) - beltgrasp::task::pick_place::grasp_point(&s, &params)).norm();
+    let d = (Point3::from(g.translation.vector) - beltgrasp::task::grasp_point(&s, &params)).norm();
     assert!(d < params.zone_m, "the set-up did not reach the zone: {d} m");
     let mut contacts: Vec<Contact> = Vec::new();
     cell.contacts(&mut contacts).unwrap();
@@ -304,7 +304,7 @@ fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset
 
 #[test]
 fn a_tilted_entry_backs_out_turns_down_and_still_places_the_can() {
-    use beltgrasp::task::pick_place::Phase;
+    use beltgrasp::task::Phase;
     let panda = panda();
     let offset = Vector3::new(-0.012, 0.008, 0.024);
     let tilted = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 40f64.to_radians()) * down_with_yaw(0.0);

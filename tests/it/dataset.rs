@@ -7,12 +7,12 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use beltgrasp::dataset::geometry::{clip_to_box, convex_hull, min_area_rect, OrientedRect, PixelAffine, PixelPoint};
 use beltgrasp::dataset::{
     augment, build_dataset, label_image, split_counts, BuildOptions, DatasetConfig, DatasetError, Instance, SourceImage, Split,
 };
-use beltgrasp::scene::objects::DETECTOR_LABELS;
+use beltgrasp::dataset::{clip_to_box, convex_hull, min_area_rect, OrientedRect, PixelAffine, PixelPoint};
 use beltgrasp::scene::ObjectKind;
+use beltgrasp::scene::DETECTOR_LABELS;
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -210,7 +210,7 @@ fn synthetic_export_has_the_ultralytics_tree_valid_labels_and_a_leak_free_split(
                 assert!(corners.iter().all(|v| (0.0..=1.0).contains(v)), "{o}");
                 // clockwise on screen (positive shoelace area in pixels)
                 let poly: Vec<PixelPoint> = corners.chunks(2).map(|c| PixelPoint::new(c[0] * w as f64, c[1] * h as f64)).collect();
-                assert!(beltgrasp::dataset::geometry::signed_area_px2(&poly) > 0.0, "{o}");
+                assert!(beltgrasp::dataset::signed_area_px2(&poly) > 0.0, "{o}");
                 let b = numbers(d);
                 assert_eq!(b.len(), 4, "{d}");
                 assert!(b[2] > 0.0 && b[3] > 0.0 && b[0] - b[2] / 2.0 >= -1e-6 && b[0] + b[2] / 2.0 <= 1.0 + 1e-6, "{d}");

@@ -3,10 +3,10 @@
 use std::sync::Arc;
 
 use beltgrasp::env::{EnvConfig, EnvError, EnvSpec, GraspEnv, Observation, VecEnv, ACT_DIM};
-use beltgrasp::robot::kinematics::IkParams;
+use beltgrasp::robot::IkParams;
 use beltgrasp::robot::Panda;
 use beltgrasp::scene::{ObjectKind, Range, SceneConfig};
-use beltgrasp::task::pick_place::down_with_yaw;
+use beltgrasp::task::down_with_yaw;
 use beltgrasp::task::Outcome;
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};
@@ -142,7 +142,7 @@ fn driving_into_the_belt_is_a_penalised_terminal_collision() {
         obs = s.obs;
         if s.terminated {
             let c = s.info.collision.expect("a collision ended it");
-            assert_eq!(c.kind, beltgrasp::robot::collision::CollisionKind::Belt);
+            assert_eq!(c.kind, beltgrasp::robot::CollisionKind::Belt);
             assert!(!s.info.success);
             assert!(s.reward < -50.0, "{}", s.reward);
             return;

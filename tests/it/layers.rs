@@ -100,7 +100,6 @@ fn the_binary_uses_the_library_only() {
 
 #[test]
 fn the_scan_reads_plain_and_grouped_paths() {
-    let text =
-        "use crate::scene::Cell;\nuse crate::{physics, robot::Panda};\n// crate::app in a comment\nlet x = crate::util::fs::write_file;";
+    let text = "use crate::scene::Cell;\nuse crate::{physics, robot::Panda};\n// crate::app in a comment\nlet x = crate::util::write_file;";
     assert_eq!(named_modules(text), ["scene", "physics", "robot", "util"]);
 }

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use beltgrasp::physics::{BodyHandle, BodyKind, ColliderRef, Contact, RigidBodyDesc, ShapeDesc, World};
-use beltgrasp::robot::panda::FINGERS_OPEN_M;
+use beltgrasp::robot::FINGERS_OPEN_M;
 use beltgrasp::robot::{Panda, PandaInstance};
 use nalgebra::{Isometry3, Vector3};
 use serde_json::Value;

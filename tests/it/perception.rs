@@ -5,9 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use beltgrasp::perception::letterbox::Letterbox;
 use beltgrasp::perception::Detector;
-use beltgrasp::scene::objects::DETECTOR_LABELS;
+use beltgrasp::perception::Letterbox;
+use beltgrasp::scene::DETECTOR_LABELS;
 
 const MODEL: &str = "models/detector/detector.torchscript";
 
@@ -51,7 +51,7 @@ fn letterbox_resize_is_bit_identical_to_opencv() {
     for img in imgs.iter().take(2) {
         let rgb = image::open(img).unwrap().to_rgb8();
         let lb = Letterbox::new(rgb.width(), rgb.height(), 416);
-        let ours = beltgrasp::perception::letterbox::resize_linear_u8c3(
+        let ours = beltgrasp::perception::resize_linear_u8c3(
             rgb.as_raw(),
             rgb.width() as usize,
             rgb.height() as usize,

@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use beltgrasp::physics::{BodyKind, ColliderRef, ControlMode, MotorCommand, PhysicsError, RigidBodyDesc, ShapeDesc, World, WorldParams};
-use beltgrasp::robot::kinematics::{jacobian, link_frames, IkParams};
-use beltgrasp::robot::panda::READY_Q;
+use beltgrasp::robot::READY_Q;
+use beltgrasp::robot::{jacobian, link_frames, IkParams};
 use beltgrasp::robot::{Panda, RobotError, RobotModel};
 use beltgrasp::scene::ReferenceScene;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};

@@ -7,9 +7,9 @@ use std::process::Command;
 
 use beltgrasp::config::Config;
 use beltgrasp::physics::{BodyHandle, BodyKind, ColliderRef, RigidBodyDesc, ShapeDesc, World};
-use beltgrasp::render::camera::{look_at, Camera, Intrinsics, GRASP_REGION_MAX_M, GRASP_REGION_MIN_M};
-use beltgrasp::render::scene_draw::{cell_scene, primitive_spec, reference_scene, RobotVisuals, SceneSpec};
-use beltgrasp::render::segmentation::{decode, encode};
+use beltgrasp::render::{cell_scene, primitive_spec, reference_scene, RobotVisuals, SceneSpec};
+use beltgrasp::render::{decode_seg_id, encode_seg_id};
+use beltgrasp::render::{look_at, Camera, Intrinsics, GRASP_REGION_MAX_M, GRASP_REGION_MIN_M};
 use beltgrasp::render::{ContextOptions, Frame, Lighting, RenderConfig, RenderError, Renderer};
 use beltgrasp::robot::{Geometry, Panda, RobotModel};
 use beltgrasp::scene::{Cell, ReferenceScene};
@@ -71,7 +71,7 @@ fn sphere_centre_renders_within_half_a_pixel_of_its_pinhole_projection_and_depth
             SceneSpec { parts: vec![primitive_spec("sphere", &Geometry::Sphere { radius_m: 0.02 }, [0.8, 0.2, 0.2, 1.0], body).unwrap()] };
         r.set_scene(&spec).unwrap();
         r.render(&world, 0.0, &mut frame).unwrap();
-        let id = encode(ColliderRef::Body(body)).unwrap();
+        let id = encode_seg_id(ColliderRef::Body(body)).unwrap();
         let (n, centroid) = mask_stats(&frame, id);
         let (px, _) = camera.project_world(&c).unwrap();
         assert!(n > 500, "the sphere covers {n} px");
@@ -136,7 +136,7 @@ fn box_segmentation_area_matches_its_analytic_projection() {
     let geometry = Geometry::Box { size_m: Vector3::from(size) };
     r.set_scene(&SceneSpec { parts: vec![primitive_spec("box", &geometry, [0.2, 0.6, 0.3, 1.0], body).unwrap()] }).unwrap();
     r.render(&world, 0.0, &mut frame).unwrap();
-    let (n, _) = mask_stats(&frame, encode(ColliderRef::Body(body)).unwrap());
+    let (n, _) = mask_stats(&frame, encode_seg_id(ColliderRef::Body(body)).unwrap());
     let z = 2.0 - size[1] / 2.0;
     let analytic = (k.fx * size[0] / z) * (k.fy * size[2] / z);
     let rel = (n as f64 - analytic).abs() / analytic;
@@ -150,7 +150,7 @@ fn box_segmentation_area_matches_its_analytic_projection() {
     let body = static_body(&mut world, ShapeDesc::Box { half_extents_m: Vector3::from(size) / 2.0 }, pose);
     r.set_scene(&SceneSpec { parts: vec![primitive_spec("box", &geometry, [0.2, 0.6, 0.3, 1.0], body).unwrap()] }).unwrap();
     r.render(&world, 0.0, &mut frame).unwrap();
-    let (n, _) = mask_stats(&frame, encode(ColliderRef::Body(body)).unwrap());
+    let (n, _) = mask_stats(&frame, encode_seg_id(ColliderRef::Body(body)).unwrap());
     let mut corners = Vec::new();
     for sx in [-0.5, 0.5] {
         for sy in [-0.5, 0.5] {
@@ -193,7 +193,7 @@ fn depth_of_the_cell_matches_bullet_ray_hits_across_the_image() {
             let i = frame.index(u, v);
             let (u, v) = (u as f64, v as f64);
             let Some(hit) = world_hit(&cell.world, &camera, u, v) else { continue };
-            let seen = decode(frame.seg[i]).unwrap();
+            let seen = decode_seg_id(frame.seg[i]).unwrap();
             if hit.0.is_part_of(cell.panda.spawned.handle) || seen.is_some_and(|c| c.is_part_of(cell.panda.spawned.handle)) {
                 continue;
             }
@@ -231,7 +231,7 @@ fn the_default_camera_sees_the_whole_grasping_region_and_the_panda() {
     r.set_scene(&spec).unwrap();
     let mut frame = Frame::default();
     r.render(&cell.world, 0.0, &mut frame).unwrap();
-    let belt = encode(ColliderRef::Body(cell.conveyor.surface)).unwrap();
+    let belt = encode_seg_id(ColliderRef::Body(cell.conveyor.surface)).unwrap();
     let (lo, hi) = (GRASP_REGION_MIN_M, GRASP_REGION_MAX_M);
     // Every corner of the region (belt top and 0.12 m above) is on the image
     // with a margin; the belt-top corners show the belt.
@@ -260,7 +260,7 @@ fn the_default_camera_sees_the_whole_grasping_region_and_the_panda() {
     }
     // The object is visible, in its colour.
     let obj = cell.object().unwrap();
-    let (n, c) = mask_stats(&frame, encode(ColliderRef::Body(obj.body)).unwrap());
+    let (n, c) = mask_stats(&frame, encode_seg_id(ColliderRef::Body(obj.body)).unwrap());
     assert!(n > 300, "object shows {n} px");
     let i = frame.index(c.x as u32, c.y as u32);
     let rgb = &frame.rgb[3 * i..3 * i + 3];
@@ -321,7 +321,7 @@ fn belt_cleats_move_with_the_travel_and_repeat_every_period() {
     let camera = Camera::new(Intrinsics::from_vertical_fov(320, 240, 42.0).unwrap(), default_camera().world_from_camera, 0.1, 6.0).unwrap();
     let mut r = renderer(camera);
     r.set_scene(&cell_scene(&cell, &visuals).unwrap()).unwrap();
-    let belt = encode(ColliderRef::Body(cell.conveyor.surface)).unwrap();
+    let belt = encode_seg_id(ColliderRef::Body(cell.conveyor.surface)).unwrap();
     let mut shot = |cell: &Cell| {
         let mut f = Frame::default();
         r.render(&cell.world, cell.conveyor.travel_m(), &mut f).unwrap();
@@ -337,7 +337,7 @@ fn belt_cleats_move_with_the_travel_and_repeat_every_period() {
     for _ in 192..480 {
         cell.step().unwrap();
     }
-    assert!((cell.conveyor.travel_m() - beltgrasp::render::scene_draw::BELT_PERIOD_M).abs() < 1e-9);
+    assert!((cell.conveyor.travel_m() - beltgrasp::render::BELT_PERIOD_M).abs() < 1e-9);
     let c = shot(&cell);
     let belt_px = |f: &Frame, g: &Frame| -> (usize, usize) {
         let mut same_seg = 0;

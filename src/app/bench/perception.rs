@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use crate::perception::Detector;
-use crate::scene::objects::DETECTOR_LABELS;
+use crate::scene::DETECTOR_LABELS;
 
 /// `bench perception`'s settings.
 #[derive(Debug, Clone)]
@@ -29,7 +29,7 @@ fn summary(v: &mut [f64]) -> serde_json::Value {
 /// `bench perception`: per-frame latency of each stage of the camera loop.
 pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBenchOptions) -> anyhow::Result<serde_json::Value> {
     use crate::perception::Calibration;
-    use crate::render::{cell_scene, ContextOptions, Frame, Renderer, RobotVisuals};
+    use crate::render::{cell_scene, Frame, Renderer, RobotVisuals};
     use rand::SeedableRng;
     use std::time::Instant;
     if let Some(t) = a.torch_threads {
@@ -42,20 +42,24 @@ pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBench
     let clip_obs = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?.ppo.clip_obs;
     let localizer = cal.localizer();
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
-    let mut renderer =
-        Renderer::new(config.render.camera()?, config.render.lighting.clone(), config.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer = Renderer::configured(&config.render)?;
     let mut cell = crate::scene::Cell::new(&panda, &config.physics)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let episode = config.scene.sample(&mut rng);
     cell.reset(&episode)?;
     renderer.set_scene(&cell_scene(&cell, &visuals)?)?;
     let mut frame = Frame::default();
-    let steps_per_frame = ((1.0 / config.render.frame_rate_hz) / config.physics.dt_s).round().max(1.0) as usize;
+    // Frames at the camera's rate in simulated time, the first after one period.
+    let mut clock = crate::env::FrameClock::new(config.render.frame_rate_hz);
+    clock.tick(0.0);
     let (mut render, mut pre, mut inf, mut post, mut loc, mut policy, mut cycle) = (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut detected = 0;
     for k in 0..a.frames + 5 {
-        for _ in 0..steps_per_frame {
+        loop {
             cell.step()?;
+            if clock.tick(cell.time_s()) {
+                break;
+            }
         }
         cell.world.forward_kinematics(cell.panda.spawned.handle)?;
         let t0 = Instant::now();

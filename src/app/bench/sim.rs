@@ -287,7 +287,7 @@ struct RenderRun {
     triangles: usize,
     width: u32,
     height: u32,
-    info: crate::render::context::ContextInfo,
+    info: crate::render::ContextInfo,
 }
 
 /// One renderer drawing the reference scene `warmup + frames` times,
@@ -299,11 +299,10 @@ fn render_run(
     opts: &RenderBenchOptions,
     start: &Barrier,
 ) -> Result<RenderRun, RenderBenchError> {
-    use crate::render::{reference_scene, ContextOptions, Frame, Renderer};
+    use crate::render::{reference_scene, Frame, Renderer};
     let (mut world, scene) = ReferenceScene::new_world(panda, params)?;
     let spec = reference_scene(&scene, visuals)?;
-    let mut renderer =
-        Renderer::new(opts.render.camera()?, opts.render.lighting.clone(), opts.render.background_rgb, &ContextOptions::default())?;
+    let mut renderer = Renderer::configured(&opts.render)?;
     renderer.set_scene(&spec)?;
     let mut frame = Frame::default();
     let (mut total, mut draw, mut read) = (Vec::new(), Vec::new(), Vec::new());
