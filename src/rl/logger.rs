@@ -7,6 +7,7 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use super::ppo::UpdateStats;
+use crate::util::{write_file, WriteError};
 
 /// Encodes a protobuf varint.
 fn varint(mut v: u64, out: &mut Vec<u8>) {
@@ -152,6 +153,125 @@ impl RunLogger {
     }
 }
 
+/// Reads a protobuf varint at `*at`, advancing it.
+fn read_varint(data: &[u8], at: &mut usize) -> Option<u64> {
+    let mut v = 0u64;
+    for shift in (0..64).step_by(7) {
+        let b = *data.get(*at)?;
+        *at += 1;
+        v |= u64::from(b & 0x7f) << shift;
+        if b < 0x80 {
+            return Some(v);
+        }
+    }
+    None
+}
+
+/// The fields of one protobuf message: (field number, varint value or the
+/// bytes of a length-delimited / fixed field). None if malformed.
+fn fields(data: &[u8]) -> Option<Vec<(u64, u64, &[u8])>> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    while at < data.len() {
+        let key = read_varint(data, &mut at)?;
+        let (field, wire) = (key >> 3, key & 7);
+        match wire {
+            0 => out.push((field, read_varint(data, &mut at)?, &data[at..at])),
+            1 | 5 => {
+                let n = if wire == 1 { 8 } else { 4 };
+                out.push((field, 0, data.get(at..at + n)?));
+                at += n;
+            }
+            2 => {
+                let n = read_varint(data, &mut at)? as usize;
+                out.push((field, 0, data.get(at..at + n)?));
+                at += n;
+            }
+            _ => return None,
+        }
+    }
+    Some(out)
+}
+
+/// The whole records of an event file, in order (a record cut short by a
+/// killed writer ends the list), each with its event's step.
+fn records(bytes: &[u8]) -> Vec<(&[u8], i64)> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    while at + 12 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes")) as usize;
+        let end = at + 12 + len + 4;
+        if end > bytes.len() {
+            break;
+        }
+        let data = &bytes[at + 12..at + 12 + len];
+        let step = fields(data).and_then(|f| f.iter().find(|(n, _, _)| *n == 2).map(|(_, v, _)| *v as i64)).unwrap_or(0);
+        out.push((&bytes[at..end], step));
+        at = end;
+    }
+    out
+}
+
+/// The scalars of a run's TensorBoard folder as (tag, step, value), file by
+/// file in name order (what TensorBoard would read).
+pub fn read_scalars(tb_dir: &Path) -> std::io::Result<Vec<(String, i64, f32)>> {
+    let mut files: Vec<_> = std::fs::read_dir(tb_dir)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    files.sort();
+    let mut out = Vec::new();
+    for file in files {
+        let bytes = std::fs::read(&file)?;
+        for (record, step) in records(&bytes) {
+            let Some(event) = fields(&record[12..record.len() - 4]) else { continue };
+            for (_, _, summary) in event.iter().filter(|(n, _, _)| *n == 5) {
+                for (_, _, value) in fields(summary).unwrap_or_default().iter().filter(|(n, _, _)| *n == 1) {
+                    let f = fields(value).unwrap_or_default();
+                    let tag = f.iter().find(|(n, _, _)| *n == 1).map(|(_, _, b)| String::from_utf8_lossy(b).into_owned());
+                    let v = f.iter().find(|(n, _, _)| *n == 2).and_then(|(_, _, b)| <[u8; 4]>::try_from(*b).ok()).map(f32::from_le_bytes);
+                    if let (Some(tag), Some(v)) = (tag, v) {
+                        out.push((tag, step, v));
+                    }
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Cuts a resumed run's logs back to its checkpoint. A run killed after its
+/// last checkpoint has logged updates that the resumed run logs again:
+/// metrics.csv keeps its header and the rows up to `update` (a row cut
+/// short by the kill goes too), and every TensorBoard event file keeps its
+/// events up to `global_step`. Files are rewritten atomically, and only when
+/// something goes.
+pub fn truncate_to(dir: &Path, update: u64, global_step: u64) -> Result<(), WriteError> {
+    let csv = dir.join("metrics.csv");
+    if let Ok(text) = std::fs::read_to_string(&csv) {
+        let mut lines = text.lines();
+        let header = lines.next().unwrap_or("");
+        let width = header.split(',').count();
+        let kept: Vec<&str> = lines
+            .filter(|l| {
+                let cells: Vec<&str> = l.split(',').collect();
+                cells.len() == width && cells.get(1).and_then(|u| u.parse::<f64>().ok()).is_some_and(|u| u <= update as f64)
+            })
+            .collect();
+        let rewritten: String = std::iter::once(header).chain(kept).map(|l| format!("{l}\n")).collect();
+        if rewritten != text {
+            write_file(&csv, rewritten)?;
+        }
+    }
+    let tb = dir.join("tb");
+    for file in std::fs::read_dir(&tb).into_iter().flatten().filter_map(|e| e.ok().map(|e| e.path())) {
+        let Ok(bytes) = std::fs::read(&file) else { continue };
+        let kept: Vec<u8> =
+            records(&bytes).into_iter().filter(|(_, step)| *step <= global_step as i64).flat_map(|(r, _)| r.to_vec()).collect();
+        if kept != bytes {
+            write_file(&file, kept)?;
+        }
+    }
+    Ok(())
+}
+
 /// Reads `global_step` and one column back from a metrics CSV.
 pub fn read_curve(csv: &Path, column: &str) -> std::io::Result<Vec<(f64, f64)>> {
     let text = std::fs::read_to_string(csv)?;
@@ -167,34 +287,68 @@ pub fn read_curve(csv: &Path, column: &str) -> std::io::Result<Vec<(f64, f64)>> 
         .collect())
 }
 
-/// Draws the success-rate learning curve to a PNG.
+/// Draws the success-rate learning curve to a PNG (encoded in memory, then
+/// written atomically).
 pub fn plot_curve(points: &[(f64, f64)], title: &str, path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
     crate::util::ensure_font()?;
-    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let max_x = points.iter().map(|p| p.0).fold(1.0, f64::max);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..max_x, 0.0..1.0)
+    let (w, h) = (900u32, 560u32);
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let max_x = points.iter().map(|p| p.0).fold(1.0, f64::max);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..max_x, 0.0..1.0)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("environment steps")
+            .y_desc("success rate")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        chart.draw_series(LineSeries::new(points.iter().copied(), BLUE.stroke_width(2))).map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let mut png = Vec::new();
+    image::ImageEncoder::write_image(image::codecs::png::PngEncoder::new(&mut png), &rgb, w, h, image::ExtendedColorType::Rgb8)
         .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc("environment steps")
-        .y_desc("success rate")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|e| e.to_string())?;
-    chart.draw_series(LineSeries::new(points.iter().copied(), BLUE.stroke_width(2))).map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())
+    write_file(path, png).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn truncation_keeps_the_logs_up_to_the_checkpoint_and_drops_a_torn_tail() {
+        let dir = std::env::temp_dir().join(format!("beltgrasp-logger-truncate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = "global_step,update,x\n128,1,0.5\n256,2,0.25\n384,3,0.1\n512,4";
+        std::fs::write(dir.join("metrics.csv"), csv).unwrap();
+        let mut w = EventWriter::create(&dir.join("tb"), 1.0).unwrap();
+        for step in [128, 256, 384] {
+            w.scalar("charts/episodes", step, step as f64, 2.0).unwrap();
+        }
+        w.flush().unwrap();
+        drop(w);
+        // A record torn by a kill at the end of the file.
+        let file = std::fs::read_dir(dir.join("tb")).unwrap().next().unwrap().unwrap().path();
+        let mut bytes = std::fs::read(&file).unwrap();
+        bytes.extend_from_slice(&record(&event(3.0, 512, EventPayload::Scalar("charts/episodes", 1.0)))[..20]);
+        std::fs::write(&file, bytes).unwrap();
+        truncate_to(&dir, 2, 256).unwrap();
+        assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap(), "global_step,update,x\n128,1,0.5\n256,2,0.25\n");
+        let steps: Vec<i64> = read_scalars(&dir.join("tb")).unwrap().iter().map(|(_, s, _)| *s).collect();
+        assert_eq!(steps, [128, 256]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn crc32c_mask_of_the_empty_string() {

@@ -28,6 +28,6 @@ mod update;
 
 pub use config::{Gradients, PpoConfig};
 #[cfg(feature = "torch")]
-pub use logger::{plot_curve, read_curve};
+pub use logger::{plot_curve, read_curve, read_scalars};
 #[cfg(feature = "torch")]
 pub use ppo::{load_policy, policy_action, train, TrainError, TrainSetup, TrainSummary, UpdateStats};

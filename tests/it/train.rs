@@ -71,12 +71,14 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     assert_ne!(code, 0);
     assert!(err.contains("--resume"), "{err}");
 
-    // "Kill" after update 2: drop the last checkpoint and its metrics, point latest back.
+    // "Kill" after update 4 with the last checkpoint at update 2: drop the
+    // newer checkpoint and point latest back; the logs keep updates 3 and 4
+    // (and a torn last row), as a killed run leaves them.
     std::fs::remove_dir_all(run.join("checkpoints/update-000004")).unwrap();
     std::fs::write(run.join("checkpoints/latest"), "update-000002").unwrap();
-    let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    let kept: Vec<&str> = text.lines().take(3).collect();
-    std::fs::write(run.join("metrics.csv"), kept.join("\n") + "\n").unwrap();
+    let mut csv = std::fs::OpenOptions::new().append(true).open(run.join("metrics.csv")).unwrap();
+    std::io::Write::write_all(&mut csv, b"640,5,0.5").unwrap();
+    drop(csv);
     let (code, out, err) = beltgrasp(&[
         "--config",
         cfg.to_str().unwrap(),
@@ -95,6 +97,11 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     // No update lost or repeated: updates 1..4 exactly once, steps continuous.
     assert_eq!(column(&run, "update"), vec![1.0, 2.0, 3.0, 4.0]);
     assert_eq!(column(&run, "global_step"), vec![128.0, 256.0, 384.0, 512.0]);
+    // TensorBoard holds each step once too: the killed run's steps past the
+    // checkpoint were dropped from its event file.
+    let tb = beltgrasp::rl::read_scalars(&run.join("tb")).unwrap();
+    let steps: Vec<i64> = tb.iter().filter(|(tag, _, _)| tag == "charts/episodes").map(|(_, s, _)| *s).collect();
+    assert_eq!(steps, vec![128, 256, 384, 512]);
 
     // Eval reads the checkpoint and reports every rate.
     let (code, out, err) = beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "2", "--json"]);
