@@ -212,11 +212,10 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let Learner { mut agent, mut adam, mut norm, mut rng } = learner;
     let mut global_step = start.global_step;
 
-    if resume {
-        // Updates a killed run logged after its last checkpoint are logged again.
-        super::logger::truncate_to(&run_dir, start.update, global_step)
-            .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot cut the logs back to the checkpoint: {e}") })?;
-    }
+    // What a killed run logged after its last checkpoint (or, with no
+    // checkpoint, at all) is logged again from here: cut it away first.
+    super::logger::truncate_to(&run_dir, start.update, global_step)
+        .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot cut the logs back to the checkpoint: {e}") })?;
     let wall = Instant::now();
     std::fs::create_dir_all(&run_dir).map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot create it: {e}") })?;
     let mut logger = RunLogger::open(&run_dir, unix_time())

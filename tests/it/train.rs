@@ -79,6 +79,13 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     let mut csv = std::fs::OpenOptions::new().append(true).open(run.join("metrics.csv")).unwrap();
     std::io::Write::write_all(&mut csv, b"640,5,0.5").unwrap();
     drop(csv);
+    // The kill also tore a checkpoint write: a staged folder with half a
+    // model file and a staged `latest`, of a process that no longer runs.
+    let torn = run.join("checkpoints/.update-000004.tmp-2147483646");
+    std::fs::create_dir_all(&torn).unwrap();
+    let model = std::fs::read(run.join("checkpoints/update-000002/model.safetensors")).unwrap();
+    std::fs::write(torn.join("model.safetensors"), &model[..model.len() / 2]).unwrap();
+    std::fs::write(run.join("checkpoints/.latest.tmp-2147483646"), "update-0000").unwrap();
     let (code, out, err) = beltgrasp(&[
         "--config",
         cfg.to_str().unwrap(),
@@ -102,6 +109,12 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     let tb = beltgrasp::rl::read_scalars(&run.join("tb")).unwrap();
     let steps: Vec<i64> = tb.iter().filter(|(tag, _, _)| tag == "charts/episodes").map(|(_, s, _)| *s).collect();
     assert_eq!(steps, vec![128, 256, 384, 512]);
+    // The torn write is gone and its update was written whole.
+    let mut left: Vec<String> =
+        std::fs::read_dir(run.join("checkpoints")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    left.sort();
+    assert_eq!(left, ["latest", "update-000002", "update-000004"]);
+    beltgrasp::rl::load_policy(&run.join("checkpoints/update-000004")).unwrap();
 
     // Eval reads the checkpoint and reports every rate.
     let (code, out, err) = beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "2", "--json"]);
@@ -299,5 +312,71 @@ fn a_second_run_without_a_name_goes_to_a_new_folder() {
     // Named after the config file: tiny, then tiny-2.
     assert!(runs.join("tiny/checkpoints/latest").exists());
     assert!(runs.join("tiny-2/checkpoints/latest").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn twenty_kills_at_random_moments_lose_and_repeat_no_update() {
+    use rand::{Rng, SeedableRng};
+    let dir = scratch("kills");
+    // 200 updates of 256 env steps (more than 20 short lives can finish), a
+    // checkpoint after every one, so kills land in start-up, rollouts,
+    // updates and checkpoint writes alike.
+    let cfg = dir.join("kills.toml");
+    let toml = TINY
+        .replace("total_steps = 512", "total_steps = 51200")
+        .replace("steps_per_update = 128", "steps_per_update = 256")
+        .replace("checkpoint_every = 2", "checkpoint_every = 1");
+    std::fs::write(&cfg, toml).unwrap();
+    let runs = dir.join("runs");
+    let run = runs.join("k");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(14);
+    let (mut kills, mut starts) = (0, 0);
+    loop {
+        let mut args = vec!["--config", cfg.to_str().unwrap(), "train", "--name", "k", "--runs-dir", runs.to_str().unwrap()];
+        if run.join("checkpoints/latest").exists() {
+            args.push("--resume");
+        }
+        starts += 1;
+        assert!(starts < 200, "the run never finished");
+        let mut child = Command::new(env!("CARGO_BIN_EXE_beltgrasp"))
+            .args(&args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        if kills < 20 {
+            std::thread::sleep(std::time::Duration::from_millis(rng.random_range(100..900)));
+            if child.try_wait().unwrap().is_none() {
+                child.kill().unwrap(); // SIGKILL
+                child.wait().unwrap();
+                kills += 1;
+                // The checkpoint `latest` names is whole and loads.
+                if let Ok(name) = std::fs::read_to_string(run.join("checkpoints/latest")) {
+                    beltgrasp::rl::load_policy(&run.join("checkpoints").join(name.trim())).expect("latest loads after a kill");
+                }
+                continue;
+            }
+        }
+        let out = child.wait_with_output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        break;
+    }
+    assert_eq!(kills, 20, "every kill landed in a running train");
+    // Every update once, in order, in the CSV and in TensorBoard.
+    let updates: Vec<f64> = (1..=200).map(f64::from).collect();
+    assert_eq!(column(&run, "update"), updates);
+    let tb = beltgrasp::rl::read_scalars(&run.join("tb")).unwrap();
+    let steps: Vec<i64> = tb.iter().filter(|(tag, _, _)| tag == "charts/episodes").map(|(_, s, _)| *s).collect();
+    assert_eq!(steps, (1..=200).map(|u| u * 256).collect::<Vec<i64>>());
+    // Every checkpoint loads; no temporary is left behind.
+    for entry in std::fs::read_dir(run.join("checkpoints")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(name == "latest" || name.starts_with("update-"), "left behind: {name}");
+        if name != "latest" {
+            beltgrasp::rl::load_policy(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
