@@ -91,6 +91,8 @@ pub struct EvalReport {
     pub grasp_misses_by_reason: BTreeMap<String, usize>,
     /// Episodes truncated by the time limit or because the object left the belt.
     pub truncated_rate: f64,
+    /// Episodes truncated because the physics blew up (`env::Blowup`).
+    pub physics_blowups: usize,
     pub perception: PerceptionMode,
     /// The camera pipeline's figures (--perception full).
     pub pipeline: Option<PipelineStats>,
@@ -148,7 +150,8 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let wall = Instant::now();
-    let (mut reached, mut succeeded, mut placed, mut collided, mut truncated) = (0usize, 0usize, 0usize, 0usize, 0usize);
+    let (mut reached, mut succeeded, mut placed, mut collided, mut truncated, mut blowups) =
+        (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
     let mut kinds = BTreeMap::new();
     let mut grasp_misses = BTreeMap::new();
     let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
@@ -188,6 +191,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
                     *kinds.entry(word(&c.kind)).or_insert(0) += 1;
                 }
                 truncated += s.truncated as usize;
+                blowups += s.info.blowup.is_some() as usize;
                 break;
             }
         }
@@ -216,6 +220,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         collisions_by_kind: kinds,
         grasp_misses_by_reason: grasp_misses,
         truncated_rate: truncated as f64 / n,
+        physics_blowups: blowups,
         perception: a.perception,
         pipeline: env.perception().as_any().downcast_ref::<CameraPipeline>().map(|p| p.stats.clone()),
         wall_s: wall.elapsed().as_secs_f64(),

@@ -27,6 +27,26 @@ pub enum BenchCommand {
     /// Per-frame latency of the camera loop: render, detector (pre-processing,
     /// inference, NMS), localization, policy decision.
     Perception(PerceptionBenchArgs),
+    /// Random actions in many envs on all cores for millions of steps:
+    /// resident memory, resets, physics blow-ups, throughput.
+    Soak(SoakArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SoakArgs {
+    #[arg(long)]
+    json: bool,
+    /// Env steps in all.
+    #[arg(long, default_value_t = 10_000_000, value_parser = clap::value_parser!(u64).range(1..))]
+    steps: u64,
+    /// Env steps before the first memory reading.
+    #[arg(long, default_value_t = 1_000_000)]
+    warmup_steps: u64,
+    #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
+    envs: usize,
+    /// Worker threads (default: available cores).
+    #[arg(long, value_parser = count(1..=256))]
+    threads: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -179,6 +199,11 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
             print_json(&bench::render(&panda, &config.physics, &opts)?, a.json)
         }
         BenchCommand::Dataset(a) => print_json(&bench::dataset(config, seed, a.sources)?, a.json),
+        BenchCommand::Soak(a) => {
+            let threads = a.threads.unwrap_or_else(app::available_threads);
+            let opts = bench::SoakOptions { envs: a.envs, threads, steps: a.steps, warmup_steps: a.warmup_steps };
+            print_json(&bench::soak(config, seed, &opts)?, a.json)
+        }
         BenchCommand::Perception(a) => {
             let opts = bench::PerceptionBenchOptions {
                 frames: a.frames,

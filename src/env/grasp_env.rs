@@ -18,7 +18,7 @@ use serde::Serialize;
 use super::config::{EnvConfig, EnvSpec};
 use super::observation::Observation;
 use super::perception::{self, Percept, Perception};
-use crate::physics::Contact;
+use crate::physics::{Contact, WorldParams};
 use crate::robot::Panda;
 use crate::robot::READY_Q;
 use crate::robot::{classify, Collision};
@@ -28,6 +28,39 @@ use crate::task::{Outcome, PickPlace, PickPlaceParams};
 
 /// Action size.
 pub const ACT_DIM: usize = 7;
+
+/// The object's largest sane speed (m/s): the belt runs at most 1 m/s and a
+/// dropped or pushed object moves a few m/s; faster is the solver blowing up.
+pub const MAX_OBJECT_SPEED_MPS: f64 = 10.0;
+/// The arm joints' largest sane speed (rad/s): the Panda's limits are about
+/// 2.6 rad/s and a collision spikes a few times that; faster is a blow-up.
+pub const MAX_JOINT_SPEED_RAD_S: f64 = 20.0;
+
+/// Why a step's physics was judged blown up.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Blowup {
+    /// A position, angle or velocity of the object or the arm is NaN or infinite.
+    NotFinite,
+    /// The object moves faster than `MAX_OBJECT_SPEED_MPS`.
+    ObjectTooFast { speed_mps: f64 },
+    /// An arm joint turns faster than `MAX_JOINT_SPEED_RAD_S`.
+    JointTooFast { joint: usize, speed_rad_s: f64 },
+}
+
+/// The blow-up the state shows, if any.
+fn blowup(state: &ObjectState, q: &[f64; 7], qd: &[f64; 7]) -> Option<Blowup> {
+    let object_finite = state.position.iter().chain(state.velocity_mps.iter()).all(|v| v.is_finite()) && state.yaw_rad.is_finite();
+    if !object_finite || !q.iter().chain(qd).all(|v| v.is_finite()) {
+        return Some(Blowup::NotFinite);
+    }
+    let speed_mps = state.velocity_mps.norm();
+    if speed_mps > MAX_OBJECT_SPEED_MPS {
+        return Some(Blowup::ObjectTooFast { speed_mps });
+    }
+    let (joint, speed) = qd.iter().map(|v| v.abs()).enumerate().fold((0, 0.0), |m, (k, v)| if v > m.1 { (k, v) } else { m });
+    (speed > MAX_JOINT_SPEED_RAD_S).then_some(Blowup::JointTooFast { joint, speed_rad_s: speed })
+}
 
 /// A box space: per-component bounds.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,6 +130,9 @@ pub struct StepInfo {
     pub pick_place_miss: Option<MissReason>,
     /// The object left the belt run (the episode is truncated).
     pub object_lost: bool,
+    /// The physics blew up (the episode is truncated, its last observation
+    /// is the last sane one, and the next reset rebuilds the cell's world).
+    pub blowup: Option<Blowup>,
 }
 
 /// What `reset` returns besides the observation.
@@ -127,6 +163,11 @@ pub struct Step {
 /// The environment: one cell (one Bullet world) and its episode state.
 pub struct GraspEnv {
     panda: Arc<Panda>,
+    physics: WorldParams,
+    /// The last observation, returned again when the physics blows up.
+    last_obs: Observation,
+    /// The world blew up: the next reset builds a new one.
+    rebuild: bool,
     cfg: EnvConfig,
     scene: SceneConfig,
     pick: PickPlaceParams,
@@ -158,6 +199,9 @@ impl GraspEnv {
         let joint_high = panda.arm.map(|j| panda.model.joints[j].upper);
         Ok(GraspEnv {
             panda,
+            physics,
+            last_obs: Observation::default(),
+            rebuild: false,
             cfg,
             scene,
             pick,
@@ -210,6 +254,10 @@ impl GraspEnv {
     pub fn reset(&mut self, seed: u64) -> Result<(Observation, ResetInfo), EnvError> {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         let episode = self.scene.sample(&mut self.rng);
+        if self.rebuild {
+            self.cell = Cell::new(&self.panda, &self.physics)?;
+            self.rebuild = false;
+        }
         self.cell.reset(&episode)?;
         self.perception.reset();
         self.steps = 0;
@@ -219,6 +267,7 @@ impl GraspEnv {
         let gripper = self.gripper(&q);
         self.last_distance_m = (gripper.point - grasp_point(&state, &self.pick)).norm();
         let obs = self.observe(&q, &gripper.point, &state, false)?;
+        self.last_obs = obs;
         Ok((obs, ResetInfo { seed, speed_mps: episode.speed_mps, object: episode.object.kind }))
     }
 
@@ -279,6 +328,10 @@ impl GraspEnv {
         self.steps += 1;
         let state = self.cell.object_state()?.ok_or(SceneError::NoObject)?;
         let q = self.cell.panda.arm_q(&self.cell.world)?;
+        let qd = self.cell.panda.arm_qd(&self.cell.world)?;
+        if let Some(b) = blowup(&state, &q, &qd) {
+            return Ok(self.blown_up(b, action_clipped));
+        }
         let gripper = self.gripper(&q);
         let (g, g_yaw) = (gripper.point, gripper.yaw_rad);
         let target = grasp_point(&state, &self.pick);
@@ -326,6 +379,7 @@ impl GraspEnv {
             lifted: None,
             pick_place_miss: None,
             object_lost,
+            blowup: None,
         };
         if success && self.cfg.pick_place_on_success {
             let mut pp = PickPlace::from_zone(self.pick, &self.panda, &mut self.cell)?;
@@ -344,7 +398,41 @@ impl GraspEnv {
         let truncated = !terminated && (self.steps >= self.cfg.max_steps || object_lost);
         self.done = terminated || truncated;
         let obs = self.observe(&q, &g, &state, self.done)?;
+        self.last_obs = obs;
         Ok(Step { obs, reward, terminated, truncated, info })
+    }
+
+    /// Ends the episode of a blown-up step: truncated, no reward, the last
+    /// sane observation, the world rebuilt at the next reset.
+    fn blown_up(&mut self, b: Blowup, action_clipped: bool) -> Step {
+        self.done = true;
+        self.rebuild = true;
+        let kind = self.cell.object().map(|o| o.spec.kind).unwrap_or(ObjectKind::Can);
+        let info = StepInfo {
+            success: false,
+            collision: None,
+            distance_m: self.last_distance_m,
+            offset_m: [0.0; 3],
+            tilt_deg: 0.0,
+            yaw_error_deg: 0.0,
+            speed_mps: self.cell.conveyor.speed_mps(),
+            object: kind,
+            action_clipped,
+            steps: self.steps,
+            time_s: self.cell.time_s(),
+            pick_place: None,
+            lifted: None,
+            pick_place_miss: None,
+            object_lost: false,
+            blowup: Some(b),
+        };
+        Step { obs: self.last_obs, reward: 0.0, terminated: false, truncated: true, info }
+    }
+
+    /// The cell, to change it from outside (diagnostics, fault injection in
+    /// tests). The env's bookkeeping assumes only `step` moves it.
+    pub fn cell_mut(&mut self) -> &mut Cell {
+        &mut self.cell
     }
 
     /// Puts the arm back at the ready pose without a new episode (for tests).

@@ -9,7 +9,9 @@ mod perception;
 mod vec_env;
 
 pub use config::{EnvConfig, EnvSpec, PerceptionConfig, RewardConfig};
-pub use grasp_env::{BoxSpace, EnvError, GraspEnv, ResetInfo, Step, StepInfo, ACT_DIM};
+pub use grasp_env::{
+    Blowup, BoxSpace, EnvError, GraspEnv, ResetInfo, Step, StepInfo, ACT_DIM, MAX_JOINT_SPEED_RAD_S, MAX_OBJECT_SPEED_MPS,
+};
 pub use observation::{Observation, OBS_DIM};
 pub use perception::{FrameClock, Percept, Perception};
 pub use vec_env::{episode_seed, EpisodeEnd, VecEnv};

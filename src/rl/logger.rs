@@ -100,7 +100,7 @@ pub type Column = (&'static str, fn(&UpdateStats) -> f64);
 
 /// The CSV's columns and the TensorBoard tags (cleanrl's keys), in order,
 /// each with the figure of an update it holds.
-pub const COLUMNS: [Column; 14] = [
+pub const COLUMNS: [Column; 15] = [
     ("global_step", |s| s.global_step as f64),
     ("update", |s| s.update as f64),
     ("charts/success_rate", |s| s.success_rate),
@@ -115,6 +115,7 @@ pub const COLUMNS: [Column; 14] = [
     ("losses/approx_kl", |s| s.approx_kl),
     ("losses/clipfrac", |s| s.clipfrac),
     ("losses/explained_variance", |s| s.explained_variance),
+    ("charts/physics_blowups", |s| s.physics_blowups as f64),
 ];
 
 /// CSV + TensorBoard for one run directory.
@@ -127,11 +128,14 @@ impl RunLogger {
     /// Opens (appending, for resumed runs) `dir/metrics.csv` and `dir/tb/`.
     pub fn open(dir: &Path, wall_time: f64) -> std::io::Result<RunLogger> {
         let csv_path = dir.join("metrics.csv");
+        let header = COLUMNS.iter().map(|(key, _)| *key).collect::<Vec<_>>().join(",");
         let fresh = !csv_path.exists();
+        if !fresh {
+            widen_csv(&csv_path, &header)?;
+        }
         let mut csv = BufWriter::new(OpenOptions::new().create(true).append(true).open(&csv_path)?);
         if fresh {
-            let header: Vec<&str> = COLUMNS.iter().map(|(key, _)| *key).collect();
-            writeln!(csv, "{}", header.join(","))?;
+            writeln!(csv, "{header}")?;
         }
         Ok(RunLogger { csv, events: EventWriter::create(&dir.join("tb"), wall_time)? })
     }
@@ -151,6 +155,22 @@ impl RunLogger {
         self.csv.flush()?;
         self.events.flush()
     }
+}
+
+/// A run's CSV from a version with fewer columns (ours a superset, the old
+/// ones first): its header becomes ours and its rows get NaN for the new
+/// columns, so a resumed run's rows line up.
+fn widen_csv(csv: &Path, header: &str) -> std::io::Result<()> {
+    let text = std::fs::read_to_string(csv)?;
+    let old = text.lines().next().unwrap_or("");
+    if old == header || !header.starts_with(&format!("{old},")) {
+        return Ok(());
+    }
+    let added = header.split(',').count() - old.split(',').count();
+    let pad = ",NaN".repeat(added);
+    let rows = text.lines().skip(1).map(|l| format!("{l}{pad}\n"));
+    let widened: String = std::iter::once(format!("{header}\n")).chain(rows).collect();
+    write_file(csv, widened).map_err(|e| std::io::Error::other(e.to_string()))
 }
 
 /// Reads a protobuf varint at `*at`, advancing it.
@@ -324,6 +344,20 @@ pub fn plot_curve(points: &[(f64, f64)], title: &str, path: &Path) -> Result<(),
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_csv_of_an_older_version_is_widened_to_the_current_columns() {
+        let dir = std::env::temp_dir().join(format!("beltgrasp-logger-widen-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let keys: Vec<&str> = COLUMNS.iter().map(|(k, _)| *k).collect();
+        let old = keys[..14].join(",");
+        std::fs::write(dir.join("metrics.csv"), format!("{old}\n{}\n", ["1"; 14].join(","))).unwrap();
+        drop(RunLogger::open(&dir, 1.0).unwrap());
+        let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        assert_eq!(text, format!("{}\n{},NaN\n", keys.join(","), ["1"; 14].join(",")));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn truncation_keeps_the_logs_up_to_the_checkpoint_and_drops_a_torn_tail() {

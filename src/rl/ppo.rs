@@ -70,6 +70,8 @@ pub struct UpdateStats {
     pub episodic_return: f64,
     pub episodic_length: f64,
     pub episodes: usize,
+    /// Episodes truncated because the physics blew up.
+    pub physics_blowups: usize,
     pub value_loss: f64,
     pub policy_loss: f64,
     pub entropy: f64,
@@ -289,6 +291,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             episodic_return: per_episode(collected.return_sum),
             episodic_length: per_episode(collected.length_sum),
             episodes: ended,
+            physics_blowups: collected.blowups,
             value_loss: sums.v_loss / batches,
             policy_loss: sums.pg_loss / batches,
             entropy: sums.entropy / batches,

@@ -95,6 +95,8 @@ pub struct Collected {
     pub episodes: usize,
     pub successes: usize,
     pub collisions: usize,
+    /// Episodes truncated because the physics blew up.
+    pub blowups: usize,
     pub return_sum: f64,
     pub length_sum: f64,
     /// The values of the observations after the last step (GAE's bootstrap).
@@ -217,6 +219,7 @@ impl Rollout {
                 c.episodes += 1;
                 c.successes += ep.info.success as usize;
                 c.collisions += ep.info.collision.is_some() as usize;
+                c.blowups += ep.info.blowup.is_some() as usize;
                 c.return_sum += ep.return_;
                 c.length_sum += f64::from(ep.length);
             }

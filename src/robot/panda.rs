@@ -233,6 +233,12 @@ impl PandaInstance {
         Ok(self.arm_links.map(|l| self.q_scratch[l as usize]))
     }
 
+    /// The seven arm joint velocities (rad/s).
+    pub fn arm_qd(&mut self, world: &World) -> Result<[f64; 7], RobotError> {
+        world.joint_velocities(self.spawned.handle, &mut self.q_scratch)?;
+        Ok(self.arm_links.map(|l| self.q_scratch[l as usize]))
+    }
+
     /// The two finger positions (m).
     pub fn finger_q(&mut self, world: &World) -> Result<[f64; 2], RobotError> {
         world.joint_positions(self.spawned.handle, &mut self.q_scratch)?;

@@ -173,3 +173,16 @@ fn gen_dataset_renders_scenes_into_an_ultralytics_tree_and_refuses_to_clobber_it
     assert!(err.contains(out.to_str().unwrap()), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn bench_soak_prints_memory_resets_and_blowups() {
+    let (code, out, err) = beltgrasp(&["bench", "soak", "--json", "--steps", "4000", "--warmup-steps", "1000", "--envs", "4"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!((v["bench"].as_str(), v["env_steps"].as_u64(), v["envs"].as_u64()), (Some("soak"), Some(4000), Some(4)));
+    assert!(v["rss_start_kib"].as_u64().unwrap() > 0 && v["rss_end_kib"].as_u64().unwrap() > 0);
+    // 1000 steps per env with 200-step episodes: every env reset at least 4 times.
+    assert!(v["resets"].as_u64().unwrap() >= 16, "{v}");
+    assert_eq!(v["nan_events"], 0);
+    assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
+}

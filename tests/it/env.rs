@@ -2,7 +2,7 @@
 //! the vectorized environment's determinism.
 use std::sync::Arc;
 
-use beltgrasp::env::{EnvConfig, EnvError, EnvSpec, GraspEnv, Observation, VecEnv, ACT_DIM};
+use beltgrasp::env::{Blowup, EnvConfig, EnvError, EnvSpec, GraspEnv, Observation, VecEnv, ACT_DIM};
 use beltgrasp::robot::IkParams;
 use beltgrasp::robot::Panda;
 use beltgrasp::scene::{ObjectKind, Range, SceneConfig};
@@ -187,4 +187,32 @@ fn vec_env_is_deterministic_for_a_seed_and_n_whatever_the_threads() {
     assert_eq!(ea, eb);
     assert!(ea.iter().all(|e| *e >= 3), "episodes auto-reset: {ea:?}");
     assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+}
+
+#[test]
+fn a_blown_up_world_truncates_the_episode_with_a_flag_and_the_next_reset_works() {
+    let panda = panda();
+    let mut env = env_with(&panda, EnvConfig::default(), SceneConfig::default());
+    for (seed, velocity) in [(21, nalgebra::Vector3::new(0.0, 1e6, 0.0)), (22, nalgebra::Vector3::new(f64::NAN, 0.0, 0.0))] {
+        let (obs0, _) = env.reset(seed).unwrap();
+        let s = env.step(&[0.0; ACT_DIM]).unwrap();
+        assert!(s.info.blowup.is_none() && !s.truncated);
+        // An absurd velocity pushed into the object: the solver's state runs away.
+        let body = env.cell().object().unwrap().body;
+        env.cell_mut().world.set_body_velocity(body, velocity, nalgebra::Vector3::zeros()).unwrap();
+        let s = env.step(&[0.0; ACT_DIM]).unwrap();
+        let b = s.info.blowup.expect("the blow-up is flagged");
+        assert!(matches!(b, Blowup::ObjectTooFast { .. } | Blowup::NotFinite), "{b:?}");
+        assert!(s.truncated && !s.terminated && !s.info.success);
+        assert_eq!(s.reward, 0.0);
+        assert!(s.obs.to_array().iter().all(|v| v.is_finite()), "the last sane observation: {:?}", s.obs);
+        assert!(matches!(env.step(&[0.0; ACT_DIM]), Err(EnvError::StepAfterDone)));
+        // A new world: the next episode steps normally and starts as a fresh env's.
+        let (obs, _) = env.reset(seed).unwrap();
+        assert_eq!(obs, obs0);
+        for _ in 0..20 {
+            let s = env.step(&[0.1; ACT_DIM]).unwrap();
+            assert!(s.info.blowup.is_none() && s.obs.to_array().iter().all(|v| v.is_finite()));
+        }
+    }
 }

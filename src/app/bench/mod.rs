@@ -5,6 +5,7 @@ mod dataset;
 mod learn;
 mod perception;
 mod sim;
+mod soak;
 
 pub use dataset::{dataset, DatasetBenchReport};
 pub use learn::{env, ppo, EnvBenchOptions, EnvBenchReport, PpoBenchOptions, PpoBenchReport};
@@ -13,3 +14,4 @@ pub use sim::{
     lp_num_threads, memory, physics, render, rss_kib, MemoryBenchReport, PhysicsBenchOptions, PhysicsBenchReport, RenderBenchError,
     RenderBenchOptions, RenderBenchReport,
 };
+pub use soak::{soak, SoakOptions, SoakReport};
