@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Ultralytics' own predictions for a set of images, as JSON lines (the
-reference the Rust detector is held to in tests/perception.rs).
+reference the Rust detector is held to in tests/it/perception.rs).
 
     python3 tools/predict_detector.py --model detector.torchscript --imgsz 416 IMAGE...
 

@@ -143,7 +143,7 @@ fn process_source(
 }
 
 /// Builds the dataset from `sources` into `out_dir` (see the module header
-/// and ARCHITECTURE.md). Draws the split seed, then one augmentation seed per
+/// and docs/design/dataset.md). Draws the split seed, then one augmentation seed per
 /// source, from `rng`, in that order. On error the temporary folder is
 /// removed and nothing is left under `out_dir`'s name.
 pub fn build_dataset<I>(

@@ -2,7 +2,7 @@
 //! frame is resized with OpenCV's `INTER_LINEAR` on 8-bit images (11-bit
 //! fixed-point coefficients, the vectorized vertical pass's rounding) and
 //! padded with grey 114 to `size x size`, centred. Checked against
-//! `cv2.resize` on rendered frames (tests/perception.rs): no pixel differs.
+//! `cv2.resize` on rendered frames (tests/it/perception.rs): no pixel differs.
 //!
 //! Geometry (ultralytics/data/augment.py `LetterBox.get_params` and
 //! utils/ops.py `scale_boxes`): gain r = min(S / h, S / w); the resized

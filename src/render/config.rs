@@ -97,7 +97,7 @@ pub struct RenderConfig {
     pub background_rgb: [f32; 3],
     /// Largest surface error of the Panda's simplified visual meshes, m
     /// (default 0.0005, a third of a pixel at the robot's 2 m; 0 keeps the
-    /// 102k source triangles). See ARCHITECTURE.md.
+    /// 102k source triangles). See docs/design/render.md.
     pub robot_simplify_error_m: f64,
     pub lighting: Lighting,
     /// D435i-like depth noise (default off).

@@ -178,7 +178,7 @@ fn gl_error_name(code: u32) -> &'static str {
 
 impl GlContext {
     /// Loads libOSMesa and creates a core-profile 3.3 context, current on
-    /// this thread. llvmpipe reads `LP_NUM_THREADS` here (see ARCHITECTURE.md).
+    /// this thread. llvmpipe reads `LP_NUM_THREADS` here (see docs/design/render.md).
     pub fn new(options: &ContextOptions) -> Result<GlContext, RenderError> {
         let (lib, library) = load_library(options)?;
         let attribs: [i32; 15] = [

@@ -1,7 +1,7 @@
 //! The conveyor: a kinematic belt surface moved along +y by speed * dt every
 //! step, so objects on it are carried by friction (they can slip, tip, or be
 //! pushed by the arm) and the contact points stay persistent in the belt's
-//! frame. See ARCHITECTURE.md for why this and not Bullet's contact-motion
+//! frame. See docs/design/conveyor-cell.md for why this and not Bullet's contact-motion
 //! callback.
 //!
 //! Belt frame: origin at the centre of the belt's top surface, world
