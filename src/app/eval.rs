@@ -103,25 +103,24 @@ pub struct EvalReport {
 /// `config` gives the physics, the assets and the camera; the checkpoint's
 /// own config gives the scene, the env, the grasp cycle and the normalization.
 pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalReport> {
-    let (a, seed) = (opts, opts.seed);
-    if a.episodes == 0 {
+    let seed = opts.seed;
+    if opts.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    if a.occlusion != 0.0 && a.perception != PerceptionMode::Full {
+    if opts.occlusion != 0.0 && opts.perception != PerceptionMode::Full {
         bail!("--occlusion needs --perception full (the occluder hides the object from the camera)");
     }
-    if a.track && a.perception != PerceptionMode::Full {
+    if opts.track && opts.perception != PerceptionMode::Full {
         bail!("--track needs --perception full (the track follows the camera's located points)");
     }
-    let ckpt = &a.checkpoint;
-    let (agent, rms, state, dir) = rl::load_policy(ckpt)?;
+    let (agent, rms, state, dir) = rl::load_policy(&opts.checkpoint)?;
     let run_config =
         Config::parse(&dir.join("state.json"), &state.config_toml).with_context(|| format!("the config saved in {}", dir.display()))?;
     let mut scene = run_config.scene.clone();
-    if let Some(speed) = a.speed_mps {
+    if let Some(speed) = opts.speed_mps {
         scene.speed_mps = speed;
     }
-    if let Some(o) = a.object {
+    if let Some(o) = opts.object {
         scene.objects = vec![o];
     }
     scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
@@ -129,18 +128,18 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     env_cfg.pick_place_on_success = true;
     let panda = Arc::new(super::load_panda(config)?);
     let mut camera = None;
-    match a.perception {
+    match opts.perception {
         PerceptionMode::Config => {}
         PerceptionMode::Oracle => env_cfg.perception = PerceptionConfig::default(),
         PerceptionMode::Noise => {
-            let cal = Calibration::load(&a.calibration)?;
+            let cal = Calibration::load(&opts.calibration)?;
             env_cfg.perception = PerceptionConfig::from_error_model(&cal.error_model);
         }
         PerceptionMode::Full => {
-            let cal = Calibration::load(&a.calibration)?;
-            let det = Detector::load(&a.detector, &crate::scene::DETECTOR_LABELS)?;
-            let track = a.track.then(crate::perception::TrackParams::default);
-            camera = Some(CameraPipeline::new(&config.render, &panda, cal, det, run_config.pick_place, a.occlusion, track)?);
+            let cal = Calibration::load(&opts.calibration)?;
+            let det = Detector::load(&opts.detector, &crate::scene::DETECTOR_LABELS)?;
+            let track = opts.track.then(crate::perception::TrackParams::default);
+            camera = Some(CameraPipeline::new(&config.render, &panda, cal, det, run_config.pick_place, opts.occlusion, track)?);
         }
     }
     let spec = EnvSpec { physics: config.physics.clone(), scene: scene.clone(), env: env_cfg, pick: run_config.pick_place };
@@ -156,11 +155,11 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let mut grasp_misses = BTreeMap::new();
     let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
     let std: Vec<f32> = Vec::<f32>::try_from(agent.log_std.exp()).unwrap_or_default();
-    for ep in 0..a.episodes {
+    for ep in 0..opts.episodes {
         let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep as u64))?;
         loop {
             let mut act = rl::policy_action(&agent, rms.as_ref(), run_config.ppo.clip_obs, &obs.to_array());
-            if a.stochastic {
+            if opts.stochastic {
                 for (k, v) in act.iter_mut().enumerate() {
                     let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
                     *v += std.get(k).copied().unwrap_or(1.0) * z as f32;
@@ -197,14 +196,14 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         }
     }
     let _ = rng.random::<u8>();
-    let n = a.episodes as f64;
+    let n = opts.episodes as f64;
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     let report = EvalReport {
         eval: "policy",
         checkpoint: dir,
-        episodes: a.episodes,
+        episodes: opts.episodes,
         seed,
-        deterministic: !a.stochastic,
+        deterministic: !opts.stochastic,
         success_rate: succeeded as f64 / n,
         reach_rate: reached as f64 / n,
         pick_place_rate: placed as f64 / n,
@@ -221,7 +220,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         grasp_misses_by_reason: grasp_misses,
         truncated_rate: truncated as f64 / n,
         physics_blowups: blowups,
-        perception: a.perception,
+        perception: opts.perception,
         pipeline: env.perception().as_any().downcast_ref::<CameraPipeline>().map(|p| p.stats.clone()),
         wall_s: wall.elapsed().as_secs_f64(),
     };

@@ -83,36 +83,38 @@ pub struct MemoryArgs {
     steps: usize,
 }
 
+/// The vectorized env `bench env` and `bench ppo` step.
 #[derive(Debug, Args)]
-pub struct EnvBenchArgs {
-    #[arg(long)]
-    json: bool,
+pub struct VecEnvArgs {
     #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
     envs: usize,
     #[arg(long, default_value_t = 2, value_parser = count(1..=256))]
     threads: usize,
-    /// Vector steps to time (each steps every env once).
-    #[arg(long, default_value_t = 500, value_parser = count(1..=100_000_000))]
-    steps: usize,
     /// Physics steps per action (default: the config's env.substeps).
     #[arg(long)]
     substeps: Option<u32>,
 }
 
 #[derive(Debug, Args)]
+pub struct EnvBenchArgs {
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    vec: VecEnvArgs,
+    /// Vector steps to time (each steps every env once).
+    #[arg(long, default_value_t = 500, value_parser = count(1..=100_000_000))]
+    steps: usize,
+}
+
+#[derive(Debug, Args)]
 pub struct PpoBenchArgs {
     #[arg(long)]
     json: bool,
-    #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
-    envs: usize,
-    #[arg(long, default_value_t = 2, value_parser = count(1..=256))]
-    threads: usize,
+    #[command(flatten)]
+    vec: VecEnvArgs,
     /// PPO updates (each 2048 env steps by default); the first is an untimed warm-up.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(2..=100_000))]
     updates: u64,
-    /// Physics steps per action (default: the config's env.substeps).
-    #[arg(long)]
-    substeps: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -184,11 +186,11 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
             print_json(&bench::memory(&panda, &config.physics, a.worlds, a.steps)?, a.json)
         }
         BenchCommand::Env(a) => {
-            let opts = bench::EnvBenchOptions { envs: a.envs, threads: a.threads, steps: a.steps, substeps: a.substeps };
+            let opts = bench::EnvBenchOptions { envs: a.vec.envs, threads: a.vec.threads, steps: a.steps, substeps: a.vec.substeps };
             print_json(&bench::env(config, seed, &opts)?, a.json)
         }
         BenchCommand::Ppo(a) => {
-            let opts = bench::PpoBenchOptions { envs: a.envs, threads: a.threads, updates: a.updates, substeps: a.substeps };
+            let opts = bench::PpoBenchOptions { envs: a.vec.envs, threads: a.vec.threads, updates: a.updates, substeps: a.vec.substeps };
             print_json(&bench::ppo(config, seed, &opts)?, a.json)
         }
         BenchCommand::Render(a) => {

@@ -28,6 +28,9 @@ pub enum RenderError {
     /// Writing an output file failed.
     #[error("cannot write {path}: {reason}")]
     Write { path: PathBuf, reason: String },
+    /// Staging or renaming an output folder failed.
+    #[error(transparent)]
+    Output(#[from] crate::util::WriteError),
 }
 
 impl RenderError {

@@ -132,7 +132,7 @@ pub fn write_frame_dir(
         return Err(RenderError::invalid("frame", "buffers do not match its size"));
     }
     // Dropped on an error, the staged folder is removed.
-    let staged = StagedDir::new(dir).map_err(|e| write_err(dir, e))?;
+    let staged = StagedDir::new(dir)?;
     let tmp = staged.path();
     let result = (|| -> Result<Vec<String>, RenderError> {
         let mut names = Vec::new();
@@ -168,7 +168,7 @@ pub fn write_frame_dir(
         Ok(names)
     })();
     let names = result?;
-    staged.commit(Commit::Merge).map_err(|e| write_err(dir, e))?;
+    staged.commit(Commit::Merge)?;
     Ok(names.iter().map(|f| dir.join(f)).collect())
 }
 

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub struct WriteError {
     pub action: &'static str,
     pub path: PathBuf,
-    #[source]
+    /// Shown in the message (not a `source`, so a chain prints it once).
     pub error: std::io::Error,
 }
 
@@ -42,8 +42,9 @@ fn parent_of(path: &Path) -> Result<PathBuf, WriteError> {
     Ok(parent)
 }
 
-fn process_runs(pid: u32) -> bool {
-    pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists()
+/// Whether another process with this pid runs now.
+fn other_process_runs(pid: u32) -> bool {
+    pid != std::process::id() && Path::new(&format!("/proc/{pid}")).exists()
 }
 
 /// Removes the temporaries of `path` left by processes that no longer run (and
@@ -59,7 +60,7 @@ fn clear_stale(path: &Path) -> Result<(), WriteError> {
         let Some(rest) = file.strip_prefix(&format!(".{name}.")) else { continue };
         let Some((tag, pid)) = rest.split_once('-') else { continue };
         let Ok(pid) = pid.parse::<u32>() else { continue };
-        if (tag != "tmp" && tag != "old") || (process_runs(pid) && pid != std::process::id()) {
+        if (tag != "tmp" && tag != "old") || other_process_runs(pid) {
             continue;
         }
         let stale = entry.path();

@@ -251,6 +251,9 @@ impl CameraPipeline {
             self.renderer.set_scene(&spec)?;
         }
         if self.clock.tick(t) {
+            // The true grasp point for the error statistics only, read from
+            // the cell: the env's truth carries the observation-mode
+            // vibration offset, which the camera does not see.
             let truth = cell.object_state()?.map(|s| grasp_point(&s, &self.pick));
             self.capture(cell, truth)?;
         }
