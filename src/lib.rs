@@ -18,7 +18,6 @@
 #[allow(unsafe_code)]
 pub mod physics;
 
-#[cfg(feature = "torch")]
 pub mod app;
 pub mod config;
 pub mod dataset;
@@ -30,5 +29,4 @@ pub mod robot;
 pub mod scene;
 pub mod task;
 pub mod util;
-#[cfg(feature = "torch")]
 pub mod vision;

@@ -15,13 +15,13 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::env::{EnvSpec, GraspEnv, PerceptionConfig, ACT_DIM};
-use crate::perception::{Calibration, Detector};
+use crate::perception::Calibration;
 use crate::rl;
 use crate::scene::{ObjectKind, Range};
 use crate::task::MissReason;
 use crate::task::Outcome;
 use crate::util::Validate;
-use crate::vision::{CameraPipeline, PipelineStats};
+use crate::vision::PipelineStats;
 
 /// How the policy sees the object in evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -113,7 +113,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     if opts.track && opts.perception != PerceptionMode::Full {
         bail!("--track needs --perception full (the track follows the camera's located points)");
     }
-    let (agent, rms, state, dir) = rl::load_policy(&opts.checkpoint)?;
+    let rl::SavedPolicy { policy, state, dir } = rl::Policy::load(&opts.checkpoint)?;
     let run_config =
         Config::parse(&dir.join("state.json"), &state.config_toml).with_context(|| format!("the config saved in {}", dir.display()))?;
     let mut scene = run_config.scene.clone();
@@ -127,7 +127,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let mut env_cfg = run_config.env.clone();
     env_cfg.pick_place_on_success = true;
     let panda = Arc::new(super::load_panda(config)?);
-    let mut camera = None;
+    let mut camera: Option<Box<dyn crate::env::Perception>> = None;
     match opts.perception {
         PerceptionMode::Config => {}
         PerceptionMode::Oracle => env_cfg.perception = PerceptionConfig::default(),
@@ -135,17 +135,12 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
             let cal = Calibration::load(&opts.calibration)?;
             env_cfg.perception = PerceptionConfig::from_error_model(&cal.error_model);
         }
-        PerceptionMode::Full => {
-            let cal = Calibration::load(&opts.calibration)?;
-            let det = Detector::load(&opts.detector, &crate::scene::DETECTOR_LABELS)?;
-            let track = opts.track.then(crate::perception::TrackParams::default);
-            camera = Some(CameraPipeline::new(&config.render, &panda, cal, det, run_config.pick_place, opts.occlusion, track)?);
-        }
+        PerceptionMode::Full => camera = Some(camera_pipeline(config, opts, &panda, run_config.pick_place)?),
     }
     let spec = EnvSpec { physics: config.physics.clone(), scene: scene.clone(), env: env_cfg, pick: run_config.pick_place };
     let mut env = GraspEnv::new(panda, &spec)?;
     if let Some(camera) = camera {
-        env.set_perception(Box::new(camera));
+        env.set_perception(camera);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let wall = Instant::now();
@@ -154,15 +149,14 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let mut kinds = BTreeMap::new();
     let mut grasp_misses = BTreeMap::new();
     let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
-    let std: Vec<f32> = Vec::<f32>::try_from(agent.log_std.exp()).unwrap_or_default();
     for ep in 0..opts.episodes {
         let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep as u64))?;
         loop {
-            let mut act = rl::policy_action(&agent, rms.as_ref(), run_config.ppo.clip_obs, &obs.to_array());
+            let mut act = policy.act(&obs.to_array(), run_config.ppo.clip_obs);
             if opts.stochastic {
                 for (k, v) in act.iter_mut().enumerate() {
                     let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
-                    *v += std.get(k).copied().unwrap_or(1.0) * z as f32;
+                    *v += policy.std[k] * z as f32;
                 }
             }
             let act: [f32; ACT_DIM] = act.map(|v| v.clamp(-1.0, 1.0));
@@ -221,10 +215,44 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         truncated_rate: truncated as f64 / n,
         physics_blowups: blowups,
         perception: opts.perception,
-        pipeline: env.perception().as_any().downcast_ref::<CameraPipeline>().map(|p| p.stats.clone()),
+        pipeline: pipeline_stats(env.perception()),
         wall_s: wall.elapsed().as_secs_f64(),
     };
     Ok(report)
+}
+
+/// The camera -> detector -> localization -> correction pipeline of `--perception full`.
+#[cfg(feature = "torch")]
+fn camera_pipeline(
+    config: &Config,
+    opts: &EvalOptions,
+    panda: &Arc<crate::robot::Panda>,
+    pick: crate::task::PickPlaceParams,
+) -> anyhow::Result<Box<dyn crate::env::Perception>> {
+    let cal = Calibration::load(&opts.calibration)?;
+    let det = crate::perception::Detector::load(&opts.detector, &crate::scene::DETECTOR_LABELS)?;
+    let track = opts.track.then(crate::perception::TrackParams::default);
+    Ok(Box::new(crate::vision::CameraPipeline::new(&config.render, panda, cal, det, pick, opts.occlusion, track)?))
+}
+
+#[cfg(not(feature = "torch"))]
+fn camera_pipeline(
+    _: &Config,
+    _: &EvalOptions,
+    _: &Arc<crate::robot::Panda>,
+    _: crate::task::PickPlaceParams,
+) -> anyhow::Result<Box<dyn crate::env::Perception>> {
+    bail!("--perception full needs the detector, which this build has not: build with the `torch` feature (the default)")
+}
+
+/// The camera pipeline's figures, if the env sees through it.
+fn pipeline_stats(perception: &dyn crate::env::Perception) -> Option<PipelineStats> {
+    #[cfg(feature = "torch")]
+    if let Some(p) = perception.as_any().downcast_ref::<crate::vision::CameraPipeline>() {
+        return Some(p.stats.clone());
+    }
+    let _ = perception;
+    None
 }
 
 /// A unit-like enum value as its serialized word ("belt", "not_lifted").

@@ -2,15 +2,20 @@
 //! typed options and the resolved config, does the work through the library
 //! layers below and returns a serializable report; the CLI only parses flags,
 //! shows progress and prints. Errors here are `anyhow` with context (this is
-//! the shell around the typed library).
+//! the shell around the typed library). Without the `torch` feature it holds
+//! what needs no network: demo, render, gen-dataset, eval with oracle or
+//! noise-model perception, and the simulator's benches.
 
 pub mod bench;
+#[cfg(feature = "torch")]
 pub mod calibrate;
 pub mod demo;
+#[cfg(feature = "torch")]
 pub mod detector;
 pub mod eval;
 pub mod gen_dataset;
 pub mod render;
+#[cfg(feature = "torch")]
 pub mod train;
 
 use crate::config::Config;

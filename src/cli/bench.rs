@@ -30,6 +30,28 @@ pub enum BenchCommand {
     /// Random actions in many envs on all cores for millions of steps:
     /// resident memory, resets, physics blow-ups, throughput.
     Soak(SoakArgs),
+    /// Wall-clock time and peak resident memory of a whole command (default
+    /// `config`) from spawn to exit, for this binary and its torch build
+    /// beside it (or the --binary files), interleaved run by run.
+    Startup(StartupArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct StartupArgs {
+    #[arg(long)]
+    json: bool,
+    /// Runs of each binary.
+    #[arg(long, default_value_t = 5, value_parser = count(1..=1000))]
+    runs: usize,
+    /// A binary to measure (repeatable; default: this one, and beltgrasp-torch beside it if there).
+    #[arg(long = "binary")]
+    binaries: Vec<PathBuf>,
+    /// Run the command once and report it (what each run of the bench spawns).
+    #[arg(long, hide = true, value_name = "BINARY")]
+    probe: Option<PathBuf>,
+    /// The command line to run after the binary (default: config).
+    #[arg(last = true)]
+    args: Vec<String>,
 }
 
 #[derive(Debug, Args)]
@@ -166,6 +188,14 @@ pub struct PerceptionBenchArgs {
     torch_threads: Option<i32>,
 }
 
+impl BenchCommand {
+    /// The learner's and the camera loop's benches need libtorch.
+    #[cfg_attr(feature = "torch", allow(dead_code))]
+    pub fn needs_torch(&self) -> bool {
+        matches!(self, BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Perception(_))
+    }
+}
+
 pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
     let (config, seed) = (&cx.config, cx.seed);
     match command {
@@ -185,10 +215,14 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
             let panda = app::load_panda(config)?;
             print_json(&bench::memory(&panda, &config.physics, a.worlds, a.steps)?, a.json)
         }
+        #[cfg(not(feature = "torch"))]
+        BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Perception(_) => unreachable!("handed to the torch build"),
+        #[cfg(feature = "torch")]
         BenchCommand::Env(a) => {
             let opts = bench::EnvBenchOptions { envs: a.vec.envs, threads: a.vec.threads, steps: a.steps, substeps: a.vec.substeps };
             print_json(&bench::env(config, seed, &opts)?, a.json)
         }
+        #[cfg(feature = "torch")]
         BenchCommand::Ppo(a) => {
             let opts = bench::PpoBenchOptions { envs: a.vec.envs, threads: a.vec.threads, updates: a.updates, substeps: a.vec.substeps };
             print_json(&bench::ppo(config, seed, &opts)?, a.json)
@@ -200,12 +234,27 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
                 bench::RenderBenchOptions { frames: a.frames, warmup_frames: a.warmup, threads: a.threads, render: config.render.clone() };
             print_json(&bench::render(&panda, &config.physics, &opts)?, a.json)
         }
+        BenchCommand::Startup(a) => {
+            let args = if a.args.is_empty() { vec!["config".to_string()] } else { a.args };
+            if let Some(binary) = a.probe {
+                return print_json(&bench::probe(&binary, &args)?, true);
+            }
+            let binaries = if a.binaries.is_empty() {
+                let me = std::env::current_exe()?;
+                let torch = me.with_file_name("beltgrasp-torch");
+                std::iter::once(me).chain(torch.is_file().then_some(torch)).collect()
+            } else {
+                a.binaries
+            };
+            print_json(&bench::startup(&binaries, &args, a.runs)?, a.json)
+        }
         BenchCommand::Dataset(a) => print_json(&bench::dataset(config, seed, a.sources)?, a.json),
         BenchCommand::Soak(a) => {
             let threads = a.threads.unwrap_or_else(app::available_threads);
             let opts = bench::SoakOptions { envs: a.envs, threads, steps: a.steps, warmup_steps: a.warmup_steps };
             print_json(&bench::soak(config, seed, &opts)?, a.json)
         }
+        #[cfg(feature = "torch")]
         BenchCommand::Perception(a) => {
             let opts = bench::PerceptionBenchOptions {
                 frames: a.frames,

@@ -104,6 +104,14 @@ struct ScriptedArgs {
     json: bool,
 }
 
+impl EvalArgs {
+    /// Through the camera pipeline (the detector), an evaluation needs libtorch.
+    #[cfg_attr(feature = "torch", allow(dead_code))]
+    pub fn needs_torch(&self) -> bool {
+        self.command.is_none() && self.perception == PerceptionArg::Full
+    }
+}
+
 pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
     if let Some(EvalCommand::Scripted(s)) = &a.command {
         return scripted(cx, s);

@@ -2,6 +2,11 @@
 //! (typed and checked by `values` as they are parsed) and a thin handler that
 //! calls the application layer and prints. Binary-side only: nothing in the
 //! library imports this module. anyhow lives here and in `beltgrasp::app`.
+//!
+//! Built without the `torch` feature, the binary runs the commands that need
+//! no network itself and hands the others (`Command::needs_torch`) to the
+//! torch build beside it, so that `beltgrasp config` and the like start
+//! without loading libtorch (tools/install.sh installs the pair).
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
@@ -12,8 +17,12 @@ mod bench;
 mod dataset;
 mod demo;
 mod eval;
+// Without torch these commands' flags are parsed and checked, then the
+// command line goes to the torch build: their handlers are not built.
+#[cfg_attr(not(feature = "torch"), allow(dead_code))]
 mod perception;
 mod render;
+#[cfg_attr(not(feature = "torch"), allow(dead_code))]
 mod train;
 mod values;
 
@@ -57,15 +66,35 @@ pub enum Command {
     Calibrate(perception::CalibrateArgs),
 }
 
+impl Command {
+    /// Whether the command needs libtorch: the learner, the detector or the
+    /// camera pipeline.
+    #[cfg_attr(feature = "torch", allow(dead_code))]
+    pub fn needs_torch(&self) -> bool {
+        match self {
+            Command::Train(_) | Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => true,
+            Command::Bench(b) => b.needs_torch(),
+            Command::Eval(a) => a.needs_torch(),
+            Command::Config | Command::Demo(_) | Command::Render(_) | Command::GenDataset(_) => false,
+        }
+    }
+}
+
 /// What every command gets besides its own flags.
 pub struct Context {
     pub config: Config,
+    /// The --config file, which `train` records (a torch command).
+    #[cfg_attr(not(feature = "torch"), allow(dead_code))]
     pub config_path: Option<PathBuf>,
     pub seed: u64,
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    #[cfg(not(feature = "torch"))]
+    if cli.command.needs_torch() {
+        return run_in_torch_build();
+    }
     let config = match &cli.config {
         Some(p) => Config::load(p)?,
         None => Config::embedded(),
@@ -79,13 +108,47 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(c) => bench::run(&cx, c),
         Command::Demo(a) => demo::run(&cx, &a),
         Command::Eval(a) => eval::run(&cx, a),
-        Command::Train(a) => train::run(&cx, &a),
         Command::Render(a) => render::run(&cx, &a),
         Command::GenDataset(a) => dataset::run(&cx, &a),
+        #[cfg(feature = "torch")]
+        Command::Train(a) => train::run(&cx, &a),
+        #[cfg(feature = "torch")]
         Command::Detect(a) => perception::detect(&a),
+        #[cfg(feature = "torch")]
         Command::TrainDetector(a) => perception::train_detector(&cx, &a),
+        #[cfg(feature = "torch")]
         Command::Calibrate(a) => perception::calibrate(&cx, &a),
+        #[cfg(not(feature = "torch"))]
+        Command::Train(_) | Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => {
+            unreachable!("handed to the torch build above")
+        }
     }
+}
+
+/// The torch build of this binary: `$BELTGRASP_TORCH`, else `beltgrasp-torch`
+/// in this binary's folder.
+#[cfg(not(feature = "torch"))]
+fn torch_build() -> anyhow::Result<PathBuf> {
+    match std::env::var_os("BELTGRASP_TORCH") {
+        Some(p) => Ok(PathBuf::from(p)),
+        None => Ok(std::env::current_exe()?.with_file_name("beltgrasp-torch")),
+    }
+}
+
+/// Runs this command line in the torch build, in place of this process.
+#[cfg(not(feature = "torch"))]
+fn run_in_torch_build() -> anyhow::Result<()> {
+    use std::os::unix::process::CommandExt;
+    let exe = torch_build()?;
+    if !exe.is_file() {
+        anyhow::bail!(
+            "this command needs libtorch, which this build of beltgrasp leaves out, and its torch build {} is not there \
+             (tools/install.sh installs both; BELTGRASP_TORCH names another; `cargo run --release -- ...` runs the torch build)",
+            exe.display()
+        );
+    }
+    let error = std::process::Command::new(&exe).args(std::env::args_os().skip(1)).exec();
+    Err(anyhow::anyhow!("cannot run the torch build {}: {error}", exe.display()))
 }
 
 /// Prints a report as one JSON line, or pretty-printed.
@@ -112,4 +175,48 @@ pub fn progress_bar(len: u64, template: &str, hidden: bool) -> indicatif::Progre
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn needs_torch(line: &str) -> bool {
+        let cli = Cli::try_parse_from(std::iter::once("beltgrasp").chain(line.split_whitespace())).expect(line);
+        cli.command.needs_torch()
+    }
+
+    #[test]
+    fn the_commands_that_need_no_network_run_without_torch() {
+        for line in [
+            "config",
+            "demo",
+            "render --out x",
+            "gen-dataset --out x",
+            "eval --checkpoint m",
+            "eval --checkpoint m --perception oracle",
+            "eval --checkpoint m --perception noise",
+            "eval scripted",
+            "bench physics",
+            "bench memory",
+            "bench render",
+            "bench dataset",
+            "bench soak",
+            "bench startup",
+        ] {
+            assert!(!needs_torch(line), "{line}");
+        }
+        for line in [
+            "train",
+            "detect x.png",
+            "train-detector --dataset d",
+            "calibrate --out c",
+            "eval --checkpoint m --perception full",
+            "bench env",
+            "bench ppo",
+            "bench perception",
+        ] {
+            assert!(needs_torch(line), "{line}");
+        }
+    }
 }

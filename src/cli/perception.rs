@@ -3,11 +3,15 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
+#[cfg(feature = "torch")]
 use beltgrasp::app::calibrate::{calibrate as run_calibration, CalibrateOptions};
+#[cfg(feature = "torch")]
 use beltgrasp::app::detector::{detect_images, train_detector as run_training, DetectorTask, TrainDetectorOptions};
+#[cfg(feature = "torch")]
 use beltgrasp::perception::Method;
 
 use super::values::{count, image_size, number_in};
+#[cfg(feature = "torch")]
 use super::{print_json, Context};
 
 #[derive(Debug, Args)]
@@ -106,10 +110,12 @@ pub struct CalibrateArgs {
     json: bool,
 }
 
+#[cfg(feature = "torch")]
 pub fn detect(a: &DetectArgs) -> anyhow::Result<()> {
     detect_images(&a.model, a.conf, a.iou, &a.images, |line| println!("{line}"))
 }
 
+#[cfg(feature = "torch")]
 pub fn train_detector(cx: &Context, a: &TrainDetectorArgs) -> anyhow::Result<()> {
     let task = match a.task {
         TaskArg::Obb => DetectorTask::Obb,
@@ -128,6 +134,7 @@ pub fn train_detector(cx: &Context, a: &TrainDetectorArgs) -> anyhow::Result<()>
     })
 }
 
+#[cfg(feature = "torch")]
 pub fn calibrate(cx: &Context, a: &CalibrateArgs) -> anyhow::Result<()> {
     let panda = beltgrasp::app::load_panda(&cx.config)?;
     let opts = CalibrateOptions {

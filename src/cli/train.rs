@@ -3,10 +3,13 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+#[cfg(feature = "torch")]
 use beltgrasp::app::train::{train, TrainOptions};
+#[cfg(feature = "torch")]
 use beltgrasp::rl::UpdateStats;
 
 use super::values::number_in;
+#[cfg(feature = "torch")]
 use super::{print_json, progress_bar, Context};
 
 #[derive(Debug, Args)]
@@ -37,6 +40,7 @@ pub struct TrainArgs {
     noise_floor_m: f64,
 }
 
+#[cfg(feature = "torch")]
 pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
     let opts = TrainOptions {
         name: a.name.clone(),

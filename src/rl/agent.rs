@@ -7,6 +7,9 @@
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
+pub use super::policy::AgentShape;
+use super::policy::{Dense, PolicySnapshot};
+
 /// Torch's random generator is global to the process. Whoever seeds it and
 /// draws from it (weight initialisation, tests) holds this lock, so that
 /// concurrent users (tests of one binary, two runs in one process) do not
@@ -18,14 +21,6 @@ pub fn torch_rng() -> std::sync::MutexGuard<'static, ()> {
 
 /// ln(2 pi), as `(2.0 * PI).ln()` gives it.
 pub(crate) const LOG_2PI: f64 = 1.837_877_066_409_345_3;
-
-/// Network sizes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct AgentShape {
-    pub obs_dim: i64,
-    pub act_dim: i64,
-    pub hidden: i64,
-}
 
 /// Three linear layers with ReLU between them, and tanh on the output when
 /// `tanh_out` (the actor's mean).
@@ -78,83 +73,15 @@ impl Mlp {
     }
 }
 
-/// One linear layer's parameters as plain vectors, the weight transposed
-/// ([in][out]) so that the inner loop runs over the outputs.
-struct Dense {
-    inputs: usize,
-    outputs: usize,
-    w_t: Vec<f32>,
-    b: Vec<f32>,
-}
-
-impl Dense {
-    fn of(l: &nn::Linear) -> Dense {
-        let (outputs, inputs) = (l.ws.size()[0] as usize, l.ws.size()[1] as usize);
-        let w = Vec::<f32>::try_from(l.ws.flatten(0, -1)).expect("float weight");
-        let w_t = (0..inputs * outputs).map(|i| w[(i % outputs) * inputs + i / outputs]).collect();
-        let b = match &l.bs {
-            Some(b) => Vec::<f32>::try_from(b.shallow_clone()).expect("float bias"),
-            None => vec![0.0; outputs],
-        };
-        Dense { inputs, outputs, w_t, b }
-    }
-
-    /// y = x W^T + b for one row, then ReLU when `relu`.
-    fn row(&self, x: &[f32], y: &mut [f32], relu: bool) {
-        y.fill(0.0);
-        for (k, &xk) in x.iter().enumerate() {
-            for (yj, &w) in y.iter_mut().zip(&self.w_t[k * self.outputs..(k + 1) * self.outputs]) {
-                *yj += xk * w;
-            }
-        }
-        for (yj, &b) in y.iter_mut().zip(&self.b) {
-            *yj += b;
-            if relu {
-                *yj = yj.max(0.0);
-            }
-        }
-    }
-}
-
-/// The actor's and the critic's forward pass in plain Rust, on a copy of
-/// the weights: the rollout's forward passes (a few rows each) without
-/// torch's per-operation cost. Equal to the torch forward within float
-/// rounding (f32 sums in input order; tested).
-pub struct PolicySnapshot {
-    actor: [Dense; 3],
-    critic: [Dense; 3],
-}
-
-impl PolicySnapshot {
-    /// Runs an MLP on `rows` rows of `obs` into `out` (rows x outputs).
-    fn mlp(layers: &[Dense; 3], tanh_out: bool, obs: &[f32], out: &mut [f32]) {
-        let [l0, l1, l2] = layers;
-        let rows = obs.len() / l0.inputs;
-        assert_eq!(out.len(), rows * l2.outputs, "output buffer of {rows} rows");
-        let (mut h0, mut h1) = (vec![0.0f32; l0.outputs], vec![0.0f32; l1.outputs]);
-        for (x, y) in obs.chunks_exact(l0.inputs).zip(out.chunks_exact_mut(l2.outputs)) {
-            l0.row(x, &mut h0, true);
-            l1.row(&h0, &mut h1, true);
-            l2.row(&h1, y, false);
-            if tanh_out {
-                y.iter_mut().for_each(|v| *v = v.tanh());
-            }
-        }
-    }
-
-    /// Mean actions (rows x act_dim) for the observations (rows x obs_dim).
-    pub fn mean(&self, obs: &[f32]) -> Vec<f32> {
-        let mut out = vec![0.0; obs.len() / self.actor[0].inputs * self.actor[2].outputs];
-        Self::mlp(&self.actor, true, obs, &mut out);
-        out
-    }
-
-    /// State values, one per row.
-    pub fn value(&self, obs: &[f32]) -> Vec<f32> {
-        let mut out = vec![0.0; obs.len() / self.critic[0].inputs];
-        Self::mlp(&self.critic, false, obs, &mut out);
-        out
-    }
+/// A torch layer's parameters as `Dense` takes them.
+fn dense(l: &nn::Linear) -> Dense {
+    let (outputs, inputs) = (l.ws.size()[0] as usize, l.ws.size()[1] as usize);
+    let w = Vec::<f32>::try_from(l.ws.flatten(0, -1)).expect("float weight");
+    let b = match &l.bs {
+        Some(b) => Vec::<f32>::try_from(b.shallow_clone()).expect("float bias"),
+        None => vec![0.0; outputs],
+    };
+    Dense::new(inputs, outputs, &w, b)
 }
 
 /// Actor and critic over one VarStore.
@@ -220,8 +147,8 @@ impl Agent {
 
     /// The networks' weights as they are now, for `PolicySnapshot`'s forward.
     pub fn snapshot(&self) -> PolicySnapshot {
-        let dense = |m: &Mlp| m.layers.each_ref().map(Dense::of);
-        PolicySnapshot { actor: dense(&self.actor), critic: dense(&self.critic) }
+        let layers = |m: &Mlp| m.layers.each_ref().map(dense);
+        PolicySnapshot { actor: layers(&self.actor), critic: layers(&self.critic) }
     }
 
     /// Mean action (tanh-bounded) for a batch of observations.
@@ -314,6 +241,28 @@ mod tests {
         });
         assert_eq!(snap.mean(&obs), before);
         assert_ne!(agent.snapshot().mean(&obs), before);
+    }
+
+    #[test]
+    fn a_checkpoint_read_without_torch_acts_as_its_torch_agent() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/stage1");
+        let (agent, rms, _, _) = crate::rl::load_policy(&dir).unwrap();
+        let policy = crate::rl::Policy::load(&dir).unwrap().policy;
+        assert_eq!(policy.obs_rms, rms);
+        let std = Vec::<f32>::try_from(agent.log_std.exp()).unwrap();
+        assert_eq!(policy.std, std);
+        let rms = rms.unwrap();
+        for k in 0..20 {
+            // Around the statistics' mean, within a few sigmas.
+            let obs: [f32; 15] = std::array::from_fn(|i| (rms.mean[i] + ((k * 7 + i) % 5) as f64 * 0.7 * rms.var[i].sqrt()) as f32);
+            let ours = policy.act(&obs, 10.0);
+            let mut o = obs.to_vec();
+            rms.normalize(&mut o, 10.0);
+            let torch = Vec::<f32>::try_from(tch::no_grad(|| agent.mean(&Tensor::from_slice(&o).view([1, 15]))).flatten(0, -1)).unwrap();
+            for (a, b) in ours.iter().zip(&torch) {
+                assert!((a - b).abs() <= 1e-5, "obs {k}: {ours:?} against {torch:?}");
+            }
+        }
     }
 
     #[test]

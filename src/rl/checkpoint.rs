@@ -2,19 +2,18 @@
 //! boundary (weights as safetensors, Adam state, normalization statistics,
 //! RNG state, counters, the resolved config), written to a temporary
 //! directory and renamed into place, with a `latest` pointer replaced
-//! atomically.
+//! atomically. This file is the layout and its JSON part, torch-free;
+//! `weights` writes and reads the learner's tensors.
 use std::path::{Path, PathBuf};
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::Tensor;
 
-use crate::util::{write_file, Commit, StagedDir, WriteError};
+use crate::env::{ACT_DIM, OBS_DIM};
+use crate::util::WriteError;
 
-use super::adam::Adam;
-use super::agent::{Agent, AgentShape};
-use super::loss::to_vec;
 use super::normalize::{RewardScaler, RunningMeanStd};
+use super::policy::AgentShape;
 
 /// Version of the checkpoint layout.
 pub const FORMAT_VERSION: u32 = 1;
@@ -27,6 +26,7 @@ pub enum CheckpointError {
     Io { path: PathBuf, what: &'static str, error: std::io::Error },
     #[error(transparent)]
     Write(#[from] WriteError),
+    #[cfg(feature = "torch")]
     #[error("checkpoint {path}: {error}")]
     Torch { path: PathBuf, error: tch::TchError },
 }
@@ -70,28 +70,11 @@ pub struct TrainState {
     pub config_toml: String,
 }
 
-const MODEL: &str = "model.safetensors";
-const OPTIM: &str = "optim.safetensors";
-const STATE: &str = "state.json";
-
-/// Writes a checkpoint into `dir/<name>` (staged beside it and renamed into
-/// place) and then points `dir/latest` at it.
-pub fn save(dir: &Path, name: &str, agent: &Agent, adam: &Adam, state: &TrainState) -> Result<PathBuf, CheckpointError> {
-    let fin = dir.join(name);
-    // Dropped on an error, the staged folder is removed.
-    let staged = StagedDir::new(&fin)?;
-    let tmp = staged.path();
-    let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
-    agent.vs.save(tmp.join(MODEL)).map_err(torch)?;
-    let (m, v) = (Tensor::from_slice(&adam.m), Tensor::from_slice(&adam.v));
-    let named: Vec<(String, &Tensor)> = vec![("m".to_string(), &m), ("v".to_string(), &v)];
-    Tensor::write_safetensors(&named, tmp.join(OPTIM)).map_err(torch)?;
-    let json = serde_json::to_string_pretty(state).expect("state serializes");
-    std::fs::write(tmp.join(STATE), json).map_err(|error| CheckpointError::Io { path: tmp.join(STATE), what: "write", error })?;
-    let fin = staged.commit(Commit::Replace)?;
-    write_file(&dir.join("latest"), name)?;
-    Ok(fin)
-}
+/// The files of a checkpoint folder: the networks, Adam's moments, the rest.
+pub(crate) const MODEL: &str = "model.safetensors";
+#[cfg(feature = "torch")]
+pub(crate) const OPTIM: &str = "optim.safetensors";
+pub(crate) const STATE: &str = "state.json";
 
 /// Resolves a checkpoint path: a checkpoint folder, a run's `checkpoints/`
 /// folder (its `latest`), or a run folder.
@@ -129,38 +112,16 @@ pub fn read_state(dir: &Path) -> Result<TrainState, CheckpointError> {
     Ok(state)
 }
 
-/// Loads weights into `agent`, refusing a checkpoint of another shape.
-pub fn load_weights(dir: &Path, agent: &mut Agent, state: &TrainState) -> Result<(), CheckpointError> {
-    if state.shape != agent.shape {
+/// Refuses a checkpoint whose observation or action sizes are not this build's.
+pub fn check_sizes(dir: &Path, state: &TrainState) -> Result<(), CheckpointError> {
+    if state.shape.obs_dim != OBS_DIM as i64 || state.shape.act_dim != ACT_DIM as i64 {
         return Err(CheckpointError::Invalid {
             path: dir.to_path_buf(),
-            reason: format!("network shape {:?} does not match this run's {:?}", state.shape, agent.shape),
+            reason: format!(
+                "observation/action sizes {}/{} differ from this build's {OBS_DIM}/{ACT_DIM}",
+                state.shape.obs_dim, state.shape.act_dim
+            ),
         });
     }
-    agent.vs.load(dir.join(MODEL)).map_err(|error| CheckpointError::Torch { path: dir.join(MODEL), error })
-}
-
-/// Loads the Adam state saved with the weights.
-pub fn load_optimizer(dir: &Path, adam: &mut Adam, state: &TrainState) -> Result<(), CheckpointError> {
-    let p = dir.join(OPTIM);
-    let tensors = Tensor::read_safetensors(&p).map_err(|error| CheckpointError::Torch { path: p.clone(), error })?;
-    if tensors.len() != 2 {
-        return Err(CheckpointError::Invalid { path: p, reason: format!("{} optimizer tensors, expected 2 (m, v)", tensors.len()) });
-    }
-    for (name, t) in tensors {
-        let slot = match name.as_str() {
-            "m" => &mut adam.m,
-            "v" => &mut adam.v,
-            _ => return Err(CheckpointError::Invalid { path: p.clone(), reason: format!("unexpected tensor {name}") }),
-        };
-        if t.size() != [slot.len() as i64] || t.kind() != tch::Kind::Float {
-            return Err(CheckpointError::Invalid {
-                path: p.clone(),
-                reason: format!("{name} has shape {:?} ({:?}), expected [{}] (Float)", t.size(), t.kind(), slot.len()),
-            });
-        }
-        *slot = to_vec(&t);
-    }
-    adam.step = state.adam_step;
     Ok(())
 }

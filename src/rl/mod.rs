@@ -1,14 +1,15 @@
 //! Reinforcement learning in tch: PPO (ppo.rs, read top to bottom like
 //! cleanrl), the actor-critic, our Adam (its state is checkpointed), GAE,
 //! running normalization, checkpoints and run logs. Never touches Bullet
-//! directly: it sees only the vectorized environment. Only `config` (the
-//! `[ppo]` settings) is built without the `torch` feature.
+//! directly: it sees only the vectorized environment. Built without the
+//! `torch` feature: `config` (the `[ppo]` settings), the checkpoint layout,
+//! the normalization statistics and `policy` (a checkpoint's policy in plain
+//! Rust, what `eval` acts through).
 
 #[cfg(feature = "torch")]
 mod adam;
 #[cfg(feature = "torch")]
 mod agent;
-#[cfg(feature = "torch")]
 mod checkpoint;
 mod config;
 #[cfg(feature = "torch")]
@@ -17,17 +18,22 @@ mod gae;
 mod logger;
 #[cfg(feature = "torch")]
 mod loss;
-#[cfg(feature = "torch")]
 mod normalize;
+mod policy;
 #[cfg(feature = "torch")]
 mod ppo;
 #[cfg(feature = "torch")]
 mod rollout;
 #[cfg(feature = "torch")]
 mod update;
+#[cfg(feature = "torch")]
+mod weights;
 
+pub use checkpoint::{CheckpointError, TrainState};
 pub use config::{Gradients, PpoConfig};
 #[cfg(feature = "torch")]
 pub use logger::{plot_curve, read_curve, read_scalars};
+pub use normalize::RunningMeanStd;
+pub use policy::{AgentShape, Policy, PolicySnapshot, SavedPolicy};
 #[cfg(feature = "torch")]
-pub use ppo::{load_policy, policy_action, train, TrainError, TrainSetup, TrainSummary, UpdateStats};
+pub use ppo::{load_policy, train, TrainError, TrainSetup, TrainSummary, UpdateStats};

@@ -24,6 +24,7 @@ use super::loss::{self, to_vec};
 use super::normalize::{RewardScaler, RunningMeanStd};
 use super::rollout::{Forward, Normalization, Rollout};
 use super::update;
+use super::weights;
 use crate::env::{EnvError, EnvSpec, VecEnv, ACT_DIM, OBS_DIM};
 use crate::robot::Panda;
 
@@ -96,29 +97,17 @@ pub struct TrainSummary {
     pub last_checkpoint: PathBuf,
 }
 
-fn to_tensor(v: &[f32], dims: &[i64]) -> Tensor {
-    Tensor::from_slice(v).view(dims)
-}
-
-/// Loads a checkpoint's agent and observation statistics (for eval and transfer).
+/// Loads a checkpoint's agent and observation statistics (for `--init`).
 pub fn load_policy(path: &Path) -> Result<(Agent, Option<RunningMeanStd>, TrainState, PathBuf), CheckpointError> {
     let dir = checkpoint::resolve(path)?;
     let state = checkpoint::read_state(&dir)?;
-    if state.shape.obs_dim != OBS_DIM as i64 || state.shape.act_dim != ACT_DIM as i64 {
-        return Err(CheckpointError::Invalid {
-            path: dir.clone(),
-            reason: format!(
-                "observation/action sizes {}/{} differ from this build's {OBS_DIM}/{ACT_DIM}",
-                state.shape.obs_dim, state.shape.act_dim
-            ),
-        });
-    }
+    checkpoint::check_sizes(&dir, &state)?;
     // Initialised, then overwritten: its draws still take torch's generator.
     let mut agent = {
         let _rng = agent::torch_rng();
         Agent::new(state.shape, 0.0)
     };
-    checkpoint::load_weights(&dir, &mut agent, &state)?;
+    weights::load_weights(&dir, &mut agent, &state)?;
     Ok((agent, state.obs_rms.clone(), state, dir))
 }
 
@@ -160,8 +149,8 @@ fn restore(
                 reason: "the run's saved config differs from this one; resume with the run's own config (its config.toml)".into(),
             });
         }
-        checkpoint::load_weights(&dir, agent, &state)?;
-        checkpoint::load_optimizer(&dir, adam, &state)?;
+        weights::load_weights(&dir, agent, &state)?;
+        weights::load_optimizer(&dir, adam, &state)?;
         let n = vec.num_envs();
         if state.episode_counts.len() != n {
             return Err(TrainError::Run { path: dir, reason: format!("saved with {} envs, this run has {n}", state.episode_counts.len()) });
@@ -324,7 +313,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 wall_s: elapsed,
                 config_toml: config_toml.clone(),
             };
-            last_checkpoint = checkpoint::save(&ckpt_dir, &format!("update-{:06}", update + 1), &agent, &adam, &state)?;
+            last_checkpoint = weights::save(&ckpt_dir, &format!("update-{:06}", update + 1), &agent, &adam, &state)?;
         }
     }
     Ok(TrainSummary { updates: num_updates, global_step, wall_s: start.wall_s + wall.elapsed().as_secs_f64(), last_checkpoint })
@@ -338,14 +327,4 @@ fn variance(v: &[f32]) -> f64 {
 
 fn unix_time() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
-}
-
-/// The deterministic (mean) action of a loaded policy for one observation.
-pub fn policy_action(agent: &Agent, obs_rms: Option<&RunningMeanStd>, clip_obs: f64, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-    let mut o = obs.to_vec();
-    if let Some(rms) = obs_rms {
-        rms.normalize(&mut o, clip_obs);
-    }
-    let mean = tch::no_grad(|| to_vec(&agent.mean(&to_tensor(&o, &[1, OBS_DIM as i64]))));
-    std::array::from_fn(|k| mean[k])
 }

@@ -7,10 +7,11 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use tch::Tensor;
 
-use super::agent::{Agent, PolicySnapshot};
+use super::agent::Agent;
 use super::gae::Transitions;
 use super::loss::to_vec;
 use super::normalize::{RewardScaler, RunningMeanStd};
+use super::policy::PolicySnapshot;
 use crate::env::{EnvError, VecEnv, ACT_DIM, OBS_DIM};
 
 /// The rollout's transitions. Row `t * envs + e` is env `e` at step `t`.

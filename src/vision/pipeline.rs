@@ -31,7 +31,7 @@ use std::time::Instant;
 use nalgebra::{Point3, Vector3};
 use rand_chacha::ChaCha8Rng;
 
-use super::VisionError;
+use super::{PipelineStats, VisionError};
 use crate::env::EnvError;
 use crate::env::{FrameClock, Percept, Perception};
 use crate::perception::{Calibration, Detector, Localizer};
@@ -46,30 +46,6 @@ use crate::scene::{belt_to_world, BELT_TOP_Z_M};
 use crate::scene::{Cell, ObjectKind, ObjectSpec};
 use crate::task::grasp_point;
 use crate::task::PickPlaceParams;
-
-/// What the pipeline did over a run.
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct PipelineStats {
-    pub frames: usize,
-    pub detected: usize,
-    /// Frames whose best detection was of the wrong class.
-    pub misclassified: usize,
-    /// |grasp point the policy sees - true grasp point| over detected frames (m).
-    pub mean_error_m: f64,
-    pub max_error_m: f64,
-    /// The same for the located points before the track.
-    pub located_mean_error_m: f64,
-    pub located_max_error_m: f64,
-    /// Located points the track's gate refused (its prediction was used).
-    pub refused_by_track: usize,
-    /// Hidden share of the object's pixels asked for and achieved (mean over episodes).
-    pub occlusion_asked: f64,
-    pub occlusion_achieved: f64,
-    /// Mean per-frame latency (ms).
-    pub render_ms: f64,
-    pub detect_ms: f64,
-    pub localize_ms: f64,
-}
 
 pub struct CameraPipeline {
     renderer: Renderer,

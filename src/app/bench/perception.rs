@@ -38,7 +38,7 @@ pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBench
     let panda = crate::app::load_panda(config)?;
     let cal = Calibration::load(&a.calibration)?;
     let mut det = Detector::load(&a.detector, &DETECTOR_LABELS)?;
-    let (agent, rms, state, _) = crate::rl::load_policy(&a.checkpoint)?;
+    let crate::rl::SavedPolicy { policy: agent, state, .. } = crate::rl::Policy::load(&a.checkpoint)?;
     let clip_obs = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?.ppo.clip_obs;
     let localizer = cal.localizer();
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
@@ -73,7 +73,7 @@ pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBench
         if let Some(p) = l {
             obs.object_m = [p.x as f32, p.y as f32, p.z as f32];
         }
-        let act = crate::rl::policy_action(&agent, rms.as_ref(), clip_obs, &obs.to_array());
+        let act = agent.act(&obs.to_array(), clip_obs);
         let t4 = Instant::now();
         std::hint::black_box(act);
         if k < 5 {

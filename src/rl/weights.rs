@@ -1,0 +1,68 @@
+//! The learner's tensors in a checkpoint (torch): the networks' VarStore and
+//! Adam's moments as safetensors, staged with the JSON state and renamed
+//! into place; and reading them back.
+use std::path::{Path, PathBuf};
+
+use tch::Tensor;
+
+use crate::util::{write_file, Commit, StagedDir};
+
+use super::adam::Adam;
+use super::agent::Agent;
+use super::checkpoint::{CheckpointError, TrainState, MODEL, OPTIM, STATE};
+use super::loss::to_vec;
+
+/// Writes a checkpoint into `dir/<name>` (staged beside it and renamed into
+/// place) and then points `dir/latest` at it.
+pub fn save(dir: &Path, name: &str, agent: &Agent, adam: &Adam, state: &TrainState) -> Result<PathBuf, CheckpointError> {
+    let fin = dir.join(name);
+    // Dropped on an error, the staged folder is removed.
+    let staged = StagedDir::new(&fin)?;
+    let tmp = staged.path();
+    let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
+    agent.vs.save(tmp.join(MODEL)).map_err(torch)?;
+    let (m, v) = (Tensor::from_slice(&adam.m), Tensor::from_slice(&adam.v));
+    let named: Vec<(String, &Tensor)> = vec![("m".to_string(), &m), ("v".to_string(), &v)];
+    Tensor::write_safetensors(&named, tmp.join(OPTIM)).map_err(torch)?;
+    let json = serde_json::to_string_pretty(state).expect("state serializes");
+    std::fs::write(tmp.join(STATE), json).map_err(|error| CheckpointError::Io { path: tmp.join(STATE), what: "write", error })?;
+    let fin = staged.commit(Commit::Replace)?;
+    write_file(&dir.join("latest"), name)?;
+    Ok(fin)
+}
+
+/// Loads weights into `agent`, refusing a checkpoint of another shape.
+pub fn load_weights(dir: &Path, agent: &mut Agent, state: &TrainState) -> Result<(), CheckpointError> {
+    if state.shape != agent.shape {
+        return Err(CheckpointError::Invalid {
+            path: dir.to_path_buf(),
+            reason: format!("network shape {:?} does not match this run's {:?}", state.shape, agent.shape),
+        });
+    }
+    agent.vs.load(dir.join(MODEL)).map_err(|error| CheckpointError::Torch { path: dir.join(MODEL), error })
+}
+
+/// Loads the Adam state saved with the weights.
+pub fn load_optimizer(dir: &Path, adam: &mut Adam, state: &TrainState) -> Result<(), CheckpointError> {
+    let p = dir.join(OPTIM);
+    let tensors = Tensor::read_safetensors(&p).map_err(|error| CheckpointError::Torch { path: p.clone(), error })?;
+    if tensors.len() != 2 {
+        return Err(CheckpointError::Invalid { path: p, reason: format!("{} optimizer tensors, expected 2 (m, v)", tensors.len()) });
+    }
+    for (name, t) in tensors {
+        let slot = match name.as_str() {
+            "m" => &mut adam.m,
+            "v" => &mut adam.v,
+            _ => return Err(CheckpointError::Invalid { path: p.clone(), reason: format!("unexpected tensor {name}") }),
+        };
+        if t.size() != [slot.len() as i64] || t.kind() != tch::Kind::Float {
+            return Err(CheckpointError::Invalid {
+                path: p.clone(),
+                reason: format!("{name} has shape {:?} ({:?}), expected [{}] (Float)", t.size(), t.kind(), slot.len()),
+            });
+        }
+        *slot = to_vec(&t);
+    }
+    adam.step = state.adam_step;
+    Ok(())
+}

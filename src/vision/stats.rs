@@ -1,0 +1,26 @@
+//! What the camera pipeline did over a run, as reports show it (torch-free,
+//! so that a report type holds it in every build).
+
+/// What the pipeline did over a run.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct PipelineStats {
+    pub frames: usize,
+    pub detected: usize,
+    /// Frames whose best detection was of the wrong class.
+    pub misclassified: usize,
+    /// |grasp point the policy sees - true grasp point| over detected frames (m).
+    pub mean_error_m: f64,
+    pub max_error_m: f64,
+    /// The same for the located points before the track.
+    pub located_mean_error_m: f64,
+    pub located_max_error_m: f64,
+    /// Located points the track's gate refused (its prediction was used).
+    pub refused_by_track: usize,
+    /// Hidden share of the object's pixels asked for and achieved (mean over episodes).
+    pub occlusion_asked: f64,
+    pub occlusion_achieved: f64,
+    /// Mean per-frame latency (ms).
+    pub render_ms: f64,
+    pub detect_ms: f64,
+    pub localize_ms: f64,
+}
