@@ -54,9 +54,36 @@ pub struct EvalOptions {
     pub detector: PathBuf,
     /// Share of the object hidden by an occluder (`Full`).
     pub occlusion: f64,
-    /// Pass the located points through the gated track (`Full`).
+    /// Pass the located points through the track (`Full`).
     pub track: bool,
+    /// Frame-to-policy latency of the pipeline (`Full`), s.
+    pub latency_s: f64,
+    /// A window of each episode (s) in which the camera sees nothing (`Full`).
+    pub hidden_s: Option<Range>,
     pub seed: u64,
+    /// A vibration in place of the checkpoint's config's (PAPER.md Table 5).
+    pub vibration: Option<crate::scene::Vibration>,
+    /// The pipeline's localization without the bias regression (`Full`).
+    pub raw_localization: bool,
+    /// Index of the first episode (episodes `first_episode..first_episode + episodes`):
+    /// `--first-episode K --episodes 1` replays episode K of a longer run.
+    pub first_episode: u64,
+}
+
+/// Failing episodes a report names, at most.
+pub const NAMED_FAILURES: usize = 5;
+
+/// One failed episode, to replay with `eval --first-episode EPISODE --episodes 1`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Failure {
+    pub episode: u64,
+    /// What went wrong: `collision:<kind>` before the zone, `grasp:<reason>`
+    /// after it, `truncated` (time limit or the object left the belt) or `blowup`.
+    pub what: String,
+    pub time_s: f64,
+    /// |what the policy was told - the true grasp point| at the end (m), for
+    /// a failure before the zone (after it the grasp cycle has moved the object).
+    pub perception_error_m: Option<f64>,
 }
 
 /// `beltgrasp eval --checkpoint`: the paper's success rate and the rest.
@@ -96,6 +123,10 @@ pub struct EvalReport {
     pub perception: PerceptionMode,
     /// The camera pipeline's figures (--perception full).
     pub pipeline: Option<PipelineStats>,
+    pub first_episode: u64,
+    /// Failed episodes, and the first `NAMED_FAILURES` of them.
+    pub failed: usize,
+    pub failures: Vec<Failure>,
     pub wall_s: f64,
 }
 
@@ -113,6 +144,15 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     if opts.track && opts.perception != PerceptionMode::Full {
         bail!("--track needs --perception full (the track follows the camera's located points)");
     }
+    if opts.hidden_s.is_some() && opts.perception != PerceptionMode::Full {
+        bail!("--hidden-s needs --perception full (it hides the object from the camera)");
+    }
+    if opts.raw_localization && opts.perception != PerceptionMode::Full {
+        bail!("--raw-localization needs --perception full (it removes the pipeline's bias regression)");
+    }
+    if opts.latency_s != 0.0 && opts.perception != PerceptionMode::Full {
+        bail!("--latency-ms needs --perception full (the noise model's latency is [env.perception] latency_s)");
+    }
     let rl::SavedPolicy { policy, state, dir } = rl::Policy::load(&opts.checkpoint)?;
     let run_config =
         Config::parse(&dir.join("state.json"), &state.config_toml).with_context(|| format!("the config saved in {}", dir.display()))?;
@@ -122,6 +162,9 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     }
     if let Some(o) = opts.object {
         scene.objects = vec![o];
+    }
+    if opts.vibration.is_some() {
+        scene.vibration = opts.vibration;
     }
     scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
     let mut env_cfg = run_config.env.clone();
@@ -149,8 +192,9 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let mut kinds = BTreeMap::new();
     let mut grasp_misses = BTreeMap::new();
     let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
-    for ep in 0..opts.episodes {
-        let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep as u64))?;
+    let (mut failed, mut failures) = (0usize, Vec::new());
+    for ep in opts.first_episode..opts.first_episode + opts.episodes as u64 {
+        let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep))?;
         loop {
             let mut act = policy.act(&obs.to_array(), run_config.ppo.clip_obs);
             if opts.stochastic {
@@ -185,6 +229,26 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
                 }
                 truncated += s.truncated as usize;
                 blowups += s.info.blowup.is_some() as usize;
+                let what = if s.info.blowup.is_some() {
+                    Some("blowup".to_string())
+                } else if let Some(c) = s.info.collision {
+                    Some(format!("collision:{}", word(&c.kind)))
+                } else if let Some(reason) = s.info.pick_place_miss {
+                    Some(format!("grasp:{}", miss_reason_name(reason)))
+                } else if s.info.success && s.info.lifted != Some(true) {
+                    Some("grasp:not_lifted".to_string())
+                } else {
+                    (!s.info.success).then(|| "truncated".to_string())
+                };
+                if let Some(what) = what {
+                    failed += 1;
+                    if failures.len() < NAMED_FAILURES {
+                        let told = nalgebra::Point3::from(obs.object_m.map(f64::from));
+                        let before_zone = !s.info.success;
+                        let perception_error_m = env.true_grasp_point()?.filter(|_| before_zone).map(|t| (told - t).norm());
+                        failures.push(Failure { episode: ep, what, time_s: s.info.time_s, perception_error_m });
+                    }
+                }
                 break;
             }
         }
@@ -216,6 +280,9 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         physics_blowups: blowups,
         perception: opts.perception,
         pipeline: pipeline_stats(env.perception()),
+        first_episode: opts.first_episode,
+        failed,
+        failures,
         wall_s: wall.elapsed().as_secs_f64(),
     };
     Ok(report)
@@ -229,10 +296,18 @@ fn camera_pipeline(
     panda: &Arc<crate::robot::Panda>,
     pick: crate::task::PickPlaceParams,
 ) -> anyhow::Result<Box<dyn crate::env::Perception>> {
-    let cal = Calibration::load(&opts.calibration)?;
+    let mut cal = Calibration::load(&opts.calibration)?;
+    if opts.raw_localization {
+        cal.correction = crate::perception::BiasCorrection::default();
+    }
     let det = crate::perception::Detector::load(&opts.detector, &crate::scene::DETECTOR_LABELS)?;
-    let track = opts.track.then(crate::perception::TrackParams::default);
-    Ok(Box::new(crate::vision::CameraPipeline::new(&config.render, panda, cal, det, pick, opts.occlusion, track)?))
+    let options = crate::vision::PipelineOptions {
+        occlusion: opts.occlusion,
+        track: opts.track.then(crate::perception::TrackParams::default),
+        latency_s: opts.latency_s,
+        hidden_s: opts.hidden_s.map(|r| (r.min, r.max)),
+    };
+    Ok(Box::new(crate::vision::CameraPipeline::new(&config.render, panda, cal, det, pick, options)?))
 }
 
 #[cfg(not(feature = "torch"))]
@@ -253,6 +328,16 @@ fn pipeline_stats(perception: &dyn crate::env::Perception) -> Option<PipelineSta
     }
     let _ = perception;
     None
+}
+
+/// A perception mode as its flag value.
+pub fn perception_word(m: PerceptionMode) -> &'static str {
+    match m {
+        PerceptionMode::Config => "config",
+        PerceptionMode::Oracle => "oracle",
+        PerceptionMode::Noise => "noise",
+        PerceptionMode::Full => "full",
+    }
 }
 
 /// A unit-like enum value as its serialized word ("belt", "not_lifted").

@@ -15,6 +15,7 @@ pub mod detector;
 pub mod eval;
 pub mod gen_dataset;
 pub mod render;
+pub mod reproduce;
 #[cfg(feature = "torch")]
 pub mod train;
 

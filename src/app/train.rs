@@ -32,6 +32,9 @@ pub struct TrainOptions {
     /// each axis's noise at least `noise_floor_m`.
     pub noise_model: Option<PathBuf>,
     pub noise_floor_m: f64,
+    /// With `noise_model`: its frames seen this late (s), and through the track.
+    pub latency_s: f64,
+    pub track: bool,
     /// The `--config` file, whose stem names the run by default.
     pub config_path: Option<PathBuf>,
     /// The command line, saved as command.txt.
@@ -117,6 +120,8 @@ pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&Up
         let cal = Calibration::load(cal)?;
         let mut p = PerceptionConfig::from_error_model(&cal.error_model);
         p.noise_std_m = p.noise_std_m.map(|s| s.max(opts.noise_floor_m));
+        p.latency_s = opts.latency_s;
+        p.track = opts.track;
         config.env.perception = p;
     }
     let name = run_name(opts)?;

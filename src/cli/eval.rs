@@ -6,10 +6,10 @@ use std::time::Instant;
 use clap::{Args, Subcommand, ValueEnum};
 
 use beltgrasp::app::eval::{evaluate, EvalOptions, PerceptionMode};
-use beltgrasp::scene::{ObjectKind, Range};
+use beltgrasp::scene::{ObjectKind, Range, Vibration};
 use beltgrasp::task::{run_plan, TrialPlan};
 
-use super::values::{count, degree_range, number_in, object, speed, speed_bins, SpeedBins};
+use super::values::{count, degree_range, number_in, object, seconds_window, speed, speed_bins, vibration, SpeedBins};
 use super::{print_json, progress_bar, Context};
 
 #[derive(Debug, Args)]
@@ -46,10 +46,28 @@ pub struct EvalArgs {
     /// Share of the object hidden from the camera by an occluder (--perception full), e.g. 0.2 or 0.5.
     #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, 0.95, true, ""))]
     occlusion: f64,
-    /// Pass the located points through the gated track (perception/track.rs) before the
-    /// policy sees them (--perception full).
+    /// Pass the located points through the track (perception/track.rs: the belt's line fitted
+    /// over the last second) and show the policy its prediction for each step (--perception full).
     #[arg(long)]
     track: bool,
+    /// Time from a camera frame to its result reaching the policy (--perception full), ms.
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, 1000.0, false, " ms"))]
+    latency_ms: f64,
+    /// Hide the object from the camera entirely for this window of each episode, "a-b" in
+    /// seconds (--perception full): what carries it through is the track's prediction.
+    #[arg(long, value_parser = seconds_window)]
+    hidden_s: Option<Range>,
+    /// The localization without the bias regression (PAPER.md Eq. 3) (--perception full).
+    #[arg(long)]
+    raw_localization: bool,
+    /// A vibration in place of the checkpoint's config's: "AXIS,AMPLITUDE_M[,observation|body]"
+    /// (2 Hz; observation: what the camera sees shakes; body: the belt itself).
+    #[arg(long, value_parser = vibration)]
+    vibration: Option<Vibration>,
+    /// Index of the first episode: with --episodes 1, replays that episode of a longer run
+    /// (the failures a report names).
+    #[arg(long, default_value_t = 0)]
+    first_episode: u64,
     /// Print one JSON line.
     #[arg(long)]
     json: bool,
@@ -57,7 +75,7 @@ pub struct EvalArgs {
 
 /// `--perception`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum PerceptionArg {
+pub(super) enum PerceptionArg {
     Config,
     Oracle,
     Noise,
@@ -130,6 +148,11 @@ pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
         detector: a.detector,
         occlusion: a.occlusion,
         track: a.track,
+        latency_s: a.latency_ms / 1e3,
+        first_episode: a.first_episode,
+        vibration: a.vibration,
+        raw_localization: a.raw_localization,
+        hidden_s: a.hidden_s,
         seed: cx.seed,
     };
     print_json(&evaluate(&cx.config, &opts)?, a.json)

@@ -22,6 +22,7 @@ mod eval;
 #[cfg_attr(not(feature = "torch"), allow(dead_code))]
 mod perception;
 mod render;
+mod reproduce;
 #[cfg_attr(not(feature = "torch"), allow(dead_code))]
 mod train;
 mod values;
@@ -64,6 +65,9 @@ pub enum Command {
     TrainDetector(perception::TrainDetectorArgs),
     /// Hand-eye calibration and the localization bias regression (PAPER.md Table 1, Figures 4-5).
     Calibrate(perception::CalibrateArgs),
+    /// PAPER.md's evaluation tables (4 and 5) through the camera pipeline, beside the paper's.
+    #[command(subcommand)]
+    Reproduce(reproduce::ReproduceCommand),
 }
 
 impl Command {
@@ -75,6 +79,7 @@ impl Command {
             Command::Train(_) | Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => true,
             Command::Bench(b) => b.needs_torch(),
             Command::Eval(a) => a.needs_torch(),
+            Command::Reproduce(r) => r.needs_torch(),
             Command::Config | Command::Demo(_) | Command::Render(_) | Command::GenDataset(_) => false,
         }
     }
@@ -110,6 +115,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(&cx, a),
         Command::Render(a) => render::run(&cx, &a),
         Command::GenDataset(a) => dataset::run(&cx, &a),
+        Command::Reproduce(c) => reproduce::run(&cx, c),
         #[cfg(feature = "torch")]
         Command::Train(a) => train::run(&cx, &a),
         #[cfg(feature = "torch")]
@@ -203,6 +209,8 @@ mod tests {
             "bench dataset",
             "bench soak",
             "bench startup",
+            "reproduce table4 --perception oracle",
+            "reproduce table5 --perception noise",
         ] {
             assert!(!needs_torch(line), "{line}");
         }
@@ -215,6 +223,8 @@ mod tests {
             "bench env",
             "bench ppo",
             "bench perception",
+            "reproduce table4",
+            "reproduce table5 --rows base",
         ] {
             assert!(needs_torch(line), "{line}");
         }

@@ -38,6 +38,14 @@ pub struct TrainArgs {
     /// make a millimetre of error look like tens of sigmas.
     #[arg(long, default_value_t = 0.002, value_parser = number_in(0.0, 0.05, true, " m"))]
     noise_floor_m: f64,
+    /// With --noise-model: each frame is seen this long after it was taken (ms), as the
+    /// camera pipeline's processing delays it (`bench perception`).
+    #[arg(long, default_value_t = 0.0, requires = "noise_model", value_parser = number_in(0.0, 1000.0, false, " ms"))]
+    latency_ms: f64,
+    /// With --noise-model: the frames pass through the camera pipeline's track and the
+    /// policy sees its prediction for each step (as `eval --perception full --track`).
+    #[arg(long, requires = "noise_model")]
+    track: bool,
 }
 
 #[cfg(feature = "torch")]
@@ -50,6 +58,8 @@ pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
         total_steps: a.total_steps,
         noise_model: a.noise_model.clone(),
         noise_floor_m: a.noise_floor_m,
+        latency_s: a.latency_ms / 1e3,
+        track: a.track,
         config_path: cx.config_path.clone(),
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
         seed: cx.seed,

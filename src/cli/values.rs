@@ -5,7 +5,7 @@ use std::ops::RangeInclusive;
 use clap::builder::RangedU64ValueParser;
 
 use beltgrasp::scene::MAX_SPEED_MPS;
-use beltgrasp::scene::{ObjectKind, Range};
+use beltgrasp::scene::{Axis, ObjectKind, Range, Vibration, VibrationMode};
 use beltgrasp::task::PAPER_SPEED_BINS;
 
 /// A count flag within `range` (`--envs`, `--frames`, ...).
@@ -67,13 +67,54 @@ pub fn speed(s: &str) -> Result<Range, String> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedBins(pub Vec<(f64, f64)>);
 
-/// The speed bins of `eval scripted`: "paper" (PAPER.md Table 4's eight) or
-/// one speed / range as [`speed`].
+/// Speed bins: "paper" (PAPER.md Table 4's eight) or a comma-separated list
+/// of speeds / ranges as [`speed`] ("0.03-0.05,0.18-0.22").
 pub fn speed_bins(s: &str) -> Result<SpeedBins, String> {
     if s.trim() == "paper" {
         return Ok(SpeedBins(PAPER_SPEED_BINS.to_vec()));
     }
-    speed(s).map(|r| SpeedBins(vec![(r.min, r.max)])).map_err(|e| format!("expected \"paper\" or a speed: {e}"))
+    s.split(',')
+        .map(|p| speed(p).map(|r| (r.min, r.max)))
+        .collect::<Result<Vec<_>, _>>()
+        .map(SpeedBins)
+        .map_err(|e| format!("expected \"paper\" or speeds like 0.03-0.05,0.18-0.22: {e}"))
+}
+
+/// A vibration "AXIS,AMPLITUDE_M[,observation|body]" at 2 Hz, amplitude in (0, 0.1] m.
+pub fn vibration(s: &str) -> Result<Vibration, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let expected = || format!("{s:?}: expected AXIS,AMPLITUDE_M[,observation|body] like z,0.01,body");
+    let (axis, amp, mode) = match parts.as_slice() {
+        [a, m] => (*a, *m, "observation"),
+        [a, m, mode] => (*a, *m, *mode),
+        _ => return Err(expected()),
+    };
+    let axis = match axis {
+        "x" => Axis::X,
+        "y" => Axis::Y,
+        "z" => Axis::Z,
+        _ => return Err(format!("{s:?}: the axis is x, y or z")),
+    };
+    let amplitude_m: f64 = amp.parse().map_err(|_| expected())?;
+    if !(amplitude_m > 0.0 && amplitude_m <= 0.1) {
+        return Err(format!("{s:?}: the amplitude {amplitude_m} m is outside (0, 0.1]"));
+    }
+    let mode = match mode {
+        "observation" => VibrationMode::Observation,
+        "body" => VibrationMode::Body,
+        _ => return Err(format!("{s:?}: the mode is observation or body")),
+    };
+    Ok(Vibration { axis, amplitude_m, frequency_hz: 2.0, mode })
+}
+
+/// A window of time "a-b" in seconds, 0 <= a < b <= 3600.
+pub fn seconds_window(s: &str) -> Result<Range, String> {
+    let (a, b) = s.split_once('-').ok_or_else(|| format!("{s:?}: expected a window like 1.0-1.5 (s)"))?;
+    let (a, b) = (a.trim().parse::<f64>(), b.trim().parse::<f64>());
+    match (a, b) {
+        (Ok(a), Ok(b)) if a >= 0.0 && a < b && b <= 3600.0 => Ok(Range::new(a, b)),
+        _ => Err(format!("{s:?}: expected a window a-b in seconds with 0 <= a < b <= 3600")),
+    }
 }
 
 /// An angle range in degrees, "min,max" with min <= max.
@@ -112,6 +153,8 @@ mod tests {
         assert!(speed("fast").is_err());
         assert_eq!(speed_bins("paper").unwrap().0.len(), 8);
         assert_eq!(speed_bins("0.1").unwrap(), SpeedBins(vec![(0.1, 0.1)]));
+        assert_eq!(speed_bins("0.03-0.05, 0.18-0.22").unwrap(), SpeedBins(vec![(0.03, 0.05), (0.18, 0.22)]));
+        assert!(speed_bins("0.03-0.05,1.5").unwrap_err().contains("outside"));
     }
 
     #[test]
@@ -119,6 +162,13 @@ mod tests {
         assert_eq!(object("carton").unwrap(), ObjectKind::Carton);
         assert!(object("banana").unwrap_err().contains("banana"));
         assert_eq!(degree_range("0,20").unwrap(), Range::new(0.0, 20.0));
+        assert_eq!(seconds_window("1-1.5").unwrap(), Range::new(1.0, 1.5));
+        assert!(seconds_window("1.5-1").is_err() && seconds_window("2").is_err());
+        let v = vibration("z,0.01,body").unwrap();
+        assert_eq!((v.axis, v.amplitude_m, v.mode), (Axis::Z, 0.01, VibrationMode::Body));
+        assert_eq!(vibration("x, 0.02").unwrap().mode, VibrationMode::Observation);
+        assert!(vibration("w,0.01").unwrap_err().contains("axis"));
+        assert!(vibration("z,0.5").unwrap_err().contains("outside"));
         assert!(degree_range("20,0").is_err() && degree_range("5").is_err());
         assert_eq!(number_in(0.0, 0.95, true, "")("0.5").unwrap(), 0.5);
         assert!(number_in(0.0, 0.95, true, "")("0.95").is_err());

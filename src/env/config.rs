@@ -62,6 +62,13 @@ pub struct PerceptionConfig {
     /// Report the yaw of round objects (can, cylinder, apple) as it is (default true). A
     /// camera cannot see it, and the camera pipeline reports 0; with false the model does too.
     pub yaw_of_round_objects: bool,
+    /// Time from a frame to its result reaching the policy (s, default 0): the
+    /// camera pipeline's processing time (`bench perception`).
+    pub latency_s: f64,
+    /// Pass the frames through the camera pipeline's track (`perception::Track`)
+    /// and report its prediction for each step, as `eval --perception full --track`
+    /// does (default false).
+    pub track: bool,
 }
 
 impl PerceptionConfig {
@@ -77,6 +84,8 @@ impl PerceptionConfig {
             dropout_prob: 1.0 - e.detection_rate,
             dropout_s: 0.05,
             yaw_of_round_objects: false,
+            latency_s: 0.0,
+            track: false,
         }
     }
 }
@@ -91,6 +100,8 @@ impl Default for PerceptionConfig {
             dropout_prob: 0.0,
             dropout_s: 0.25,
             yaw_of_round_objects: true,
+            latency_s: 0.0,
+            track: false,
         }
     }
 }
@@ -165,6 +176,9 @@ impl Validate for EnvConfig {
         }
         if !(p.dropout_s >= 0.0) || p.noise_std_m.iter().any(|s| !(*s >= 0.0)) || !(p.yaw_noise_deg >= 0.0) {
             return bad("perception", "durations and standard deviations must be >= 0".into());
+        }
+        if !(0.0..=1.0).contains(&p.latency_s) {
+            return bad("perception.latency_s", format!("{} is not in [0, 1]", p.latency_s));
         }
         if p.bias_m.iter().any(|b| !b.is_finite()) {
             return bad("perception.bias_m", "must be finite".into());

@@ -271,6 +271,11 @@ impl GraspEnv {
         Ok((obs, ResetInfo { seed, speed_mps: episode.speed_mps, object: episode.object.kind }))
     }
 
+    /// The object's true grasp point now (what perception's errors are measured against).
+    pub fn true_grasp_point(&self) -> Result<Option<Point3<f64>>, EnvError> {
+        Ok(self.cell.object_state()?.map(|s| grasp_point(&s, &self.pick)))
+    }
+
     /// The gripper's point, yaw and tilt from the measured arm angles (one
     /// forward kinematics per step serves the reward, `info` and the observation).
     fn gripper(&self, q: &[f64; 7]) -> Gripper {

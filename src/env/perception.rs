@@ -5,6 +5,7 @@
 //! camera in the loop (`crate::vision::CameraPipeline`) implements the same
 //! trait, so evaluation, training and the bindings get it the same way.
 use std::any::Any;
+use std::collections::VecDeque;
 
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
@@ -13,6 +14,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 use super::config::PerceptionConfig;
 use super::grasp_env::EnvError;
+use crate::perception::{Track, TrackParams};
 use crate::scene::Cell;
 
 /// What perception reports about the object.
@@ -102,45 +104,78 @@ impl Perception for Oracle {
     }
 }
 
-/// The truth plus an error model, sampled at the camera rate.
+/// The truth plus an error model, sampled at the camera rate, each frame
+/// seen `latency_s` after it was taken (the episode's first at once: the
+/// object was in view before the episode began), optionally through the
+/// camera pipeline's track.
 #[derive(Debug, Clone)]
 pub struct NoisyOracle {
     cfg: PerceptionConfig,
     clock: FrameClock,
     occluded_until_s: f64,
+    /// The last frame seen.
     held: Option<Percept>,
+    /// Frames taken and not yet seen, with when they were taken, oldest first.
+    pending: VecDeque<(f64, Option<Percept>)>,
+    track: Option<Track>,
 }
 
 impl NoisyOracle {
     pub fn new(cfg: PerceptionConfig) -> NoisyOracle {
-        NoisyOracle { cfg, clock: FrameClock::new(cfg.rate_hz), occluded_until_s: -1.0, held: None }
+        let track = cfg.track.then(|| Track::new(TrackParams::default()));
+        NoisyOracle { cfg, clock: FrameClock::new(cfg.rate_hz), occluded_until_s: -1.0, held: None, pending: VecDeque::new(), track }
     }
 
     /// The model at `time_s` (the part of `observe` that needs no cell).
     fn sample(&mut self, time_s: f64, truth: &Percept, rng: &mut ChaCha8Rng) -> Percept {
         if self.clock.is_due(time_s) || self.held.is_none() {
             self.clock.advance(time_s);
-            if self.cfg.dropout_prob > 0.0 && time_s >= self.occluded_until_s && rng.random::<f64>() < self.cfg.dropout_prob {
-                self.occluded_until_s = time_s + self.cfg.dropout_s;
+            let frame = self.frame(time_s, truth, rng);
+            self.pending.push_back((time_s, frame));
+        }
+        let first = self.held.is_none();
+        while let Some(&(taken_s, frame)) = self.pending.front() {
+            if !(first || taken_s + self.cfg.latency_s <= time_s + 1e-9) {
+                break;
             }
-            let occluded = time_s < self.occluded_until_s && self.held.is_some();
-            if !occluded {
-                let mut n = |s: f64| {
-                    if s > 0.0 {
-                        let z: f64 = StandardNormal.sample(rng);
-                        s * z
-                    } else {
-                        0.0
-                    }
-                };
-                let c = &self.cfg;
-                let err =
-                    Vector3::new(c.bias_m[0] + n(c.noise_std_m[0]), c.bias_m[1] + n(c.noise_std_m[1]), c.bias_m[2] + n(c.noise_std_m[2]));
-                let yaw = truth.yaw_rad + n(c.yaw_noise_deg.to_radians());
-                self.held = Some(Percept { class_id: truth.class_id, position: truth.position + err, yaw_rad: yaw });
+            self.pending.pop_front();
+            if let Some(f) = frame {
+                if let Some(track) = &mut self.track {
+                    track.add(taken_s, f.position);
+                }
+                self.held = Some(f);
+            }
+            if first {
+                break;
             }
         }
-        self.held.expect("set above")
+        let held = self.held.expect("the first frame is never occluded");
+        match self.track.as_ref().and_then(|t| t.estimate(time_s)) {
+            Some(position) => Percept { position, ..held },
+            None => held,
+        }
+    }
+
+    /// One camera frame of `truth`: the object with its error, or None when occluded.
+    fn frame(&mut self, time_s: f64, truth: &Percept, rng: &mut ChaCha8Rng) -> Option<Percept> {
+        if self.cfg.dropout_prob > 0.0 && time_s >= self.occluded_until_s && rng.random::<f64>() < self.cfg.dropout_prob {
+            self.occluded_until_s = time_s + self.cfg.dropout_s;
+        }
+        if time_s < self.occluded_until_s && self.held.is_some() {
+            return None;
+        }
+        let mut n = |s: f64| {
+            if s > 0.0 {
+                let z: f64 = StandardNormal.sample(rng);
+                s * z
+            } else {
+                0.0
+            }
+        };
+        let c = &self.cfg;
+        let err = Vector3::new(c.bias_m[0] + n(c.noise_std_m[0]), c.bias_m[1] + n(c.noise_std_m[1]), c.bias_m[2] + n(c.noise_std_m[2]));
+        let yaw = truth.yaw_rad + n(c.yaw_noise_deg.to_radians());
+        Some(Percept { class_id: truth.class_id, position: truth.position + err, yaw_rad: yaw })
     }
 }
 
@@ -149,6 +184,10 @@ impl Perception for NoisyOracle {
         self.clock.reset();
         self.occluded_until_s = -1.0;
         self.held = None;
+        self.pending.clear();
+        if let Some(track) = &mut self.track {
+            track.reset();
+        }
     }
 
     fn observe(&mut self, cell: &Cell, truth: &Percept, _ended: bool, rng: &mut ChaCha8Rng) -> Result<Percept, EnvError> {
@@ -163,7 +202,12 @@ impl Perception for NoisyOracle {
 
 /// The model a config describes: the oracle when it has no error at all.
 pub fn from_config(cfg: &PerceptionConfig) -> Box<dyn Perception> {
-    let exact = cfg.bias_m == [0.0; 3] && cfg.noise_std_m == [0.0; 3] && cfg.yaw_noise_deg == 0.0 && cfg.dropout_prob == 0.0;
+    let exact = cfg.bias_m == [0.0; 3]
+        && cfg.noise_std_m == [0.0; 3]
+        && cfg.yaw_noise_deg == 0.0
+        && cfg.dropout_prob == 0.0
+        && cfg.latency_s == 0.0
+        && !cfg.track;
     if exact {
         Box::new(Oracle)
     } else {
@@ -194,6 +238,44 @@ mod tests {
         }
         assert_ne!(seen[0], seen[3]);
         assert!(seen.iter().all(|s| (s.position.x - 0.51).abs() < 1e-12));
+    }
+
+    #[test]
+    fn a_frame_is_seen_its_latency_after_it_was_taken() {
+        // 60 Hz control, 20 Hz camera, 70 ms latency: the frame of t = 0.05
+        // is seen from t = 0.12 on (the episode's first at once).
+        let cfg = PerceptionConfig { latency_s: 0.07, rate_hz: 20.0, ..Default::default() };
+        let mut p = NoisyOracle::new(cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let truth = |t: f64| Percept { class_id: 3, position: Point3::new(0.5, t, 0.15), yaw_rad: 0.0 };
+        let seen: Vec<f64> = (0..12).map(|k| k as f64 / 60.0).map(|t| p.sample(t, &truth(t), &mut rng).position.y).collect();
+        let frame_of = |k: usize| (k as f64 / 60.0, seen[k]);
+        assert_eq!(frame_of(0), (0.0, 0.0));
+        // Up to 0.12 s the first frame is held, then the one of 0.05 s, from 0.17 s the one of 0.10 s.
+        for k in 0..=6 {
+            let (t, y) = frame_of(k);
+            let expect = if t + 1e-9 < 0.12 { 0.0 } else { 0.05 };
+            assert!((y - expect).abs() < 1e-12, "t {t}: saw the frame of {y}");
+        }
+        assert!((seen[10] - 0.05).abs() < 1e-12 && (seen[11] - 0.10).abs() < 1e-12, "{seen:?}");
+    }
+
+    #[test]
+    fn with_the_track_the_model_predicts_past_its_latency() {
+        let cfg = PerceptionConfig { latency_s: 0.1, track: true, noise_std_m: [0.001; 3], ..Default::default() };
+        let mut p = NoisyOracle::new(cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let truth = |t: f64| Percept { class_id: 3, position: Point3::new(0.5, -0.3 + 0.2 * t, 0.15), yaw_rad: 0.0 };
+        let mut worst = 0.0f64;
+        for k in 0..180 {
+            let t = k as f64 / 60.0;
+            let seen = p.sample(t, &truth(t), &mut rng);
+            if t > 1.0 {
+                worst = worst.max((seen.position - truth(t).position).norm());
+            }
+        }
+        // 0.1 s at 0.2 m/s is 2 cm of lag without the prediction.
+        assert!(worst < 0.004, "worst error {worst}");
     }
 
     #[test]

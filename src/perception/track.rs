@@ -1,142 +1,240 @@
-//! A track of the object's position over camera frames: an alpha-beta
-//! filter (constant velocity, what a belt gives; level, so no vertical
-//! velocity) with an innovation gate.
+//! A track of the object on the belt over camera frames. The belt carries
+//! the object at a constant speed along +y (`scene::belt_to_world`) and is
+//! level, so its grasp point is x and z constant and y = y0 + v t. The track
+//! fits that model robustly over a sliding window of the latest
+//! measurements: x and z as medians, v by Theil-Sen (the median of the
+//! pairwise slopes), y0 as the median of y - v t. Up to half of the window
+//! can be wrong (the closing hand hiding the object's top, an occluder, a
+//! misdetection) without moving the estimate, and the estimate at a later
+//! time is a prediction: through missed frames, a fully hidden object and
+//! the pipeline's latency alike.
 //!
-//! Why: with D435i-like depth noise, the gripper closing in over the object
-//! hides its top from the camera, and the localized point drifts (measured:
-//! 2, 8, 12, 17 mm too low over the last four frames of an approach) just
-//! when the policy needs it most. A measurement farther than `gate_m` from
-//! the prediction is not taken; after `reacquire_after` refused frames in a
-//! row the track starts again from the measurement (the object really moved:
-//! pushed, or a new one).
-use nalgebra::{Point3, Vector3};
+//! Why not the alpha-beta filter this replaces: its gate refused the biased
+//! points of a half-hidden object, restarted after six refusals with zero
+//! velocity, and so lagged the belt by centimetres for the rest of the
+//! approach (models/stage1-camera at 50 % occlusion: 0.63 success without
+//! it, 0.00 with it).
+use std::collections::VecDeque;
+
+use nalgebra::Point3;
 
 /// Settings of the track.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackParams {
-    /// Share of the innovation taken into the position, and (per second) into the velocity.
-    pub alpha: f64,
-    pub beta: f64,
-    /// Largest innovation (m) a measurement may have to be taken.
+    /// Measurements the fit runs over (the latest; 20 = 1 s at 20 Hz).
+    pub window: usize,
+    /// Pairs of measurements closer in time than this give no slope.
+    pub min_pair_s: f64,
+    /// A measurement farther than this from the fit's prediction is refused
+    /// (counted; the median ignores it anyway).
     pub gate_m: f64,
-    /// Refused frames in a row after which the track restarts.
-    pub reacquire_after: u32,
-    /// Measurements taken without the gate after a (re)start, while the
-    /// velocity settles.
-    pub warmup: u32,
+    /// Refused measurements in a row after which the track keeps only them:
+    /// the object really moved (pushed, or a new one).
+    pub reacquire_after: usize,
 }
 
 impl Default for TrackParams {
     fn default() -> Self {
-        TrackParams { alpha: 0.6, beta: 0.2, gate_m: 0.006, reacquire_after: 6, warmup: 8 }
+        TrackParams { window: 20, min_pair_s: 0.1, gate_m: 0.01, reacquire_after: 6 }
     }
 }
 
-/// The filter's state.
+/// The track's measurements and counters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track {
     params: TrackParams,
-    /// Time, position and velocity of the last estimate.
-    state: Option<(f64, Point3<f64>, Vector3<f64>)>,
-    /// Measurements taken since the (re)start, and refused in a row.
-    taken: u32,
-    refused: u32,
+    /// (time, point), oldest first, at most `window`.
+    points: VecDeque<(f64, Point3<f64>)>,
+    refused_in_a_row: usize,
     /// Measurements refused by the gate so far.
     pub refused_total: usize,
 }
 
+/// The line a track fits: x, z and y at t = 0, and the speed along y.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fit {
+    x: f64,
+    z: f64,
+    y0: f64,
+    v: f64,
+}
+
+impl Fit {
+    fn at(&self, t: f64) -> Point3<f64> {
+        Point3::new(self.x, self.y0 + self.v * t, self.z)
+    }
+}
+
+/// The median of `v` (reordered; the mean of the middle two for an even count).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 impl Track {
     pub fn new(params: TrackParams) -> Track {
-        Track { params, state: None, taken: 0, refused: 0, refused_total: 0 }
+        Track { params, points: VecDeque::with_capacity(params.window + 1), refused_in_a_row: 0, refused_total: 0 }
     }
 
     /// Forgets the object (a new episode).
     pub fn reset(&mut self) {
-        self.state = None;
-        self.taken = 0;
-        self.refused = 0;
+        self.points.clear();
+        self.refused_in_a_row = 0;
     }
 
-    /// Takes the measurement `z` made at time `t` (s) and returns the
-    /// estimate at `t`.
-    pub fn update(&mut self, t: f64, z: Point3<f64>) -> Point3<f64> {
-        let TrackParams { alpha, beta, gate_m, reacquire_after, warmup } = self.params;
-        let Some((t0, p0, v0)) = self.state else {
-            self.state = Some((t, z, Vector3::zeros()));
-            self.taken = 1;
-            return z;
-        };
-        let dt = (t - t0).max(0.0);
-        let predicted = p0 + v0 * dt;
-        let innovation = z - predicted;
-        if self.taken >= warmup && innovation.norm() > gate_m {
-            if self.refused < reacquire_after {
-                self.refused += 1;
-                self.refused_total += 1;
-                self.state = Some((t, predicted, v0));
-                return predicted;
-            }
-            // Refused long enough: the object really is elsewhere. Start again.
-            self.reset();
-            return self.update(t, z);
+    /// Measurements in the window.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    fn fit(&self) -> Option<Fit> {
+        let (mut xs, mut zs): (Vec<f64>, Vec<f64>) = self.points.iter().map(|(_, p)| (p.x, p.z)).unzip();
+        if xs.is_empty() {
+            return None;
         }
-        self.refused = 0;
-        self.taken += 1;
-        let p = predicted + innovation * alpha;
-        let mut v = if dt > 0.0 { v0 + innovation * (beta / dt) } else { v0 };
-        // The belt is level: an object riding it keeps its height.
-        v.z = 0.0;
-        self.state = Some((t, p, v));
-        p
+        let mut slopes = Vec::with_capacity(self.points.len() * self.points.len() / 2);
+        for (i, (ti, pi)) in self.points.iter().enumerate() {
+            for (tj, pj) in self.points.iter().skip(i + 1) {
+                if tj - ti >= self.params.min_pair_s {
+                    slopes.push((pj.y - pi.y) / (tj - ti));
+                }
+            }
+        }
+        let v = if slopes.is_empty() { 0.0 } else { median(&mut slopes) };
+        let mut y0: Vec<f64> = self.points.iter().map(|(t, p)| p.y - v * t).collect();
+        Some(Fit { x: median(&mut xs), z: median(&mut zs), y0: median(&mut y0), v })
+    }
+
+    /// Takes the measurement `z` made at time `t` (s, not before the last
+    /// one). Returns whether the gate let it in.
+    pub fn add(&mut self, t: f64, z: Point3<f64>) -> bool {
+        let taken = match self.fit() {
+            Some(f) if self.points.len() >= 3 => (z - f.at(t)).norm() <= self.params.gate_m,
+            _ => true,
+        };
+        if taken {
+            self.refused_in_a_row = 0;
+        } else {
+            self.refused_in_a_row += 1;
+            self.refused_total += 1;
+        }
+        self.points.push_back((t, z));
+        if self.refused_in_a_row >= self.params.reacquire_after {
+            // The object is elsewhere for good: restart from the refused ones.
+            let keep = self.refused_in_a_row;
+            self.points.drain(..self.points.len() - keep);
+            self.refused_in_a_row = 0;
+        }
+        while self.points.len() > self.params.window {
+            self.points.pop_front();
+        }
+        taken
+    }
+
+    /// The object's grasp point at time `t`: the fit's value, a prediction
+    /// when `t` is past the last measurement. None before the first one.
+    pub fn estimate(&self, t: f64) -> Option<Point3<f64>> {
+        self.fit().map(|f| f.at(t))
+    }
+
+    /// The fitted speed along the belt (m/s; 0 before two measurements far enough apart).
+    pub fn speed_mps(&self) -> Option<f64> {
+        self.fit().map(|f| f.v)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
+
+    fn belt(speed: f64) -> impl Fn(f64) -> Point3<f64> {
+        move |t| Point3::new(0.5, -0.3 + speed * t, 0.15)
+    }
 
     #[test]
     fn it_follows_a_belt_and_learns_its_speed() {
         for speed in [0.03, 0.1, 0.22] {
+            let at = belt(speed);
             let mut track = Track::new(TrackParams::default());
-            let at = |t: f64| Point3::new(0.5, -0.3 + speed * t, 0.15);
-            let mut e = Point3::origin();
             for k in 0..40 {
                 let t = k as f64 * 0.05;
-                // +-1 mm of alternating noise across the belt.
-                e = track.update(t, at(t) + Vector3::new(if k % 2 == 0 { 0.001 } else { -0.001 }, 0.0, 0.0));
+                // +-1 mm of alternating noise across the belt and along it.
+                let s = if k % 2 == 0 { 0.001 } else { -0.001 };
+                assert!(track.add(t, at(t) + Vector3::new(s, s, 0.0)));
             }
+            let e = track.estimate(1.95).unwrap();
             assert!((e - at(1.95)).norm() < 0.001, "{speed} m/s: {:?}", e - at(1.95));
+            assert!((track.speed_mps().unwrap() - speed).abs() < 0.005, "{speed} m/s: {:?}", track.speed_mps());
             assert_eq!(track.refused_total, 0, "{speed} m/s");
         }
     }
 
     #[test]
-    fn a_drift_beyond_the_gate_is_refused_and_a_real_move_is_taken_after_a_while() {
+    fn a_fully_hidden_object_is_predicted_along_the_belt() {
+        let at = belt(0.2);
+        let mut track = Track::new(TrackParams::default());
+        for k in 0..20 {
+            let t = k as f64 * 0.05;
+            track.add(t, at(t) + Vector3::new(0.0, if k % 3 == 0 { 0.002 } else { -0.001 }, 0.0));
+        }
+        // Nothing seen for a second: 0.2 m of travel, predicted within 3 mm.
+        let e = track.estimate(1.95).unwrap();
+        assert!((e - at(1.95)).norm() < 0.003, "{:?}", e - at(1.95));
+    }
+
+    #[test]
+    fn the_last_frames_of_an_occluded_approach_do_not_pull_the_estimate() {
+        let at = belt(0.1);
         let p = TrackParams::default();
         let mut track = Track::new(p);
-        let still = Point3::new(0.5, 0.0, 0.15);
         for k in 0..10 {
-            track.update(k as f64 * 0.05, still);
+            let t = k as f64 * 0.05;
+            track.add(t, at(t));
         }
-        // The last frames of an occluded approach: 2, 8, 12, 17 mm too low.
-        let mut out = Vec::new();
-        for (k, dz) in [0.002, 0.008, 0.012, 0.017].iter().enumerate() {
-            out.push(track.update(0.5 + k as f64 * 0.05, still - Vector3::new(0.0, 0.0, *dz)));
+        // The hand closes over the object: 2, 8, 12, 17 mm too low, then a
+        // 3 cm misdetection.
+        for (k, dz) in [0.002, 0.008, 0.012, 0.017, 0.03].iter().enumerate() {
+            let t = 0.5 + k as f64 * 0.05;
+            track.add(t, at(t) - Vector3::new(0.0, 0.0, *dz));
+            let e = track.estimate(t).unwrap();
+            assert!((e - at(t)).norm() < 0.0015, "frame {k}: {:?}", e - at(t));
         }
-        assert!(out.iter().all(|e| (e.z - still.z).abs() < 0.0015), "{out:?}");
-        assert_eq!(track.refused_total, 3);
-        // Moved for good by 3 cm: taken once `reacquire_after` frames were refused.
-        let moved = still + Vector3::new(0.03, 0.0, 0.0);
-        let mut t = 0.7;
-        let mut e = track.update(t, moved);
-        let mut frames = 1;
-        while (e - moved).norm() > 1e-9 {
-            t += 0.05;
-            e = track.update(t, moved);
+        assert_eq!(track.refused_total, 3, "the 12, 17 and 30 mm ones");
+    }
+
+    #[test]
+    fn a_real_move_is_taken_after_a_few_refused_frames() {
+        let at = belt(0.1);
+        let p = TrackParams::default();
+        let mut track = Track::new(p);
+        for k in 0..20 {
+            let t = k as f64 * 0.05;
+            track.add(t, at(t));
+        }
+        // Pushed 3 cm across the belt for good.
+        let moved = |t: f64| at(t) + Vector3::new(0.03, 0.0, 0.0);
+        let mut frames = 0;
+        let mut t = 1.0;
+        loop {
+            track.add(t, moved(t));
             frames += 1;
-            assert!(frames <= 10);
+            if (track.estimate(t).unwrap() - moved(t)).norm() < 1e-6 {
+                break;
+            }
+            assert!(frames < p.reacquire_after + 2, "not taken after {frames} frames");
+            t += 0.05;
         }
-        assert_eq!(frames, p.reacquire_after as usize + 1 - 3);
+        assert_eq!(frames, p.reacquire_after);
+        assert!((track.speed_mps().unwrap() - 0.1).abs() < 1e-9, "the speed relearned from the new points");
     }
 }

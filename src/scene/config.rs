@@ -26,6 +26,11 @@ impl Range {
         Range { min, max }
     }
 
+    /// The middle of the range.
+    pub fn mid(&self) -> f64 {
+        0.5 * (self.min + self.max)
+    }
+
     /// A uniform sample (the fixed value without touching the RNG).
     pub fn sample(&self, rng: &mut ChaCha8Rng) -> f64 {
         if self.min == self.max {

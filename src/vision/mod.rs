@@ -9,7 +9,7 @@ mod pipeline;
 mod stats;
 
 #[cfg(feature = "torch")]
-pub use pipeline::CameraPipeline;
+pub use pipeline::{CameraPipeline, PipelineOptions};
 pub use stats::PipelineStats;
 
 #[cfg(feature = "torch")]

@@ -16,15 +16,22 @@
 //! The frames get the D435i-like depth noise exactly when the calibration
 //! was made with it (`Calibration::depth_noise`).
 //!
-//! With a track (`perception::track`: a level constant-velocity filter with
-//! an innovation gate), the located grasp points pass through it and the
-//! policy sees its estimate.
+//! Latency: a frame's result reaches the policy `latency_s` after the frame
+//! was taken (the pipeline's processing time; frames are taken at the
+//! camera's rate all the same, several in flight).
+//!
+//! With a track (`perception::track`: the belt's constant-velocity line
+//! fitted robustly over the last second of located points), the policy sees
+//! the track's prediction for the current step, not the held point: it
+//! makes up for the latency and carries the object through missed frames
+//! and full occlusion.
 //!
 //! Occlusion: an optional camera-facing plate, drawn only (no physics),
 //! follows the object on the camera's side; its height is set on each
 //! episode's first frame so that the asked share of the object's pixels is
 //! hidden (measured with the segmentation, by bisection).
 use std::any::Any;
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -34,7 +41,7 @@ use rand_chacha::ChaCha8Rng;
 use super::{PipelineStats, VisionError};
 use crate::env::EnvError;
 use crate::env::{FrameClock, Percept, Perception};
-use crate::perception::{Calibration, Detector, Localizer};
+use crate::perception::{Calibration, Detector, Localizer, Track, TrackParams};
 use crate::physics::{BodyHandle, ColliderRef};
 use crate::render::box_mesh;
 use crate::render::BoxUv;
@@ -61,8 +68,14 @@ pub struct CameraPipeline {
     new_episode: bool,
     object: Option<BodyHandle>,
     held: Option<(u8, Point3<f64>, f64)>,
+    /// Frames processed but not yet seen (latency), oldest first.
+    pending: VecDeque<Pending>,
+    latency_s: f64,
+    hidden_s: Option<(f64, f64)>,
     occlusion: f64,
-    track: Option<crate::perception::Track>,
+    track: Option<Track>,
+    /// Observations with a detection behind them (the error statistics' count).
+    observed: usize,
     located_error_sum: f64,
     plate_height_m: f64,
     occlusion_sum: f64,
@@ -72,6 +85,30 @@ pub struct CameraPipeline {
     depth_noise: crate::render::DepthNoise,
     noise_rng: rand_chacha::ChaCha8Rng,
     pub stats: PipelineStats,
+}
+
+/// A frame's result on its way to the policy.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    /// When the frame was taken, and when its result is seen.
+    taken_s: f64,
+    seen_s: f64,
+    /// Kind, grasp point and yaw located, if the object was.
+    located: Option<(ObjectKind, Point3<f64>, f64)>,
+}
+
+/// How the pipeline runs besides its parts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PipelineOptions {
+    /// Share of the object hidden by a plate on the camera's side, in [0, 0.95).
+    pub occlusion: f64,
+    /// The track's settings, or None to pass each located point on as it is.
+    pub track: Option<TrackParams>,
+    /// Time from taking a frame to its result reaching the policy (s).
+    pub latency_s: f64,
+    /// Frames taken in this window of each episode (s) see nothing: the
+    /// object fully hidden, for tests of what carries it through.
+    pub hidden_s: Option<(f64, f64)>,
 }
 
 fn kind_of_label(class: usize) -> Option<ObjectKind> {
@@ -88,19 +125,21 @@ fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams
 }
 
 impl CameraPipeline {
-    /// The pipeline of the `render` camera. `track`: the track's settings,
-    /// or None to pass each located point through as it is.
+    /// The pipeline of the `render` camera.
     pub fn new(
         render: &RenderConfig,
         panda: &Panda,
         calibration: Calibration,
         detector: Detector,
         pick: PickPlaceParams,
-        occlusion: f64,
-        track: Option<crate::perception::TrackParams>,
+        options: PipelineOptions,
     ) -> Result<CameraPipeline, VisionError> {
+        let PipelineOptions { occlusion, track, latency_s, hidden_s } = options;
         if !(0.0..0.95).contains(&occlusion) {
             return Err(VisionError::Setup(format!("occlusion {occlusion}: the hidden share must be in [0, 0.95)")));
+        }
+        if !(0.0..=1.0).contains(&latency_s) {
+            return Err(VisionError::Setup(format!("latency {latency_s} s: must be in [0, 1] s")));
         }
         let camera = render.camera()?;
         if camera.intrinsics != calibration.intrinsics {
@@ -126,8 +165,12 @@ impl CameraPipeline {
             new_episode: true,
             object: None,
             held: None,
+            pending: VecDeque::new(),
+            latency_s,
+            hidden_s,
             occlusion,
-            track: track.map(crate::perception::Track::new),
+            track: track.map(Track::new),
+            observed: 0,
             located_error_sum: 0.0,
             plate_height_m: 0.0,
             occlusion_sum: 0.0,
@@ -136,7 +179,7 @@ impl CameraPipeline {
             ms: [0.0; 3],
             depth_noise,
             noise_rng: rand::SeedableRng::seed_from_u64(0xD435),
-            stats: PipelineStats { occlusion_asked: occlusion, ..Default::default() },
+            stats: PipelineStats { occlusion_asked: occlusion, latency_ms: latency_s * 1e3, ..Default::default() },
         })
     }
 
@@ -215,6 +258,7 @@ impl CameraPipeline {
             self.object = current;
             self.clock.reset();
             self.held = None;
+            self.pending.clear();
             if let Some(track) = &mut self.track {
                 track.reset();
             }
@@ -226,20 +270,47 @@ impl CameraPipeline {
             let spec = self.scene(cell, self.plate_height_m)?;
             self.renderer.set_scene(&spec)?;
         }
+        // The true grasp point for the error statistics only, read from the
+        // cell (the env's truth carries the observation-mode vibration offset,
+        // which `capture` adds to what the camera reports).
+        let truth = cell.object_state()?.map(|s| grasp_point(&s, &self.pick));
         if self.clock.tick(t) {
-            // The true grasp point for the error statistics only, read from
-            // the cell: the env's truth carries the observation-mode
-            // vibration offset, which the camera does not see.
-            let truth = cell.object_state()?.map(|s| grasp_point(&s, &self.pick));
             self.capture(cell, truth)?;
         }
-        Ok(self.held_or_prior(cell))
+        while self.pending.front().is_some_and(|p| p.seen_s <= t + 1e-9) {
+            let p = self.pending.pop_front().expect("checked");
+            self.take(cell, p);
+        }
+        let seen = self.held_or_prior(cell);
+        if let (Some(truth), true) = (truth, self.held.is_some()) {
+            self.observed += 1;
+            let e = (seen.position - truth).norm();
+            self.error_sum += e;
+            self.stats.mean_error_m = self.error_sum / self.observed as f64;
+            self.stats.max_error_m = self.stats.max_error_m.max(e);
+        }
+        Ok(seen)
     }
 
-    /// The held detection, or before the first one the prior: the belt's
-    /// centre line at the spawn position, at can height.
+    /// A frame's result reaches the policy: the held point, and the track.
+    fn take(&mut self, cell: &Cell, p: Pending) {
+        let Some((kind, located, yaw)) = p.located else { return };
+        if Some(kind) != cell.object().map(|o| o.spec.kind) {
+            self.stats.misclassified += 1;
+        }
+        if let Some(track) = &mut self.track {
+            track.add(p.taken_s, located);
+            self.stats.refused_by_track = track.refused_total;
+        }
+        self.held = Some((kind.class_id(), located, yaw));
+    }
+
+    /// The held detection (its point the track's prediction for now, with a
+    /// track), or before the first one the prior: the belt's centre line at
+    /// the spawn position, at can height.
     fn held_or_prior(&self, cell: &Cell) -> Percept {
-        let (class_id, position, yaw_rad) = self.held.unwrap_or_else(|| {
+        let predicted = self.track.as_ref().and_then(|t| t.estimate(cell.time_s()));
+        let (class_id, position, yaw_rad) = self.held.map(|(c, p, y)| (c, predicted.unwrap_or(p), y)).unwrap_or_else(|| {
             let along = cell.episode().map(|e| e.along_m).unwrap_or(0.0);
             let c = belt_to_world(along, 0.0, ObjectSpec::nominal(ObjectKind::Can).shape.bottom_offset_m());
             (ObjectKind::Can.class_id(), grasp_point_of(ObjectKind::Can, &c, &self.pick), 0.0)
@@ -270,7 +341,9 @@ impl CameraPipeline {
                 let hand = cell.panda.link_frames(&cell.world)?.get(self.grasp_link).copied();
                 if let Some(loc) = self.localizer.localize_masked(det, round, &self.frame.depth_m, hand.as_ref()) {
                     let center = self.calibration.correction.apply(&loc.robot_point);
-                    let p = grasp_point_of(kind, &center, &self.pick);
+                    // Observation-mode vibration (PAPER.md Table 5's "position
+                    // error"): what the camera reports shakes, the object does not.
+                    let p = grasp_point_of(kind, &center, &self.pick) + cell.observation_offset();
                     localized = Some((kind, p, loc.yaw_rad));
                 }
             }
@@ -281,31 +354,19 @@ impl CameraPipeline {
         self.ms[2] += (t3 - t2).as_secs_f64() * 1e3;
         let n = self.stats.frames as f64;
         (self.stats.render_ms, self.stats.detect_ms, self.stats.localize_ms) = (self.ms[0] / n, self.ms[1] / n, self.ms[2] / n);
-        if let Some((kind, located, yaw)) = localized {
+        if let Some((_, located, _)) = localized {
             self.stats.detected += 1;
-            if Some(kind) != cell.object().map(|o| o.spec.kind) {
-                self.stats.misclassified += 1;
-            }
-            let p = match &mut self.track {
-                Some(track) => {
-                    let p = track.update(cell.time_s(), located);
-                    self.stats.refused_by_track = track.refused_total;
-                    p
-                }
-                None => located,
-            };
             if let Some(truth) = truth_grasp {
-                let n = self.stats.detected as f64;
-                let (e, e_located) = ((p - truth).norm(), (located - truth).norm());
-                self.error_sum += e;
-                self.located_error_sum += e_located;
-                self.stats.mean_error_m = self.error_sum / n;
-                self.stats.max_error_m = self.stats.max_error_m.max(e);
-                self.stats.located_mean_error_m = self.located_error_sum / n;
-                self.stats.located_max_error_m = self.stats.located_max_error_m.max(e_located);
+                let e = (located - truth).norm();
+                self.located_error_sum += e;
+                self.stats.located_mean_error_m = self.located_error_sum / self.stats.detected as f64;
+                self.stats.located_max_error_m = self.stats.located_max_error_m.max(e);
             }
-            self.held = Some((kind.class_id(), p, yaw));
         }
+        let taken_s = cell.time_s();
+        let hidden = self.hidden_s.is_some_and(|(a, b)| (a..b).contains(&taken_s));
+        let located = if hidden { None } else { localized };
+        self.pending.push_back(Pending { taken_s, seen_s: taken_s + self.latency_s, located });
         Ok(())
     }
 }

@@ -8,14 +8,17 @@ pub struct PipelineStats {
     pub detected: usize,
     /// Frames whose best detection was of the wrong class.
     pub misclassified: usize,
-    /// |grasp point the policy sees - true grasp point| over detected frames (m).
+    /// |grasp point the policy sees - true grasp point now| over the
+    /// observations after the first detection (m): latency, hold and track included.
     pub mean_error_m: f64,
     pub max_error_m: f64,
-    /// The same for the located points before the track.
+    /// |located point - true grasp point| when its frame was taken, over detected frames.
     pub located_mean_error_m: f64,
     pub located_max_error_m: f64,
-    /// Located points the track's gate refused (its prediction was used).
+    /// Located points the track's gate refused (the fit's median ignores them).
     pub refused_by_track: usize,
+    /// Time from a frame to its result reaching the policy (ms).
+    pub latency_ms: f64,
     /// Hidden share of the object's pixels asked for and achieved (mean over episodes).
     pub occlusion_asked: f64,
     pub occlusion_achieved: f64,

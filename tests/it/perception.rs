@@ -285,8 +285,101 @@ fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     let raw = eval(&[]);
     let p = &raw["pipeline"];
     assert_eq!(p["refused_by_track"], 0, "{p}");
-    assert_eq!(p["max_error_m"], p["located_max_error_m"], "{p}");
     assert!(raw["collision_rate"].as_f64().unwrap() > 0.0, "{raw}");
+}
+
+#[test]
+fn the_track_carries_a_fully_hidden_object_to_the_grasp() {
+    // models/stage1-camera reaches the zone at about 1.5 s (0.05 m/s): the camera
+    // sees nothing for the half second before, and 67 ms late all along. The track's
+    // prediction brings the gripper to the can all the same.
+    let (code, out, err) = beltgrasp(&[
+        "eval",
+        "--checkpoint",
+        "models/stage1-camera",
+        "--episodes",
+        "2",
+        "--perception",
+        "full",
+        "--track",
+        "--latency-ms",
+        "67",
+        "--hidden-s",
+        "0.95-1.45",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(r["success_rate"], 1.0, "{r}");
+    let t = r["mean_time_to_reach_s"].as_f64().unwrap();
+    assert!(t > 1.45 && t < 1.7, "the zone is reached after the hidden half second: {t} s");
+    let p = &r["pipeline"];
+    assert!(p["mean_error_m"].as_f64().unwrap() < 0.005, "{p}");
+    assert_eq!(p["latency_ms"], 67.0, "{p}");
+}
+
+#[test]
+fn reproduce_writes_its_tables_and_refuses_bad_rows() {
+    let dir = scratch("reproduce");
+    let out = dir.join("t4");
+    let (code, stdout, err) = beltgrasp(&[
+        "--seed",
+        "3",
+        "reproduce",
+        "table4",
+        "--perception",
+        "oracle",
+        "--episodes",
+        "2",
+        "--objects",
+        "can",
+        "--speeds",
+        "0.05-0.07,0.18-0.22",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let rows = r["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!((rows[0]["paper_pct"].as_f64(), rows[1]["paper_pct"].as_f64()), (Some(86.0), Some(2.0)));
+    for f in ["table4.json", "table4.md", "table4.png"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let md = std::fs::read_to_string(out.join("table4.md")).unwrap();
+    assert!(md.contains("| can 0.05-0.07 |"), "{md}");
+    // One Table 5 row through the camera, with its oracle twin beside.
+    let (code, stdout, err) = beltgrasp(&[
+        "reproduce",
+        "table5",
+        "--rows",
+        "occlusion 50 %",
+        "--episodes",
+        "1",
+        "--checkpoint",
+        "models/stage1-camera",
+        "--out",
+        dir.join("t5").to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let row = &r["rows"][0];
+    assert_eq!(row["occlusion"], 0.5, "{row}");
+    assert!(row["oracle_success_pct"].is_number() && row["pipeline"]["frames"].as_u64().unwrap() > 10, "{row}");
+    // Bad input: one clear error each, nothing run.
+    for (args, needle) in [
+        (vec!["reproduce", "table5", "--rows", "wobble"], "unknown row \"wobble\""),
+        (vec!["reproduce", "table4", "--objects", "banana"], "unknown object"),
+        (vec!["reproduce", "table4", "--speeds", "0.1-1.5"], "outside"),
+        (vec!["reproduce", "table4", "--checkpoint", "/nonexistent", "--perception", "oracle"], "/nonexistent"),
+        (vec!["reproduce", "table4", "--calibration", "/nowhere", "--perception", "noise"], "/nowhere"),
+    ] {
+        let (code, _, err) = beltgrasp(&args);
+        assert_ne!(code, 0, "{args:?}");
+        assert!(err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
+    }
 }
 
 #[test]

@@ -1,0 +1,175 @@
+//! `beltgrasp reproduce table4|table5`: PAPER.md's evaluation tables, each
+//! row an evaluation through the camera pipeline by default, printed beside
+//! the paper's figures and written to --out.
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand, ValueEnum};
+
+use beltgrasp::app::eval::PerceptionMode;
+use beltgrasp::app::reproduce::{markdown, run_rows, table4_rows, table5_rows, ReproduceOptions, Row, VibrationReading};
+use beltgrasp::scene::ObjectKind;
+
+use super::eval::PerceptionArg;
+use super::values::{count, number_in, object, speed_bins, SpeedBins};
+use super::{print_json, progress_bar, set_lp_threads, Context};
+
+#[derive(Debug, Subcommand)]
+pub enum ReproduceCommand {
+    /// PAPER.md Table 4: success per object and belt-speed bin.
+    Table4(Table4Args),
+    /// PAPER.md Table 5: the robustness rows (vibration, occlusion, compensation removed,
+    /// other objects), soda can at 0.05-0.07 m/s unless the row says otherwise.
+    Table5(Table5Args),
+}
+
+/// What both tables take.
+#[derive(Debug, Args)]
+pub struct CommonArgs {
+    /// The policy: a checkpoint folder, a run folder or its checkpoints/ folder.
+    #[arg(long, default_value = "models/stage2")]
+    checkpoint: PathBuf,
+    /// How the policy sees the object: the full camera pipeline (default), the noise model
+    /// fitted by `calibrate`, or the oracle.
+    #[arg(long, value_enum, default_value_t = PerceptionArg::Full)]
+    perception: PerceptionArg,
+    /// Episodes per row.
+    #[arg(long, default_value_t = 100, value_parser = count(1..=1_000_000))]
+    episodes: usize,
+    /// The calibration (with the D435i-like depth noise by default).
+    #[arg(long, default_value = "models/calibration-d435i")]
+    calibration: PathBuf,
+    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    detector: PathBuf,
+    /// Show the policy the located points as they are, not the track's prediction.
+    #[arg(long)]
+    no_track: bool,
+    /// Time from a camera frame to its result reaching the policy (ms; `bench perception`
+    /// measured 67 ms per frame on this project's 2-core machine).
+    #[arg(long, default_value_t = 67.0, value_parser = number_in(0.0, 1000.0, false, " ms"))]
+    latency_ms: f64,
+    /// Do not evaluate each row with oracle perception beside.
+    #[arg(long)]
+    no_oracle: bool,
+    /// Worker threads (default: available cores); each runs its own env and pipeline.
+    #[arg(long, value_parser = count(1..=256))]
+    threads: Option<usize>,
+    /// Output folder for <table>.json, <table>.md and <table>.png (default runs/<table>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print one JSON line instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct Table4Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Objects (comma-separated).
+    #[arg(long, value_delimiter = ',', value_parser = object, default_value = "can,carton")]
+    objects: Vec<ObjectKind>,
+    /// Speed bins: "paper" (Table 4's eight) or speeds / ranges in m/s, comma-separated.
+    #[arg(long, default_value = "paper", value_parser = speed_bins)]
+    speeds: SpeedBins,
+}
+
+/// Which vibration Table 5's vibration rows apply.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum VibrationArg {
+    /// What the camera sees shakes (the paper's "sinusoidal position error").
+    Seen,
+    /// The belt itself shakes, and the object with it.
+    Belt,
+    /// Both sets of rows.
+    Both,
+}
+
+#[derive(Debug, Args)]
+pub struct Table5Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    #[arg(long, value_enum, default_value_t = VibrationArg::Both)]
+    vibration: VibrationArg,
+    /// Only these rows (comma-separated names as the table prints them, e.g. "base,apple").
+    #[arg(long, value_delimiter = ',')]
+    rows: Vec<String>,
+}
+
+impl ReproduceCommand {
+    fn common(&self) -> &CommonArgs {
+        match self {
+            ReproduceCommand::Table4(a) => &a.common,
+            ReproduceCommand::Table5(a) => &a.common,
+        }
+    }
+
+    /// Through the camera pipeline (the detector), a table needs libtorch.
+    #[cfg_attr(feature = "torch", allow(dead_code))]
+    pub fn needs_torch(&self) -> bool {
+        self.common().perception == PerceptionArg::Full
+    }
+}
+
+pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
+    let (table, rows): (&'static str, Vec<Row>) = match &command {
+        ReproduceCommand::Table4(a) => ("table4", table4_rows(&a.objects, &a.speeds.0)),
+        ReproduceCommand::Table5(a) => {
+            let reading = match a.vibration {
+                VibrationArg::Seen => VibrationReading::Observation,
+                VibrationArg::Belt => VibrationReading::Body,
+                VibrationArg::Both => VibrationReading::Both,
+            };
+            let all = table5_rows(reading);
+            let rows = if a.rows.is_empty() {
+                all
+            } else {
+                let mut picked = Vec::new();
+                for name in &a.rows {
+                    let Some(r) = all.iter().find(|r| r.name == name.trim()) else {
+                        let names: Vec<&str> = all.iter().map(|r| r.name.as_str()).collect();
+                        anyhow::bail!("--rows: unknown row {name:?}; the rows are: {}", names.join(", "));
+                    };
+                    picked.push(r.clone());
+                }
+                picked
+            };
+            ("table5", rows)
+        }
+    };
+    let a = command.common();
+    let threads = a.threads.unwrap_or_else(beltgrasp::app::available_threads);
+    let perception: PerceptionMode = a.perception.into();
+    if perception == PerceptionMode::Full && threads > 1 {
+        // One llvmpipe thread and one torch thread per worker: the workers share the cores.
+        if std::env::var_os("LP_NUM_THREADS").is_none() {
+            set_lp_threads(Some(1));
+        }
+        #[cfg(feature = "torch")]
+        tch::set_num_threads(1);
+    }
+    let opts = ReproduceOptions {
+        checkpoint: a.checkpoint.clone(),
+        perception,
+        episodes: a.episodes,
+        seed: cx.seed,
+        threads,
+        calibration: a.calibration.clone(),
+        detector: a.detector.clone(),
+        track: !a.no_track,
+        latency_s: a.latency_ms / 1e3,
+        oracle_beside: !a.no_oracle,
+        out: a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(table)),
+    };
+    let bar = progress_bar(0, "{bar:40} {pos}/{len} evaluations  {elapsed} (eta {eta})", a.json);
+    let report = run_rows(&cx.config, table, rows, &opts, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    if a.json {
+        return print_json(&report, true);
+    }
+    print!("{}", markdown(&report));
+    println!("Written: {}", report.out.display());
+    Ok(())
+}
