@@ -45,6 +45,8 @@ pub struct Track {
     params: TrackParams,
     /// (time, point), oldest first, at most `window`.
     points: VecDeque<(f64, Point3<f64>)>,
+    /// The line through `points` (refitted when they change).
+    fitted: Option<Fit>,
     refused_in_a_row: usize,
     /// Measurements refused by the gate so far.
     pub refused_total: usize,
@@ -78,12 +80,13 @@ fn median(v: &mut [f64]) -> f64 {
 
 impl Track {
     pub fn new(params: TrackParams) -> Track {
-        Track { params, points: VecDeque::with_capacity(params.window + 1), refused_in_a_row: 0, refused_total: 0 }
+        Track { params, points: VecDeque::with_capacity(params.window + 1), fitted: None, refused_in_a_row: 0, refused_total: 0 }
     }
 
     /// Forgets the object (a new episode).
     pub fn reset(&mut self) {
         self.points.clear();
+        self.fitted = None;
         self.refused_in_a_row = 0;
     }
 
@@ -117,7 +120,7 @@ impl Track {
     /// Takes the measurement `z` made at time `t` (s, not before the last
     /// one). Returns whether the gate let it in.
     pub fn add(&mut self, t: f64, z: Point3<f64>) -> bool {
-        let taken = match self.fit() {
+        let taken = match self.fitted {
             Some(f) if self.points.len() >= 3 => (z - f.at(t)).norm() <= self.params.gate_m,
             _ => true,
         };
@@ -137,18 +140,19 @@ impl Track {
         while self.points.len() > self.params.window {
             self.points.pop_front();
         }
+        self.fitted = self.fit();
         taken
     }
 
     /// The object's grasp point at time `t`: the fit's value, a prediction
     /// when `t` is past the last measurement. None before the first one.
     pub fn estimate(&self, t: f64) -> Option<Point3<f64>> {
-        self.fit().map(|f| f.at(t))
+        self.fitted.map(|f| f.at(t))
     }
 
     /// The fitted speed along the belt (m/s; 0 before two measurements far enough apart).
     pub fn speed_mps(&self) -> Option<f64> {
-        self.fit().map(|f| f.v)
+        self.fitted.map(|f| f.v)
     }
 }
 

@@ -129,14 +129,15 @@ impl RunLogger {
     pub fn open(dir: &Path, wall_time: f64) -> std::io::Result<RunLogger> {
         let csv_path = dir.join("metrics.csv");
         let header = COLUMNS.iter().map(|(key, _)| *key).collect::<Vec<_>>().join(",");
-        let fresh = !csv_path.exists();
-        if !fresh {
+        // No header yet (a new run, or one killed before its header reached
+        // the disk): the file is replaced by the header alone, atomically.
+        let existing = std::fs::read_to_string(&csv_path).unwrap_or_default();
+        if existing.lines().next().is_none_or(|l| l.trim().is_empty()) {
+            write_file(&csv_path, format!("{header}\n")).map_err(|e| std::io::Error::other(e.to_string()))?;
+        } else {
             widen_csv(&csv_path, &header)?;
         }
-        let mut csv = BufWriter::new(OpenOptions::new().create(true).append(true).open(&csv_path)?);
-        if fresh {
-            writeln!(csv, "{header}")?;
-        }
+        let csv = BufWriter::new(OpenOptions::new().append(true).open(&csv_path)?);
         Ok(RunLogger { csv, events: EventWriter::create(&dir.join("tb"), wall_time)? })
     }
 
@@ -344,6 +345,22 @@ pub fn plot_curve(points: &[(f64, f64)], title: &str, path: &Path) -> Result<(),
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_csv_left_without_its_header_by_a_kill_gets_it_back() {
+        let dir = std::env::temp_dir().join(format!("beltgrasp-logger-headerless-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let header = COLUMNS.iter().map(|(key, _)| *key).collect::<Vec<_>>().join(",");
+        for left in ["", "\n"] {
+            std::fs::write(dir.join("metrics.csv"), left).unwrap();
+            drop(RunLogger::open(&dir, 1.0).unwrap());
+            assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap(), format!("{header}\n"), "{left:?}");
+        }
+        // A whole header is kept as it is.
+        drop(RunLogger::open(&dir, 1.0).unwrap());
+        assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap(), format!("{header}\n"));
+    }
 
     #[test]
     fn a_csv_of_an_older_version_is_widened_to_the_current_columns() {

@@ -81,6 +81,9 @@ pub struct CameraPipeline {
     occlusion_sum: f64,
     episodes: usize,
     error_sum: f64,
+    yaw_error_sum: f64,
+    yaw_frames: usize,
+    located_offset_sum: Vector3<f64>,
     ms: [f64; 3],
     depth_noise: crate::render::DepthNoise,
     noise_rng: rand_chacha::ChaCha8Rng,
@@ -176,6 +179,9 @@ impl CameraPipeline {
             occlusion_sum: 0.0,
             episodes: 0,
             error_sum: 0.0,
+            yaw_error_sum: 0.0,
+            yaw_frames: 0,
+            located_offset_sum: Vector3::zeros(),
             ms: [0.0; 3],
             depth_noise,
             noise_rng: rand::SeedableRng::seed_from_u64(0xD435),
@@ -354,13 +360,23 @@ impl CameraPipeline {
         self.ms[2] += (t3 - t2).as_secs_f64() * 1e3;
         let n = self.stats.frames as f64;
         (self.stats.render_ms, self.stats.detect_ms, self.stats.localize_ms) = (self.ms[0] / n, self.ms[1] / n, self.ms[2] / n);
-        if let Some((_, located, _)) = localized {
+        if let Some((kind, located, yaw)) = localized {
             self.stats.detected += 1;
             if let Some(truth) = truth_grasp {
                 let e = (located - truth).norm();
                 self.located_error_sum += e;
+                self.located_offset_sum += located - truth;
+                self.stats.located_mean_offset_m = (self.located_offset_sum / self.stats.detected as f64).into();
                 self.stats.located_mean_error_m = self.located_error_sum / self.stats.detected as f64;
                 self.stats.located_max_error_m = self.stats.located_max_error_m.max(e);
+            }
+            // A box looks the same turned by half a turn: its yaw error is taken modulo pi.
+            if let (false, Some(state)) = (kind.is_round(), cell.object_state()?) {
+                let e = (yaw - state.yaw_rad + std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI) - std::f64::consts::FRAC_PI_2;
+                self.yaw_frames += 1;
+                self.yaw_error_sum += e.abs().to_degrees();
+                self.stats.mean_yaw_error_deg = self.yaw_error_sum / self.yaw_frames as f64;
+                self.stats.max_yaw_error_deg = self.stats.max_yaw_error_deg.max(e.abs().to_degrees());
             }
         }
         let taken_s = cell.time_s();

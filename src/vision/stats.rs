@@ -15,6 +15,11 @@ pub struct PipelineStats {
     /// |located point - true grasp point| when its frame was taken, over detected frames.
     pub located_mean_error_m: f64,
     pub located_max_error_m: f64,
+    /// Mean located point - true grasp point, world frame (m): the bias the regression left.
+    pub located_mean_offset_m: [f64; 3],
+    /// |located yaw - true yaw| modulo half a turn, over the frames of objects that are not round (deg).
+    pub mean_yaw_error_deg: f64,
+    pub max_yaw_error_deg: f64,
     /// Located points the track's gate refused (the fit's median ignores them).
     pub refused_by_track: usize,
     /// Time from a frame to its result reaching the policy (ms).
