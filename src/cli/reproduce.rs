@@ -25,8 +25,9 @@ pub enum ReproduceCommand {
 /// What both tables take.
 #[derive(Debug, Args)]
 pub struct CommonArgs {
-    /// The policy: a checkpoint folder, a run folder or its checkpoints/ folder.
-    #[arg(long, default_value = "models/stage2")]
+    /// The policy: a checkpoint folder, a run folder or its checkpoints/ folder (default: the
+    /// Stage 2 policy trained on the camera's errors, latency and track).
+    #[arg(long, default_value = "models/stage2-camera")]
     checkpoint: PathBuf,
     /// How the policy sees the object: the full camera pipeline (default), the noise model
     /// fitted by `calibrate`, or the oracle.
