@@ -330,18 +330,8 @@ fn pipeline_stats(perception: &dyn crate::env::Perception) -> Option<PipelineSta
     None
 }
 
-/// A perception mode as its flag value.
-pub fn perception_word(m: PerceptionMode) -> &'static str {
-    match m {
-        PerceptionMode::Config => "config",
-        PerceptionMode::Oracle => "oracle",
-        PerceptionMode::Noise => "noise",
-        PerceptionMode::Full => "full",
-    }
-}
-
 /// A unit-like enum value as its serialized word ("belt", "not_lifted").
-fn word(v: &impl Serialize) -> String {
+pub fn word(v: &impl Serialize) -> String {
     serde_json::to_value(v).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
 }
 

@@ -15,10 +15,10 @@ use std::time::Instant;
 use anyhow::Context as _;
 use serde::Serialize;
 
-use super::eval::{evaluate, EvalOptions, EvalReport, Failure, PerceptionMode};
+use super::eval::{evaluate, word, EvalOptions, EvalReport, Failure, PerceptionMode};
 use crate::config::Config;
 use crate::scene::{Axis, ObjectKind, Range, Vibration, VibrationMode};
-use crate::task::{PAPER_SPEED_BINS, PAPER_TABLE4};
+use crate::task::paper_table4_pct;
 use crate::util::{Commit, StagedDir};
 use crate::vision::PipelineStats;
 
@@ -65,11 +65,7 @@ pub fn table4_rows(objects: &[ObjectKind], speeds: &[(f64, f64)]) -> Vec<Row> {
     let mut rows = Vec::new();
     for &object in objects {
         for &(lo, hi) in speeds {
-            let paper = PAPER_SPEED_BINS.iter().position(|b| *b == (lo, hi)).and_then(|i| match object {
-                ObjectKind::Can => Some(PAPER_TABLE4[i].0),
-                ObjectKind::Carton => Some(PAPER_TABLE4[i].1),
-                _ => None,
-            });
+            let paper = paper_table4_pct(object, (lo, hi));
             rows.push(Row::plain(format!("{} {lo:.2}-{hi:.2}", object.name()), object, Range::new(lo, hi), paper));
         }
     }
@@ -99,7 +95,7 @@ pub fn table5_rows(reading: VibrationReading) -> Vec<Row> {
     for &mode in modes {
         for axis in [Axis::Z, Axis::X, Axis::Y] {
             for cm in [1u32, 2] {
-                let key = format!("vibration {} {cm} cm", axis_name(axis));
+                let key = format!("vibration {} {cm} cm", word(&axis));
                 let mode_name = match mode {
                     VibrationMode::Observation => "seen",
                     VibrationMode::Body => "belt",
@@ -123,14 +119,6 @@ pub fn table5_rows(reading: VibrationReading) -> Vec<Row> {
     rows.push(Row::plain("triangular prism".into(), ObjectKind::Prism, speed, paper("triangular prism")));
     rows.push(Row::plain("apple".into(), ObjectKind::Apple, speed, paper("apple")));
     rows
-}
-
-fn axis_name(a: Axis) -> &'static str {
-    match a {
-        Axis::X => "x",
-        Axis::Y => "y",
-        Axis::Z => "z",
-    }
 }
 
 /// What every row shares.
@@ -227,7 +215,7 @@ fn replay_command(opts: &ReproduceOptions, row: &Row, f: &Failure) -> String {
         row.speed_mps.max,
         f.episode
     );
-    let _ = write!(c, " --perception {}", super::eval::perception_word(opts.perception));
+    let _ = write!(c, " --perception {}", word(&opts.perception));
     if opts.perception != PerceptionMode::Oracle && opts.perception != PerceptionMode::Config {
         let _ = write!(c, " --calibration {}", opts.calibration.display());
     }
@@ -246,11 +234,7 @@ fn replay_command(opts: &ReproduceOptions, row: &Row, f: &Failure) -> String {
         }
     }
     if let Some(v) = row.vibration {
-        let mode = match v.mode {
-            VibrationMode::Observation => "observation",
-            VibrationMode::Body => "body",
-        };
-        let _ = write!(c, " --vibration {},{},{mode}", axis_name(v.axis), v.amplitude_m);
+        let _ = write!(c, " --vibration {},{},{}", word(&v.axis), v.amplitude_m, word(&v.mode));
     }
     c
 }
@@ -290,7 +274,7 @@ pub fn run_rows(
                 let k = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&(row, mode)) = units.get(k) else { break };
                 let r = evaluate(config, &eval_options(opts, &rows[row], mode))
-                    .with_context(|| format!("{table} row \"{}\" ({})", rows[row].name, super::eval::perception_word(mode)));
+                    .with_context(|| format!("{table} row \"{}\" ({})", rows[row].name, word(&mode)));
                 let failed = r.is_err();
                 results.lock().unwrap_or_else(std::sync::PoisonError::into_inner)[k] = Some(r);
                 progress(done.fetch_add(1, Ordering::SeqCst) + 1, units.len());
@@ -353,7 +337,7 @@ pub fn markdown(r: &TableReport) -> String {
         s,
         "# {} through `{}` perception{}{}\n\n{} episodes per row, seed {}, checkpoint `{}`.\n",
         r.table,
-        super::eval::perception_word(r.perception),
+        word(&r.perception),
         if r.track { ", track" } else { "" },
         if r.latency_ms > 0.0 { format!(", {:.0} ms latency", r.latency_ms) } else { String::new() },
         r.episodes,
@@ -416,8 +400,7 @@ fn plot_speeds(r: &TableReport, path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
     let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let caption =
-        format!("{}: ours through {} perception (solid), the paper (dashed)", r.table, super::eval::perception_word(r.perception));
+    let caption = format!("{}: ours through {} perception (solid), the paper (dashed)", r.table, word(&r.perception));
     let top = r.rows.iter().map(|x| x.row.speed_mps.max).fold(0.0, f64::max) + 0.02;
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 20))
@@ -462,7 +445,7 @@ fn plot_rows(r: &TableReport, path: &Path) -> Result<(), String> {
     let n = r.rows.len();
     let root = BitMapBackend::new(path, (900, 120 + 28 * n as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let caption = format!("{}: ours through {} perception (blue), the paper (grey)", r.table, super::eval::perception_word(r.perception));
+    let caption = format!("{}: ours through {} perception (blue), the paper (grey)", r.table, word(&r.perception));
     let names: Vec<String> = r.rows.iter().map(|x| x.row.name.clone()).collect();
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 20))

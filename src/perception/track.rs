@@ -18,6 +18,8 @@ use std::collections::VecDeque;
 
 use nalgebra::Point3;
 
+use crate::util::median;
+
 /// Settings of the track.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackParams {
@@ -64,17 +66,6 @@ struct Fit {
 impl Fit {
     fn at(&self, t: f64) -> Point3<f64> {
         Point3::new(self.x, self.y0 + self.v * t, self.z)
-    }
-}
-
-/// The median of `v` (reordered; the mean of the middle two for an even count).
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
 

@@ -9,4 +9,4 @@ pub use pick_place::{
     down_with_yaw, grasp_point, gripper_yaw, run_scripted_cycle, tilt_deg, CycleReport, MissReason, Outcome, Phase, PhaseEvent, PickPlace,
     PickPlaceParams,
 };
-pub use trials::{mix_seed, run_plan, TrialPlan, PAPER_SPEED_BINS, PAPER_TABLE4};
+pub use trials::{mix_seed, paper_table4_pct, run_plan, TrialPlan, PAPER_SPEED_BINS};

@@ -19,6 +19,17 @@ pub const PAPER_SPEED_BINS: [(f64, f64); 8] =
 pub const PAPER_TABLE4: [(f64, f64); 8] =
     [(80.0, 85.0), (86.0, 81.0), (79.0, 54.0), (80.0, 53.0), (82.0, 50.0), (72.0, 51.0), (50.0, 37.0), (2.0, 0.0)];
 
+/// PAPER.md Table 4's success (%) for `kind` in the speed bin `bin`, if the
+/// paper has the cell (can and carton in its eight bins).
+pub fn paper_table4_pct(kind: ObjectKind, bin: (f64, f64)) -> Option<f64> {
+    let i = PAPER_SPEED_BINS.iter().position(|b| *b == bin)?;
+    match kind {
+        ObjectKind::Can => Some(PAPER_TABLE4[i].0),
+        ObjectKind::Carton => Some(PAPER_TABLE4[i].1),
+        _ => None,
+    }
+}
+
 /// One cell of the table.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrialCell {
@@ -127,11 +138,7 @@ pub fn run_plan(panda: &Panda, plan: &TrialPlan, progress: &(dyn Fn() + Sync)) -
                 jobs.iter().zip(&outcomes).filter(|((jo, jb, _), _)| *jo == o && *jb == b).map(|(_, r)| *r).collect();
             let count = |x: Outcome| cell.iter().filter(|(o, _)| *o == x).count();
             let placed = count(Outcome::Placed);
-            let paper_pct = PAPER_SPEED_BINS.iter().position(|pb| *pb == bin).and_then(|i| match kind {
-                ObjectKind::Can => Some(PAPER_TABLE4[i].0),
-                ObjectKind::Carton => Some(PAPER_TABLE4[i].1),
-                _ => None,
-            });
+            let paper_pct = paper_table4_pct(kind, bin);
             table.push(TrialCell {
                 object: kind,
                 speed_min_mps: bin.0,

@@ -1,11 +1,13 @@
 //! Small pieces every layer shares, below all of them: atomic outputs
 //! ([`fs`]), the config field error and its validation trait ([`field`]),
-//! and the plotting set-up ([`plot`]). Depends on no other module of the crate.
+//! the plotting set-up ([`plot`]) and the median ([`stats`]). Depends on no other module of the crate.
 
 mod field;
 mod fs;
 mod plot;
+mod stats;
 
 pub use field::{FieldError, Validate};
 pub use fs::{write_file, Commit, StagedDir, WriteError};
 pub use plot::ensure_font;
+pub use stats::median;

@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::physics::WorldParams;
 use crate::robot::Panda;
 use crate::scene::{ReferenceScene, SceneError};
+use crate::util::median;
 
 /// Options of `beltgrasp bench physics`.
 #[derive(Debug, Clone)]
@@ -60,16 +61,6 @@ pub struct PhysicsBenchReport {
     pub contacts_at_end: usize,
     pub precision: &'static str,
     pub git_rev: &'static str,
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(|a, b| a.partial_cmp(b).expect("finite timings"));
-    let n = values.len();
-    if n % 2 == 1 {
-        values[n / 2]
-    } else {
-        0.5 * (values[n / 2 - 1] + values[n / 2])
-    }
 }
 
 /// Steps the reference scene in `threads` independent worlds.

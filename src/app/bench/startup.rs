@@ -12,6 +12,8 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use serde::{Deserialize, Serialize};
 
+use crate::util::median;
+
 /// One run of one command.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct StartupRun {
@@ -80,18 +82,12 @@ pub fn startup(binaries: &[PathBuf], args: &[String], runs: usize) -> anyhow::Re
     let binaries = binaries
         .iter()
         .zip(all)
-        .map(|(binary, runs)| {
-            let median = |mut v: Vec<f64>| {
-                v.sort_by(f64::total_cmp);
-                v[v.len() / 2]
-            };
-            BinaryStartup {
-                binary: binary.clone(),
-                median_wall_ms: median(runs.iter().map(|r| r.wall_ms).collect()),
-                max_wall_ms: runs.iter().map(|r| r.wall_ms).fold(0.0, f64::max),
-                median_max_rss_kib: median(runs.iter().map(|r| r.max_rss_kib as f64).collect()) as u64,
-                runs,
-            }
+        .map(|(binary, runs)| BinaryStartup {
+            binary: binary.clone(),
+            median_wall_ms: median(&mut runs.iter().map(|r| r.wall_ms).collect::<Vec<_>>()),
+            max_wall_ms: runs.iter().map(|r| r.wall_ms).fold(0.0, f64::max),
+            median_max_rss_kib: median(&mut runs.iter().map(|r| r.max_rss_kib as f64).collect::<Vec<_>>()) as u64,
+            runs,
         })
         .collect();
     Ok(StartupReport { bench: "startup", args: args.to_vec(), runs, binaries })
