@@ -192,7 +192,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let mut kinds = BTreeMap::new();
     let mut grasp_misses = BTreeMap::new();
     let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
-    let (mut failed, mut failures) = (0usize, Vec::new());
+    let mut failures = Vec::new();
     for ep in opts.first_episode..opts.first_episode + opts.episodes as u64 {
         let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep))?;
         loop {
@@ -229,25 +229,25 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
                 }
                 truncated += s.truncated as usize;
                 blowups += s.info.blowup.is_some() as usize;
-                let what = if s.info.blowup.is_some() {
+                // A failure is an episode the success rate does not count:
+                // a lifted object whose carry or placing missed is a success.
+                let lifted = s.info.success && s.info.lifted == Some(true);
+                let what = if lifted {
+                    None
+                } else if s.info.blowup.is_some() {
                     Some("blowup".to_string())
                 } else if let Some(c) = s.info.collision {
                     Some(format!("collision:{}", word(&c.kind)))
-                } else if let Some(reason) = s.info.pick_place_miss {
-                    Some(format!("grasp:{}", miss_reason_name(reason)))
-                } else if s.info.success && s.info.lifted != Some(true) {
-                    Some("grasp:not_lifted".to_string())
+                } else if s.info.success {
+                    Some(format!("grasp:{}", s.info.pick_place_miss.map_or_else(|| "not_lifted".to_string(), miss_reason_name)))
                 } else {
-                    (!s.info.success).then(|| "truncated".to_string())
+                    Some("truncated".to_string())
                 };
-                if let Some(what) = what {
-                    failed += 1;
-                    if failures.len() < NAMED_FAILURES {
-                        let told = nalgebra::Point3::from(obs.object_m.map(f64::from));
-                        let before_zone = !s.info.success;
-                        let perception_error_m = env.true_grasp_point()?.filter(|_| before_zone).map(|t| (told - t).norm());
-                        failures.push(Failure { episode: ep, what, time_s: s.info.time_s, perception_error_m });
-                    }
+                if let (Some(what), true) = (what, failures.len() < NAMED_FAILURES) {
+                    let told = nalgebra::Point3::from(obs.object_m.map(f64::from));
+                    let before_zone = !s.info.success;
+                    let perception_error_m = env.true_grasp_point()?.filter(|_| before_zone).map(|t| (told - t).norm());
+                    failures.push(Failure { episode: ep, what, time_s: s.info.time_s, perception_error_m });
                 }
                 break;
             }
@@ -281,7 +281,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         perception: opts.perception,
         pipeline: pipeline_stats(env.perception()),
         first_episode: opts.first_episode,
-        failed,
+        failed: opts.episodes - succeeded,
         failures,
         wall_s: wall.elapsed().as_secs_f64(),
     };

@@ -347,6 +347,11 @@ fn reproduce_writes_its_tables_and_refuses_bad_rows() {
     for f in ["table4.json", "table4.md", "table4.png"] {
         assert!(out.join(f).is_file(), "{f}");
     }
+    for row in rows {
+        // Every episode the success rate does not count is a failure, and no other.
+        let failed = (2.0 * (1.0 - row["success_pct"].as_f64().unwrap() / 100.0)).round() as u64;
+        assert_eq!(row["failed"].as_u64(), Some(failed), "{row}");
+    }
     let md = std::fs::read_to_string(out.join("table4.md")).unwrap();
     assert!(md.contains("| can 0.05-0.07 |"), "{md}");
     // One Table 5 row through the camera, with its oracle twin beside.
