@@ -79,6 +79,7 @@ pub struct YawReport {
     pub frames_without_detection: usize,
     pub mean_abs_yaw_error_deg: f64,
     pub p90_abs_yaw_error_deg: f64,
+    pub rms_yaw_error_deg: f64,
     pub position_rmse_m: f64,
 }
 
@@ -400,13 +401,16 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
             bias_m: validation_corrected.map(|s| s.mean_m),
             std_m: validation_corrected.map(|s| s.std_m),
             detection_rate,
+            yaw_std_deg: 0.0,
         },
         detector: opts.detector.to_path_buf(),
     };
     calibration.set_robot_from_camera(&robot_from_camera);
     let mut report = report;
     if opts.yaw_instances > 0 {
-        report.carton_yaw = Some(yaw_study(&mut ctx, &localizer, opts.yaw_instances)?);
+        let yaw = yaw_study(&mut ctx, &localizer, opts.yaw_instances)?;
+        calibration.error_model.yaw_std_deg = yaw.rms_yaw_error_deg;
+        report.carton_yaw = Some(yaw);
     }
     report.seconds = t0.elapsed().as_secs_f64();
     write_outputs(opts.out, &calibration, &report, &study)?;
@@ -483,6 +487,7 @@ fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) 
         frames_without_detection: misses,
         mean_abs_yaw_error_deg: yaw_err.iter().sum::<f64>() / n,
         p90_abs_yaw_error_deg: sorted.get(((sorted.len() as f64 - 1.0) * 0.9).round() as usize).copied().unwrap_or(f64::NAN),
+        rms_yaw_error_deg: (yaw_err.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
         position_rmse_m: (sq / n).sqrt(),
     })
 }

@@ -79,7 +79,7 @@ impl PerceptionConfig {
         PerceptionConfig {
             bias_m: e.bias_m,
             noise_std_m: e.std_m,
-            yaw_noise_deg: 0.0,
+            yaw_noise_deg: e.yaw_std_deg,
             rate_hz: 20.0,
             dropout_prob: 1.0 - e.detection_rate,
             dropout_s: 0.05,

@@ -22,6 +22,10 @@ pub struct ErrorModel {
     pub std_m: [f64; 3],
     /// Share of frames in which the object was detected and localized.
     pub detection_rate: f64,
+    /// Root mean square of a box's yaw error (deg, modulo 180), from the
+    /// carton yaw study (0 without one).
+    #[serde(default)]
+    pub yaw_std_deg: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -55,6 +55,14 @@ const HAND_HALF_X_M: f64 = 0.05;
 const HAND_HALF_Y_M: f64 = 0.12;
 const HAND_Z_M: (f64, f64) = (-0.13, 0.015);
 
+/// The surface fit reads each pixel's depth as the median of the
+/// (2 r + 1)^2 window around it: a spatial filter (as RealSense's
+/// post-processing has) that keeps edges and cuts stereo noise about
+/// fourfold; without it a height band selects the points whose noise
+/// brought them up and towards the camera, and the fit leans that way
+/// (measured: 5 mm towards the camera on cartons).
+const FILTER_RADIUS_PX: i64 = 2;
+
 /// Points closer to the belt than this are the belt (m).
 const ABOVE_BELT_M: f64 = 0.006;
 /// Surface points farther than this (horizontally) from the box-median point are something else (m).
@@ -125,6 +133,86 @@ fn fit_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     let (cx, cy) = (-sol.x / 2.0, -sol.y / 2.0);
     let r2 = cx * cx + cy * cy - sol.z;
     (r2 > 0.0).then(|| (cx + mx, cy + my, r2.sqrt()))
+}
+
+/// Share of a top face's points left out at each end of its extent (noise, stray points).
+const EXTENT_TRIM: f64 = 0.01;
+
+/// The extent of `pts` along the unit direction (c, s): its trimmed low and high ends.
+fn extent(pts: &[(f64, f64)], c: f64, s: f64, buf: &mut Vec<f64>) -> (f64, f64) {
+    buf.clear();
+    buf.extend(pts.iter().map(|p| p.0 * c + p.1 * s));
+    let last = buf.len() - 1;
+    let k = (last as f64 * EXTENT_TRIM).round() as usize;
+    let lo = *buf.select_nth_unstable_by(k, f64::total_cmp).1;
+    let hi = *buf.select_nth_unstable_by(last - k, f64::total_cmp).1;
+    (lo, hi)
+}
+
+/// The rectangle a box's top face is, from its points in plan: the
+/// orientation whose trimmed bounding box is smallest (searched about the
+/// principal axis, then finer), its centre the middle of both extents, its
+/// yaw the long side's direction in [0, pi). The middle of the extents, not
+/// the mean, because the camera also sees the top band of the sides facing
+/// it: those points lie on the face's edge, so they move the mean but not
+/// the extent.
+fn top_rectangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
+    let n = pts.len() as f64;
+    let (mx, my) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let (dx, dy) = (p.0 - mx, p.1 - my);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+    }
+    let mut buf = Vec::with_capacity(pts.len());
+    let mut area = |a: f64| {
+        let (c, s) = (a.cos(), a.sin());
+        let (l0, l1) = extent(pts, c, s, &mut buf);
+        let (w0, w1) = extent(pts, -s, c, &mut buf);
+        (l1 - l0) * (w1 - w0)
+    };
+    let mut best = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    for step_deg in [3.0f64, 0.5, 0.1] {
+        let step = step_deg.to_radians();
+        let centre = best;
+        let mut best_area = area(centre);
+        for k in (-6..=6).filter(|k| *k != 0) {
+            let a = centre + k as f64 * step;
+            let v = area(a);
+            if v < best_area {
+                (best, best_area) = (a, v);
+            }
+        }
+    }
+    let (c, s) = (best.cos(), best.sin());
+    let (l0, l1) = extent(pts, c, s, &mut buf);
+    let (w0, w1) = extent(pts, -s, c, &mut buf);
+    let (u, v) = (0.5 * (l0 + l1), 0.5 * (w0 + w1));
+    let (x, y) = (u * c - v * s, u * s + v * c);
+    let yaw = if l1 - l0 >= w1 - w0 { best } else { best + std::f64::consts::FRAC_PI_2 };
+    (x, y, yaw.rem_euclid(std::f64::consts::PI))
+}
+
+/// The median of the valid depths (> 0, finite) in the (2r+1)^2 window at
+/// (u, v); 0 when the centre pixel is a hole.
+fn median_depth(depth: &[f32], w: i64, h: i64, u: i64, v: i64, r: i64, window: &mut Vec<f32>) -> f32 {
+    let d = depth[(v * w + u) as usize];
+    if !(d > 0.0 && d.is_finite()) {
+        return 0.0;
+    }
+    window.clear();
+    for y in (v - r).max(0)..=(v + r).min(h - 1) {
+        for x in (u - r).max(0)..=(u + r).min(w - 1) {
+            let d = depth[(y * w + x) as usize];
+            if d > 0.0 && d.is_finite() {
+                window.push(d);
+            }
+        }
+    }
+    let m = window.len() / 2;
+    *window.select_nth_unstable_by(m, f32::total_cmp).1
 }
 
 impl Localizer {
@@ -207,13 +295,14 @@ impl Localizer {
         let r = hw.hypot(hh).ceil() as i64 + 1;
         let (u0, v0) = (det.cx.round() as i64, det.cy.round() as i64);
         let mut pts: Vec<Point3<f64>> = Vec::new();
+        let mut window = Vec::with_capacity(25);
         for v in (v0 - r).max(0)..=(v0 + r).min(h - 1) {
             for u in (u0 - r).max(0)..=(u0 + r).min(w - 1) {
                 let (dx, dy) = (u as f32 - det.cx, v as f32 - det.cy);
                 if (dx * c + dy * s).abs() > hw || (-dx * s + dy * c).abs() > hh {
                     continue;
                 }
-                let d = depth_m[(v * w + u) as usize];
+                let d = median_depth(depth_m, w, h, u, v, FILTER_RADIUS_PX, &mut window);
                 if !(d > 0.0 && d.is_finite()) {
                     continue;
                 }
@@ -245,20 +334,11 @@ impl Localizer {
             }
             (x, y, 0.0)
         } else {
-            let face: Vec<&Point3<f64>> = pts.iter().filter(|p| p.z > top - 0.006).collect();
+            let face: Vec<(f64, f64)> = pts.iter().filter(|p| p.z > top - 0.006).map(|p| (p.x, p.y)).collect();
             if face.len() < 10 {
                 return None;
             }
-            let n = face.len() as f64;
-            let (mx, my) = face.iter().fold((0.0, 0.0), |a, p| (a.0 + p.x / n, a.1 + p.y / n));
-            let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
-            for p in &face {
-                let (dx, dy) = (p.x - mx, p.y - my);
-                sxx += dx * dx;
-                syy += dy * dy;
-                sxy += dx * dy;
-            }
-            (mx, my, (0.5 * (2.0 * sxy).atan2(sxx - syy)).rem_euclid(std::f64::consts::PI))
+            top_rectangle(&face)
         };
         let robot_point = Point3::new(x, y, z);
         let camera_point = self.robot_from_camera.inverse_transform_point(&robot_point);
@@ -312,6 +392,26 @@ mod tests {
         pts.extend((0..60).map(|k| (0.56, -0.25 + 0.1 * k as f64 / 59.0)));
         let (x, y, r) = robust_circle(&pts).expect("circle");
         assert!((x - 0.5).abs() < 1e-6 && (y + 0.2).abs() < 1e-6 && (r - 0.025).abs() < 1e-6, "{x} {y} {r}");
+    }
+
+    #[test]
+    fn a_top_face_with_a_side_band_gives_its_centre_and_long_side() {
+        // A 6 x 4 cm face at (0.5, -0.2) turned 30 deg, sampled on a 2 mm
+        // grid, plus a 6 mm band of the long side facing +x (y' = -2 cm),
+        // denser (the side's upper band as the camera sees it).
+        let (yaw, (cx, cy)) = (30f64.to_radians(), (0.5, -0.2));
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let at = |u: f64, v: f64| (cx + u * c - v * s, cy + u * s + v * c);
+        let mut pts: Vec<(f64, f64)> = (0..=30)
+            .flat_map(|i| (0..=20).map(move |j| (-0.03 + 0.002 * i as f64, -0.02 + 0.002 * j as f64)))
+            .map(|(u, v)| at(u, v))
+            .collect();
+        pts.extend(
+            (0..=60).flat_map(|i| (0..4).map(move |j| (-0.03 + 0.001 * i as f64, -0.02 + 0.0002 * j as f64))).map(|(u, v)| at(u, v)),
+        );
+        let (x, y, got) = top_rectangle(&pts);
+        assert!((x - cx).hypot(y - cy) < 5e-4, "centre ({x}, {y})");
+        assert!((got - yaw).abs() < 0.5f64.to_radians(), "yaw {} deg", got.to_degrees());
     }
 
     #[test]

@@ -257,8 +257,10 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
 #[test]
 fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     // With D435i-like depth the hand hides the can's top in the last frames of
-    // the approach and the located point sinks by up to ~1-2 cm; the track's
-    // gate refuses it, and the policy reaches the zone without touching the can.
+    // the approach and the located point sinks (by up to ~1-2 cm before the
+    // surface fit's spatial filter, under 1 cm with it); the track's
+    // prediction keeps the policy's error well under the located one, and the
+    // policy reaches the zone without touching the can either way.
     let eval = |extra: &[&str]| {
         let mut args = vec![
             "eval",
@@ -279,13 +281,13 @@ fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     };
     let tracked = eval(&["--track"]);
     let p = &tracked["pipeline"];
-    assert!(p["refused_by_track"].as_u64().unwrap() > 0, "{p}");
-    assert!(p["max_error_m"].as_f64().unwrap() < p["located_max_error_m"].as_f64().unwrap(), "{p}");
+    assert!(p["max_error_m"].as_f64().unwrap() < 0.6 * p["located_max_error_m"].as_f64().unwrap(), "{p}");
     assert_eq!(tracked["success_rate"], 1.0, "{tracked}");
     let raw = eval(&[]);
     let p = &raw["pipeline"];
     assert_eq!(p["refused_by_track"], 0, "{p}");
-    assert!(raw["collision_rate"].as_f64().unwrap() > 0.0, "{raw}");
+    assert!(p["located_max_error_m"].as_f64().unwrap() < 0.012, "{p}");
+    assert_eq!(raw["success_rate"], 1.0, "{raw}");
 }
 
 #[test]
