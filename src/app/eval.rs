@@ -60,6 +60,8 @@ pub struct EvalOptions {
     pub latency_s: f64,
     /// A window of each episode (s) in which the camera sees nothing (`Full`).
     pub hidden_s: Option<Range>,
+    /// The detector runs on one frame in this many while the track holds (`Full` with `track`).
+    pub detect_every: usize,
     pub seed: u64,
     /// A vibration in place of the checkpoint's config's (PAPER.md Table 5).
     pub vibration: Option<crate::scene::Vibration>,
@@ -143,6 +145,9 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     }
     if opts.track && opts.perception != PerceptionMode::Full {
         bail!("--track needs --perception full (the track follows the camera's located points)");
+    }
+    if opts.detect_every != 1 && !opts.track {
+        bail!("--detect-every needs --track (the frames the detector skips follow the track's motion)");
     }
     if opts.hidden_s.is_some() && opts.perception != PerceptionMode::Full {
         bail!("--hidden-s needs --perception full (it hides the object from the camera)");
@@ -306,6 +311,7 @@ fn camera_pipeline(
         track: opts.track.then(crate::perception::TrackParams::default),
         latency_s: opts.latency_s,
         hidden_s: opts.hidden_s.map(|r| (r.min, r.max)),
+        detect_every: opts.detect_every,
     };
     Ok(Box::new(crate::vision::CameraPipeline::new(&config.render, panda, cal, det, pick, options)?))
 }

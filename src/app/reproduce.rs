@@ -133,6 +133,8 @@ pub struct ReproduceOptions {
     pub detector: PathBuf,
     pub track: bool,
     pub latency_s: f64,
+    /// The detector runs on one frame in this many while the track holds.
+    pub detect_every: usize,
     /// Also evaluate each row with oracle perception (when `perception` is not the oracle).
     pub oracle_beside: bool,
     pub out: PathBuf,
@@ -173,6 +175,7 @@ pub struct TableReport {
     pub perception: PerceptionMode,
     pub track: bool,
     pub latency_ms: f64,
+    pub detect_every: usize,
     pub episodes: usize,
     pub seed: u64,
     pub threads: usize,
@@ -197,6 +200,7 @@ fn eval_options(opts: &ReproduceOptions, row: &Row, mode: PerceptionMode) -> Eva
         track: full && opts.track,
         latency_s: if full { opts.latency_s } else { 0.0 },
         hidden_s: None,
+        detect_every: if full && opts.track { opts.detect_every } else { 1 },
         seed: opts.seed,
         first_episode: 0,
         vibration: row.vibration,
@@ -319,6 +323,7 @@ pub fn run_rows(
         perception: opts.perception,
         track: opts.track,
         latency_ms: opts.latency_s * 1e3,
+        detect_every: opts.detect_every,
         episodes: opts.episodes,
         seed: opts.seed,
         threads: opts.threads,

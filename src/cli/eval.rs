@@ -57,6 +57,10 @@ pub struct EvalArgs {
     /// seconds (--perception full): what carries it through is the track's prediction.
     #[arg(long, value_parser = seconds_window)]
     hidden_s: Option<Range>,
+    /// Run the detector on one frame in N while the track holds a fit (--track); the frames
+    /// between localize the last box carried along the track's motion.
+    #[arg(long, default_value_t = 1, value_parser = count(1..=100))]
+    detect_every: usize,
     /// The localization without the bias regression (PAPER.md Eq. 3) (--perception full).
     #[arg(long)]
     raw_localization: bool,
@@ -153,6 +157,7 @@ pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
         vibration: a.vibration,
         raw_localization: a.raw_localization,
         hidden_s: a.hidden_s,
+        detect_every: a.detect_every,
         seed: cx.seed,
     };
     print_json(&evaluate(&cx.config, &opts)?, a.json)

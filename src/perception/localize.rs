@@ -63,6 +63,9 @@ const HAND_Z_M: (f64, f64) = (-0.13, 0.015);
 /// (measured: 5 mm towards the camera on cartons).
 const FILTER_RADIUS_PX: i64 = 2;
 
+/// Half of each box side the surface fit reads (a little more than the box).
+const SURFACE_BOX: f32 = 0.55;
+
 /// Points closer to the belt than this are the belt (m).
 const ABOVE_BELT_M: f64 = 0.006;
 /// Surface points farther than this (horizontally) from the box-median point are something else (m).
@@ -291,7 +294,7 @@ impl Localizer {
         };
         let (w, h) = (self.intrinsics.width_px as i64, self.intrinsics.height_px as i64);
         let (c, s) = (det.angle_rad.cos(), det.angle_rad.sin());
-        let (hw, hh) = (det.w * 0.55, det.h * 0.55);
+        let (hw, hh) = (det.w * SURFACE_BOX, det.h * SURFACE_BOX);
         let r = hw.hypot(hh).ceil() as i64 + 1;
         let (u0, v0) = (det.cx.round() as i64, det.cy.round() as i64);
         let mut pts: Vec<Point3<f64>> = Vec::new();
@@ -343,6 +346,26 @@ impl Localizer {
         let robot_point = Point3::new(x, y, z);
         let camera_point = self.robot_from_camera.inverse_transform_point(&robot_point);
         Some(Localization { camera_point, robot_point, yaw_rad: yaw, depth_m: seed.depth_m, depth_pixels: pts.len() })
+    }
+
+    /// The pixels `localize` reads for `det` (the surface fit's box, its
+    /// filter's margin around it), clipped to the image.
+    pub fn reads(&self, det: &Detection) -> crate::render::PixelRect {
+        let r = (det.w * SURFACE_BOX).hypot(det.h * SURFACE_BOX).ceil() as i64 + 2 + FILTER_RADIUS_PX;
+        let (u0, v0) = (det.cx.round() as i64, det.cy.round() as i64);
+        let clip = |a: i64, n: u32| a.clamp(0, n as i64) as usize;
+        let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
+        crate::render::PixelRect { x0: clip(u0 - r, w), y0: clip(v0 - r, h), x1: clip(u0 + r + 1, w), y1: clip(v0 + r + 1, h) }
+    }
+
+    /// `det` moved in the image as an object at `from` (robot frame) moves to
+    /// `to`: its centre shifted by the difference of the two points'
+    /// projections, its size and angle kept (a detection carried forward to
+    /// a frame the detector skips). None when either point is behind the camera.
+    pub fn moved(&self, det: &Detection, from: &Point3<f64>, to: &Point3<f64>) -> Option<Detection> {
+        let px = |p: &Point3<f64>| self.intrinsics.project(&self.robot_from_camera.inverse_transform_point(p));
+        let (a, b) = (px(from)?, px(to)?);
+        Some(Detection { cx: det.cx + (b.x - a.x) as f32, cy: det.cy + (b.y - a.y) as f32, ..*det })
     }
 
     /// The direction of the box's first side on the plane z = `plane_z`, as

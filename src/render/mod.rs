@@ -33,7 +33,7 @@ pub use config::{DirectionalLight, Lighting, RenderConfig};
 pub use context::{ContextInfo, ContextOptions, GlContext};
 pub use error::RenderError;
 pub use mesh::{box_mesh, sphere_mesh, BoxUv};
-pub use noise::{apply_depth_noise, DepthNoise};
+pub use noise::{apply_depth_noise, apply_depth_noise_in, DepthNoise, PixelRect};
 pub use output::write_frame_dir;
 pub use renderer::{Frame, Renderer};
 pub use scene_draw::{

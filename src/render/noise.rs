@@ -100,11 +100,35 @@ fn incidence_deg(depth: &[f32], width: usize, height: usize, k: &Intrinsics, x: 
 /// data). Pixels are visited in row-major order and each reads only its
 /// right and lower neighbours, which are still clean, so no copy is needed.
 pub fn apply_depth_noise(depth: &mut [f32], width: usize, height: usize, k: &Intrinsics, model: &DepthNoise, rng: &mut ChaCha8Rng) {
+    apply_depth_noise_in(depth, width, height, PixelRect { x0: 0, y0: 0, x1: width, y1: height }, k, model, rng);
+}
+
+/// Pixels `x0..x1` x `y0..y1` of an image (rows top-down).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelRect {
+    pub x0: usize,
+    pub y0: usize,
+    pub x1: usize,
+    pub y1: usize,
+}
+
+/// `apply_depth_noise` inside `rect` only (clipped to the image): the
+/// pixels a reader looks at, when it looks at no others (the noise of each
+/// pixel is independent of the others').
+pub fn apply_depth_noise_in(
+    depth: &mut [f32],
+    width: usize,
+    height: usize,
+    rect: PixelRect,
+    k: &Intrinsics,
+    model: &DepthNoise,
+    rng: &mut ChaCha8Rng,
+) {
     if !model.enabled || depth.len() != width * height {
         return;
     }
-    for y in 0..height {
-        for x in 0..width {
+    for y in rect.y0.min(height)..rect.y1.min(height) {
+        for x in rect.x0.min(width)..rect.x1.min(width) {
             let i = y * width + x;
             let z = depth[i] as f64;
             if z <= 0.0 {

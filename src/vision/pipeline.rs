@@ -41,7 +41,7 @@ use rand_chacha::ChaCha8Rng;
 use super::{PipelineStats, VisionError};
 use crate::env::EnvError;
 use crate::env::{FrameClock, Percept, Perception};
-use crate::perception::{Calibration, Detector, Localizer, Track, TrackParams};
+use crate::perception::{Calibration, Detection, Detector, Localizer, Track, TrackParams};
 use crate::physics::{BodyHandle, ColliderRef};
 use crate::render::box_mesh;
 use crate::render::BoxUv;
@@ -74,6 +74,11 @@ pub struct CameraPipeline {
     hidden_s: Option<(f64, f64)>,
     occlusion: f64,
     track: Option<Track>,
+    detect_every: usize,
+    /// The last box localized, its kind, the raw point it gave, when; and
+    /// frames since the detector last ran.
+    last_box: Option<(Detection, ObjectKind, Point3<f64>, f64)>,
+    since_detector: usize,
     /// Observations with a detection behind them (the error statistics' count).
     observed: usize,
     located_error_sum: f64,
@@ -107,6 +112,10 @@ pub struct PipelineOptions {
     pub occlusion: f64,
     /// The track's settings, or None to pass each located point on as it is.
     pub track: Option<TrackParams>,
+    /// Run the detector on one frame in this many (1: every frame) while the
+    /// track holds a fit; the frames between localize the last box carried
+    /// along the track's motion (the detector runs whenever that fails).
+    pub detect_every: usize,
     /// Time from taking a frame to its result reaching the policy (s).
     pub latency_s: f64,
     /// Frames taken in this window of each episode (s) see nothing: the
@@ -137,7 +146,10 @@ impl CameraPipeline {
         pick: PickPlaceParams,
         options: PipelineOptions,
     ) -> Result<CameraPipeline, VisionError> {
-        let PipelineOptions { occlusion, track, latency_s, hidden_s } = options;
+        let PipelineOptions { occlusion, track, latency_s, hidden_s, detect_every } = options;
+        if detect_every == 0 {
+            return Err(VisionError::Setup("detect_every 0: the detector must run on one frame in N >= 1".into()));
+        }
         if !(0.0..0.95).contains(&occlusion) {
             return Err(VisionError::Setup(format!("occlusion {occlusion}: the hidden share must be in [0, 0.95)")));
         }
@@ -173,6 +185,9 @@ impl CameraPipeline {
             hidden_s,
             occlusion,
             track: track.map(Track::new),
+            detect_every,
+            last_box: None,
+            since_detector: 0,
             observed: 0,
             located_error_sum: 0.0,
             plate_height_m: 0.0,
@@ -264,6 +279,7 @@ impl CameraPipeline {
             self.object = current;
             self.clock.reset();
             self.held = None;
+            self.last_box = None;
             self.pending.clear();
             if let Some(track) = &mut self.track {
                 track.reset();
@@ -324,40 +340,80 @@ impl CameraPipeline {
         Percept { class_id, position, yaw_rad }
     }
 
+    /// The last box carried to time `t` along the track's motion, when the
+    /// detector may skip this frame: the track holds a fit and the detector
+    /// ran fewer than `detect_every` frames ago.
+    fn carried_box(&self, t: f64) -> Option<(Detection, ObjectKind)> {
+        if self.since_detector + 1 >= self.detect_every {
+            return None;
+        }
+        let (det, kind, point, t0) = self.last_box?;
+        let track = self.track.as_ref()?;
+        let motion = track.estimate(t)? - track.estimate(t0)?;
+        Some((self.localizer.moved(&det, &point, &(point + motion))?, kind))
+    }
+
+    /// Localizes `det` in the current frame, the depth noise applied first
+    /// to exactly the pixels localization reads (each pixel's noise is its
+    /// own, so the rest of the frame needs none); the noise's time goes to `noise_ms`.
+    fn locate(
+        &mut self,
+        det: &Detection,
+        kind: ObjectKind,
+        hand: Option<&nalgebra::Isometry3<f64>>,
+        noise_ms: &mut f64,
+    ) -> Option<(Detection, ObjectKind, crate::perception::Localization)> {
+        let t = Instant::now();
+        let (w, h) = (self.frame.width as usize, self.frame.height as usize);
+        let k = self.calibration.intrinsics;
+        let rect = self.localizer.reads(det);
+        crate::render::apply_depth_noise_in(&mut self.frame.depth_m, w, h, rect, &k, &self.depth_noise, &mut self.noise_rng);
+        *noise_ms += t.elapsed().as_secs_f64() * 1e3;
+        let loc = self.localizer.localize_masked(det, kind.is_round(), &self.frame.depth_m, hand)?;
+        Some((*det, kind, loc))
+    }
+
     fn capture(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>) -> Result<(), VisionError> {
         let t0 = Instant::now();
+        let t = cell.time_s();
+        let hand = cell.panda.link_frames(&cell.world)?.get(self.grasp_link).copied();
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
-        let k = self.calibration.intrinsics;
-        crate::render::apply_depth_noise(
-            &mut self.frame.depth_m,
-            self.frame.width as usize,
-            self.frame.height as usize,
-            &k,
-            &self.depth_noise,
-            &mut self.noise_rng,
-        );
-        let t1 = Instant::now();
-        let dets = self.detector.detect(&self.frame.rgb, self.frame.width, self.frame.height)?;
-        let t2 = Instant::now();
+        let (mut render_ms, mut detector_ms) = (t0.elapsed().as_secs_f64() * 1e3, 0.0);
+        let carried = self.carried_box(t);
+        let mut found = carried.and_then(|(det, kind)| self.locate(&det, kind, hand.as_ref(), &mut render_ms));
+        if found.is_some() {
+            self.since_detector += 1;
+        } else {
+            if carried.is_some() {
+                // The carried box's pixels have their noise: a clean frame for the detector's box.
+                let tr = Instant::now();
+                self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
+                render_ms += tr.elapsed().as_secs_f64() * 1e3;
+            }
+            let td = Instant::now();
+            let dets = self.detector.detect(&self.frame.rgb, self.frame.width, self.frame.height)?;
+            detector_ms = td.elapsed().as_secs_f64() * 1e3;
+            self.stats.detector_frames += 1;
+            self.since_detector = 0;
+            found = match dets.first() {
+                Some(det) => kind_of_label(det.class).and_then(|kind| self.locate(det, kind, hand.as_ref(), &mut render_ms)),
+                None => None,
+            };
+        }
         self.stats.frames += 1;
         let mut localized = None;
-        if let Some(det) = dets.first() {
-            if let Some(kind) = kind_of_label(det.class) {
-                let round = kind.is_round();
-                let hand = cell.panda.link_frames(&cell.world)?.get(self.grasp_link).copied();
-                if let Some(loc) = self.localizer.localize_masked(det, round, &self.frame.depth_m, hand.as_ref()) {
-                    let center = self.calibration.correction.apply(&loc.robot_point);
-                    // Observation-mode vibration (PAPER.md Table 5's "position
-                    // error"): what the camera reports shakes, the object does not.
-                    let p = grasp_point_of(kind, &center, &self.pick) + cell.observation_offset();
-                    localized = Some((kind, p, loc.yaw_rad));
-                }
-            }
+        if let Some((det, kind, loc)) = found {
+            self.last_box = Some((det, kind, loc.robot_point, t));
+            let center = self.calibration.correction.apply(&loc.robot_point);
+            // Observation-mode vibration (PAPER.md Table 5's "position
+            // error"): what the camera reports shakes, the object does not.
+            let p = grasp_point_of(kind, &center, &self.pick) + cell.observation_offset();
+            localized = Some((kind, p, loc.yaw_rad));
         }
         let t3 = Instant::now();
-        self.ms[0] += (t1 - t0).as_secs_f64() * 1e3;
-        self.ms[1] += (t2 - t1).as_secs_f64() * 1e3;
-        self.ms[2] += (t3 - t2).as_secs_f64() * 1e3;
+        self.ms[0] += render_ms;
+        self.ms[1] += detector_ms;
+        self.ms[2] += (t3 - t0).as_secs_f64() * 1e3 - render_ms - detector_ms;
         let n = self.stats.frames as f64;
         (self.stats.render_ms, self.stats.detect_ms, self.stats.localize_ms) = (self.ms[0] / n, self.ms[1] / n, self.ms[2] / n);
         if let Some((kind, located, yaw)) = localized {

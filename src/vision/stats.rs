@@ -5,6 +5,8 @@
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct PipelineStats {
     pub frames: usize,
+    /// Frames the detector ran on (the others carried the last box forward along the track).
+    pub detector_frames: usize,
     pub detected: usize,
     /// Frames whose best detection was of the wrong class.
     pub misclassified: usize,

@@ -321,6 +321,45 @@ fn the_track_carries_a_fully_hidden_object_to_the_grasp() {
 }
 
 #[test]
+fn the_detector_skips_frames_the_track_carries_without_losing_accuracy() {
+    // D435i-like depth, the detector on one frame in four: the frames between
+    // localize the last box carried along the track, and the located points
+    // stay as accurate as with the detector on every frame.
+    let eval = |every: &str| {
+        let (code, out, err) = beltgrasp(&[
+            "eval",
+            "--checkpoint",
+            "models/stage1-camera",
+            "--episodes",
+            "2",
+            "--perception",
+            "full",
+            "--calibration",
+            "models/calibration-d435i",
+            "--track",
+            "--detect-every",
+            every,
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()
+    };
+    let (all, skip) = (eval("1"), eval("4"));
+    let (pa, ps) = (&all["pipeline"], &skip["pipeline"]);
+    assert_eq!(pa["detector_frames"], pa["frames"], "{pa}");
+    let (frames, run) = (ps["frames"].as_u64().unwrap(), ps["detector_frames"].as_u64().unwrap());
+    assert!(run * 3 < frames && run * 5 > frames, "{ps}");
+    assert_eq!(ps["detected"], ps["frames"], "{ps}");
+    assert_eq!(skip["success_rate"], 1.0, "{skip}");
+    let (ea, es) = (pa["located_mean_error_m"].as_f64().unwrap(), ps["located_mean_error_m"].as_f64().unwrap());
+    assert!(es < 1.25 * ea + 2e-4, "located mean error {es} m skipping, {ea} m not");
+    // Without the track nothing carries the box.
+    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--perception", "full", "--detect-every", "4"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--detect-every needs --track"), "{err}");
+}
+
+#[test]
 fn reproduce_writes_its_tables_and_refuses_bad_rows() {
     let dir = scratch("reproduce");
     let out = dir.join("t4");
