@@ -226,6 +226,9 @@ fn replay_command(opts: &ReproduceOptions, row: &Row, f: &Failure) -> String {
     if opts.perception == PerceptionMode::Full {
         if opts.track {
             c.push_str(" --track");
+            if opts.detect_every != 1 {
+                let _ = write!(c, " --detect-every {}", opts.detect_every);
+            }
         }
         if opts.latency_s > 0.0 {
             let _ = write!(c, " --latency-ms {}", opts.latency_s * 1e3);
@@ -343,7 +346,11 @@ pub fn markdown(r: &TableReport) -> String {
         "# {} through `{}` perception{}{}\n\n{} episodes per row, seed {}, checkpoint `{}`.\n",
         r.table,
         word(&r.perception),
-        if r.track { ", track" } else { "" },
+        match (r.track, r.detect_every) {
+            (false, _) => String::new(),
+            (true, 1) => ", track".into(),
+            (true, n) => format!(", track, detector on one frame in {n}"),
+        },
         if r.latency_ms > 0.0 { format!(", {:.0} ms latency", r.latency_ms) } else { String::new() },
         r.episodes,
         r.seed,

@@ -186,6 +186,13 @@ pub struct PerceptionBenchArgs {
     /// Torch intra-op threads for the detector (default: torch's own choice).
     #[arg(long, value_parser = clap::value_parser!(i32).range(1..=256))]
     torch_threads: Option<i32>,
+    /// Also run the camera pipeline in the loop (eval through `--checkpoint` with the track
+    /// and `--calibration`) for this many episodes with the detector on every frame and on
+    /// one in `--detect-every`, interleaved, and report its amortized per-frame cost.
+    #[arg(long, default_value_t = 0, value_parser = count(0..=1000))]
+    pipeline_episodes: usize,
+    #[arg(long, default_value_t = 4, value_parser = count(1..=100))]
+    detect_every: usize,
 }
 
 impl BenchCommand {
@@ -262,6 +269,8 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
                 calibration: a.calibration,
                 checkpoint: a.checkpoint,
                 torch_threads: a.torch_threads,
+                pipeline_episodes: a.pipeline_episodes,
+                detect_every: a.detect_every,
             };
             print_json(&bench::perception(config, seed, &opts)?, a.json)
         }

@@ -49,8 +49,8 @@ pub struct CommonArgs {
     #[arg(long, default_value_t = 67.0, value_parser = number_in(0.0, 1000.0, false, " ms"))]
     latency_ms: f64,
     /// Run the detector on one frame in N while the track holds a fit; the frames between
-    /// localize the last box carried along the track's motion.
-    #[arg(long, default_value_t = 1, value_parser = count(1..=100))]
+    /// localize the last box carried along the track's motion (1 with --no-track).
+    #[arg(long, default_value_t = 4, value_parser = count(1..=100))]
     detect_every: usize,
     /// Do not evaluate each row with oracle perception beside.
     #[arg(long)]
@@ -162,7 +162,7 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         detector: a.detector.clone(),
         track: !a.no_track,
         latency_s: a.latency_ms / 1e3,
-        detect_every: a.detect_every,
+        detect_every: if a.no_track { 1 } else { a.detect_every },
         oracle_beside: !a.no_oracle,
         out: a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(table)),
     };

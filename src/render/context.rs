@@ -603,8 +603,10 @@ impl GlContext {
 
     /// Binds a target for drawing and clears it: colour to `clear_rgb`,
     /// segmentation to 0, depth to 1 (the far plane). Depth test on, back
-    /// faces culled when `cull_back_faces`.
-    pub fn begin(&mut self, id: TargetId, clear_rgb: [f32; 3], cull_back_faces: bool) -> Result<(), RenderError> {
+    /// faces culled when `cull_back_faces`. With `region` (x, y, width,
+    /// height in GL pixels, rows bottom-up) clearing and drawing touch only
+    /// that rectangle (the scissor test), the rest of the target is kept.
+    pub fn begin(&mut self, id: TargetId, clear_rgb: [f32; 3], cull_back_faces: bool, region: Option<GlRect>) -> Result<(), RenderError> {
         let (fbo, w, h) = {
             let t = self.target(id)?;
             (t.fbo, t.width, t.height)
@@ -628,6 +630,13 @@ impl GlContext {
                 gl.front_face(glow::CCW);
             } else {
                 gl.disable(glow::CULL_FACE);
+            }
+            match region {
+                Some(r) => {
+                    gl.enable(glow::SCISSOR_TEST);
+                    gl.scissor(r.x as i32, r.y as i32, r.width as i32, r.height as i32);
+                }
+                None => gl.disable(glow::SCISSOR_TEST),
             }
             gl.clear_buffer_f32_slice(glow::COLOR, 0, &[clear_rgb[0], clear_rgb[1], clear_rgb[2], 1.0]);
             gl.clear_buffer_u32_slice(glow::COLOR, 1, &[0, 0, 0, 0]);
@@ -664,11 +673,17 @@ impl GlContext {
         Ok(())
     }
 
-    fn read(&mut self, id: TargetId, attachment: Option<u32>, format: u32, ty: u32, out: &mut [u8]) -> Result<(), RenderError> {
-        let (fbo, w, h) = {
-            let t = self.target(id)?;
-            (t.fbo, t.width, t.height)
-        };
+    fn read(
+        &mut self,
+        id: TargetId,
+        region: GlRect,
+        attachment: Option<u32>,
+        format: u32,
+        ty: u32,
+        out: &mut [u8],
+    ) -> Result<(), RenderError> {
+        let fbo = self.target(id)?.fbo;
+        let GlRect { x, y, width: w, height: h } = region;
         if out.len() != w as usize * h as usize * 4 {
             return Err(RenderError::invalid("read-back buffer", format!("{} bytes for {w} x {h} px of 4 bytes", out.len())));
         }
@@ -682,35 +697,54 @@ impl GlContext {
                 self.gl.read_buffer(a);
             }
             self.gl.pixel_store_i32(glow::PACK_ALIGNMENT, 4);
-            self.gl.read_pixels(0, 0, w as i32, h as i32, format, ty, glow::PixelPackData::Slice(Some(out)));
+            self.gl.read_pixels(x as i32, y as i32, w as i32, h as i32, format, ty, glow::PixelPackData::Slice(Some(out)));
         }
         self.check("glReadPixels")
     }
 
-    /// Colour attachment as RGBA8, rows bottom-up (GL order).
-    pub fn read_rgba(&mut self, id: TargetId, out: &mut Vec<u8>) -> Result<(), RenderError> {
+    /// `region` of a target, or all of it; checked against its size.
+    fn region(&self, id: TargetId, region: Option<GlRect>) -> Result<GlRect, RenderError> {
         let (w, h) = self.target_size(id)?;
-        out.resize(w as usize * h as usize * 4, 0);
-        self.read(id, Some(glow::COLOR_ATTACHMENT0), glow::RGBA, glow::UNSIGNED_BYTE, out)
+        let r = region.unwrap_or(GlRect { x: 0, y: 0, width: w, height: h });
+        if r.width == 0 || r.height == 0 || r.x + r.width > w || r.y + r.height > h {
+            return Err(RenderError::invalid("read-back region", format!("{r:?} in a {w} x {h} target")));
+        }
+        Ok(r)
+    }
+
+    /// Colour attachment as RGBA8, rows bottom-up (GL order), of `region` or the whole target.
+    pub fn read_rgba(&mut self, id: TargetId, region: Option<GlRect>, out: &mut Vec<u8>) -> Result<(), RenderError> {
+        let r = self.region(id, region)?;
+        out.resize(r.width as usize * r.height as usize * 4, 0);
+        self.read(id, r, Some(glow::COLOR_ATTACHMENT0), glow::RGBA, glow::UNSIGNED_BYTE, out)
     }
 
     /// Depth buffer values in [0, 1], rows bottom-up.
-    pub fn read_depth(&mut self, id: TargetId, out: &mut Vec<f32>) -> Result<(), RenderError> {
-        let (w, h) = self.target_size(id)?;
-        out.resize(w as usize * h as usize, 0.0);
+    pub fn read_depth(&mut self, id: TargetId, region: Option<GlRect>, out: &mut Vec<f32>) -> Result<(), RenderError> {
+        let r = self.region(id, region)?;
+        out.resize(r.width as usize * r.height as usize, 0.0);
         // SAFETY: f32 is 4 plain bytes; the byte view covers exactly `out`.
         let bytes = unsafe { std::slice::from_raw_parts_mut(out.as_mut_ptr().cast::<u8>(), out.len() * 4) };
-        self.read(id, None, glow::DEPTH_COMPONENT, glow::FLOAT, bytes)
+        self.read(id, r, None, glow::DEPTH_COMPONENT, glow::FLOAT, bytes)
     }
 
     /// Segmentation attachment (u32 ids), rows bottom-up.
-    pub fn read_ids(&mut self, id: TargetId, out: &mut Vec<u32>) -> Result<(), RenderError> {
-        let (w, h) = self.target_size(id)?;
-        out.resize(w as usize * h as usize, 0);
+    pub fn read_ids(&mut self, id: TargetId, region: Option<GlRect>, out: &mut Vec<u32>) -> Result<(), RenderError> {
+        let r = self.region(id, region)?;
+        out.resize(r.width as usize * r.height as usize, 0);
         // SAFETY: u32 is 4 plain bytes; the byte view covers exactly `out`.
         let bytes = unsafe { std::slice::from_raw_parts_mut(out.as_mut_ptr().cast::<u8>(), out.len() * 4) };
-        self.read(id, Some(glow::COLOR_ATTACHMENT1), glow::RED_INTEGER, glow::UNSIGNED_INT, bytes)
+        self.read(id, r, Some(glow::COLOR_ATTACHMENT1), glow::RED_INTEGER, glow::UNSIGNED_INT, bytes)
     }
+}
+
+/// A rectangle of a render target in GL pixels (origin bottom-left).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GlRect {
+    pub x: u32,
+    pub y: u32,
+    pub width: u32,
+    pub height: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<Vertex>() == 48 && std::mem::align_of::<Vertex>() == 4);

@@ -14,8 +14,11 @@ use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 
 use super::camera::Camera;
 use super::config::{Lighting, RenderConfig, MAX_LIGHTS};
-use super::context::{ContextInfo, ContextOptions, GlContext, MeshId, ProgramId, Sampling, TargetId, TextureId, Uniform, UniformLoc};
+use super::context::{
+    ContextInfo, ContextOptions, GlContext, GlRect, MeshId, ProgramId, Sampling, TargetId, TextureId, Uniform, UniformLoc,
+};
 use super::mesh::{MeshData, NO_UV_THRESHOLD};
+use super::noise::PixelRect;
 use super::scene_draw::SceneSpec;
 use super::segmentation::{encode_seg_id, BACKGROUND_ID};
 use super::texture::TextureData;
@@ -420,6 +423,11 @@ impl Renderer {
     /// fail the depth test before shading. The GPU may still be working
     /// when this returns; `read_frame` waits for it.
     pub fn draw(&mut self, world: &World, belt_travel_m: f64) -> Result<(), RenderError> {
+        self.draw_in(world, belt_travel_m, None)
+    }
+
+    /// `draw` into `region` only (the scissor test), the rest of the target kept.
+    fn draw_in(&mut self, world: &World, belt_travel_m: f64, region: Option<GlRect>) -> Result<(), RenderError> {
         self.scene.poses(world, belt_travel_m, &mut self.link_scratch, &mut self.poses)?;
         let eye = self.camera.position();
         self.order.clear();
@@ -433,7 +441,7 @@ impl Renderer {
         }
         self.order.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
 
-        self.ctx.begin(self.target, self.background_rgb, true)?;
+        self.ctx.begin(self.target, self.background_rgb, true, region)?;
         let clip_from_world = self.camera.gl_clip_from_world();
         let n = self.lighting.lights.len().min(MAX_LIGHTS);
         let (mut dirs, mut rgbs) = ([0.0f32; 3 * MAX_LIGHTS], [0.0f32; 3 * MAX_LIGHTS]);
@@ -493,9 +501,9 @@ impl Renderer {
 
     /// Reads the last drawn frame into `frame`: RGB8, metric depth, ids.
     pub fn read_frame(&mut self, frame: &mut Frame) -> Result<(), RenderError> {
-        self.ctx.read_rgba(self.target, &mut self.raw_rgba)?;
-        self.ctx.read_depth(self.target, &mut self.raw_depth)?;
-        self.ctx.read_ids(self.target, &mut self.raw_ids)?;
+        self.ctx.read_rgba(self.target, None, &mut self.raw_rgba)?;
+        self.ctx.read_depth(self.target, None, &mut self.raw_depth)?;
+        self.ctx.read_ids(self.target, None, &mut self.raw_ids)?;
         let (w, h) = (self.camera.intrinsics.width_px as usize, self.camera.intrinsics.height_px as usize);
         frame.width = w as u32;
         frame.height = h as u32;
@@ -521,6 +529,42 @@ impl Renderer {
     pub fn render(&mut self, world: &World, belt_travel_m: f64, frame: &mut Frame) -> Result<(), RenderError> {
         self.draw(world, belt_travel_m)?;
         self.read_frame(frame)
+    }
+
+    /// `render` of the pixels in `rect` only (rows top-down, clipped to the
+    /// image): they are drawn, read back and written into `frame`, whose
+    /// other pixels keep what an earlier render left there (a frame of
+    /// another size is rendered whole). The pixels inside are those a whole
+    /// render gives: the scissor test changes which fragments are written,
+    /// not their values.
+    pub fn render_region(&mut self, world: &World, belt_travel_m: f64, frame: &mut Frame, rect: PixelRect) -> Result<(), RenderError> {
+        let (w, h) = (self.camera.intrinsics.width_px as usize, self.camera.intrinsics.height_px as usize);
+        let (x0, x1, y0, y1) = (rect.x0.min(w), rect.x1.min(w), rect.y0.min(h), rect.y1.min(h));
+        if frame.width as usize != w || frame.height as usize != h || frame.depth_m.len() != w * h {
+            return self.render(world, belt_travel_m, frame);
+        }
+        if x1 <= x0 || y1 <= y0 {
+            return Ok(());
+        }
+        let gl = GlRect { x: x0 as u32, y: (h - y1) as u32, width: (x1 - x0) as u32, height: (y1 - y0) as u32 };
+        self.draw_in(world, belt_travel_m, Some(gl))?;
+        self.ctx.read_rgba(self.target, Some(gl), &mut self.raw_rgba)?;
+        self.ctx.read_depth(self.target, Some(gl), &mut self.raw_depth)?;
+        self.ctx.read_ids(self.target, Some(gl), &mut self.raw_ids)?;
+        let lin = DepthLinearizer::new(self.camera.near_m, self.camera.far_m);
+        let rw = x1 - x0;
+        for y in y0..y1 {
+            // GL row (bottom-up) of image row y, within the region.
+            let src = (y1 - 1 - y) * rw;
+            let dst = y * w + x0;
+            for k in 0..rw {
+                let (i, o) = (src + k, dst + k);
+                frame.rgb[3 * o..3 * o + 3].copy_from_slice(&self.raw_rgba[4 * i..4 * i + 3]);
+                frame.depth_m[o] = lin.depth_m(self.raw_depth[i]);
+                frame.seg[o] = self.raw_ids[i];
+            }
+        }
+        Ok(())
     }
 }
 

@@ -377,15 +377,22 @@ impl CameraPipeline {
         let t0 = Instant::now();
         let t = cell.time_s();
         let hand = cell.panda.link_frames(&cell.world)?.get(self.grasp_link).copied();
-        self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
-        let (mut render_ms, mut detector_ms) = (t0.elapsed().as_secs_f64() * 1e3, 0.0);
+        // A carried box needs only the pixels localization reads; the detector, the whole frame.
         let carried = self.carried_box(t);
+        match &carried {
+            Some((det, _)) => {
+                let rect = self.localizer.reads(det);
+                self.renderer.render_region(&cell.world, cell.conveyor.travel_m(), &mut self.frame, rect)?
+            }
+            None => self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?,
+        }
+        let (mut render_ms, mut detector_ms) = (t0.elapsed().as_secs_f64() * 1e3, 0.0);
         let mut found = carried.and_then(|(det, kind)| self.locate(&det, kind, hand.as_ref(), &mut render_ms));
         if found.is_some() {
             self.since_detector += 1;
         } else {
             if carried.is_some() {
-                // The carried box's pixels have their noise: a clean frame for the detector's box.
+                // The carried box's pixels have their noise and the rest is old: a whole new frame.
                 let tr = Instant::now();
                 self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
                 render_ms += tr.elapsed().as_secs_f64() * 1e3;

@@ -540,3 +540,43 @@ fn bench_render_prints_one_json_line_with_its_figures() {
     assert!(v["triangles"].as_u64().unwrap() > 1000);
     assert!(v["lp_num_threads"].as_u64().unwrap() >= 1);
 }
+
+#[test]
+fn a_region_render_gives_the_whole_renders_pixels_inside_and_keeps_the_rest() {
+    let panda = panda();
+    let cfg = Config::embedded();
+    let mut cell = Cell::new(&panda, &cfg.physics).unwrap();
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);
+    cell.reset(&cfg.scene.sample(&mut rng)).unwrap();
+    cell.world.forward_kinematics(cell.panda.spawned.handle).unwrap();
+    let visuals = RobotVisuals::load(&panda.model, 0.0005).unwrap();
+    let mut r = renderer(default_camera());
+    r.set_scene(&cell_scene(&cell, &visuals).unwrap()).unwrap();
+    let mut whole = Frame::default();
+    r.render(&cell.world, cell.conveyor.travel_m(), &mut whole).unwrap();
+    // A frame of the right size holding something else everywhere.
+    let mut part =
+        Frame { rgb: vec![7; whole.rgb.len()], depth_m: vec![-1.0; whole.depth_m.len()], seg: vec![99; whole.seg.len()], ..whole.clone() };
+    let rect = beltgrasp::render::PixelRect { x0: 500, y0: 300, x1: 700, y1: 420 };
+    r.render_region(&cell.world, cell.conveyor.travel_m(), &mut part, rect).unwrap();
+    let mut inside = 0;
+    for v in 0..whole.height {
+        for u in 0..whole.width {
+            let i = whole.index(u, v);
+            if (rect.x0..rect.x1).contains(&(u as usize)) && (rect.y0..rect.y1).contains(&(v as usize)) {
+                inside += 1;
+                assert_eq!(
+                    (part.depth_m[i], part.seg[i], &part.rgb[3 * i..3 * i + 3]),
+                    (whole.depth_m[i], whole.seg[i], &whole.rgb[3 * i..3 * i + 3]),
+                    "({u}, {v})"
+                );
+            } else {
+                assert_eq!((part.depth_m[i], part.seg[i], part.rgb[3 * i]), (-1.0, 99, 7), "({u}, {v}) outside");
+            }
+        }
+    }
+    assert_eq!(inside, 200 * 120);
+    // The next whole render clears everything again.
+    r.render(&cell.world, cell.conveyor.travel_m(), &mut part).unwrap();
+    assert_eq!(part.depth_m, whole.depth_m);
+}

@@ -17,6 +17,64 @@ pub struct PerceptionBenchOptions {
     pub checkpoint: PathBuf,
     /// Torch intra-op threads for the detector (default: torch's own choice).
     pub torch_threads: Option<i32>,
+    /// Episodes of the pipeline in the loop per setting (0: none), and the
+    /// detector's one-in-N setting compared with every frame.
+    pub pipeline_episodes: usize,
+    pub detect_every: usize,
+}
+
+/// The camera pipeline in the loop: `episodes` evaluation episodes with the
+/// detector on every frame and on one in `every`, alternating episode by
+/// episode (the machine's drift falls on both alike); per setting the
+/// amortized per-frame cost of each stage and the wall time per frame.
+fn pipeline_in_the_loop(config: &crate::config::Config, seed: u64, a: &PerceptionBenchOptions) -> anyhow::Result<serde_json::Value> {
+    use crate::app::eval::{evaluate, EvalOptions, PerceptionMode};
+    let settings = [1, a.detect_every];
+    let mut sums = [[0.0f64; 6]; 2];
+    for episode in 0..a.pipeline_episodes as u64 {
+        for (k, every) in settings.iter().enumerate() {
+            let opts = EvalOptions {
+                checkpoint: a.checkpoint.clone(),
+                episodes: 1,
+                speed_mps: None,
+                object: None,
+                stochastic: false,
+                perception: PerceptionMode::Full,
+                calibration: a.calibration.clone(),
+                detector: a.detector.clone(),
+                occlusion: 0.0,
+                track: true,
+                latency_s: 0.0,
+                hidden_s: None,
+                detect_every: *every,
+                seed,
+                vibration: None,
+                raw_localization: false,
+                first_episode: episode,
+            };
+            let r = evaluate(config, &opts)?;
+            let p = r.pipeline.as_ref().ok_or_else(|| anyhow::anyhow!("the pipeline reported no statistics"))?;
+            let n = p.frames as f64;
+            let s = &mut sums[k];
+            s[0] += n;
+            s[1] += p.detector_frames as f64;
+            s[2] += p.render_ms * n;
+            s[3] += p.detect_ms * n;
+            s[4] += p.localize_ms * n;
+            s[5] += r.wall_s * 1e3;
+        }
+    }
+    let report = |s: &[f64; 6], every: usize| {
+        let n = s[0].max(1.0);
+        serde_json::json!({
+            "detect_every": every, "frames": s[0], "detector_frames": s[1],
+            "render_ms": s[2] / n, "detector_ms": s[3] / n, "localization_ms": s[4] / n,
+            "pipeline_ms": (s[2] + s[3] + s[4]) / n, "wall_per_frame_ms": s[5] / n,
+        })
+    };
+    Ok(
+        serde_json::json!({"episodes": a.pipeline_episodes, "every_frame": report(&sums[0], 1), "skipping": report(&sums[1], a.detect_every)}),
+    )
 }
 
 /// Median and mean of a series (ms).
@@ -101,5 +159,9 @@ pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBench
         "torch_threads": tch::get_num_threads(), "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         "git_rev": env!("BELTGRASP_GIT_REV"),
     });
+    let mut out = out;
+    if a.pipeline_episodes > 0 {
+        out["pipeline"] = pipeline_in_the_loop(config, seed, a)?;
+    }
     Ok(out)
 }
