@@ -120,6 +120,36 @@ fn robust_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     fit_circle(&inliers)
 }
 
+/// The centre of the circle of known radius `r` through the points of
+/// `fit` (those within its inlier band), by Gauss-Newton from `fit`'s
+/// centre: a short arc (the visible half of an occluded can) leaves the
+/// free radius loose and the centre with it, the known radius does not.
+fn circle_of_radius(pts: &[(f64, f64)], fit: (f64, f64, f64), r: f64) -> (f64, f64) {
+    const BAND_M: f64 = 0.003;
+    let arc: Vec<(f64, f64)> = pts.iter().copied().filter(|p| ((p.0 - fit.0).hypot(p.1 - fit.1) - fit.2).abs() < BAND_M).collect();
+    let (mut cx, mut cy) = (fit.0, fit.1);
+    if arc.len() < 3 {
+        return (cx, cy);
+    }
+    for _ in 0..20 {
+        let (mut jtj, mut jtr) = (nalgebra::Matrix2::<f64>::zeros(), nalgebra::Vector2::<f64>::zeros());
+        for p in &arc {
+            let (dx, dy) = (p.0 - cx, p.1 - cy);
+            let d = dx.hypot(dy).max(1e-9);
+            let j = nalgebra::Vector2::new(-dx / d, -dy / d);
+            jtj += j * j.transpose();
+            jtr += j * (d - r);
+        }
+        let Some(step) = jtj.lu().solve(&-jtr) else { break };
+        cx += step.x;
+        cy += step.y;
+        if step.norm() < 1e-7 {
+            break;
+        }
+    }
+    (cx, cy)
+}
+
 /// Least-squares circle through plan points (Kasa): centre and radius.
 fn fit_circle(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     let (mx, my) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
@@ -254,7 +284,7 @@ impl Localizer {
     /// (apple, can, cylinder). A surface fit with too few points falls back
     /// to the box median.
     pub fn localize(&self, det: &Detection, round: bool, depth_m: &[f32]) -> Option<Localization> {
-        self.localize_masked(det, round, depth_m, None)
+        self.localize_masked(det, round, None, depth_m, None)
     }
 
     /// `localize`, with the surface fit ignoring the points inside the
@@ -263,6 +293,7 @@ impl Localizer {
         &self,
         det: &Detection,
         round: bool,
+        radius_m: Option<f64>,
         depth_m: &[f32],
         grasp_frame: Option<&Isometry3<f64>>,
     ) -> Option<Localization> {
@@ -274,7 +305,7 @@ impl Localizer {
         let median = Localization { camera_point, robot_point, yaw_rad, depth_m: d, depth_pixels: n };
         match self.method {
             Method::BoxMedian => Some(median),
-            Method::SurfaceFit => Some(self.surface_fit(det, round, depth_m, &median, grasp_frame).unwrap_or(median)),
+            Method::SurfaceFit => Some(self.surface_fit(det, round, radius_m, depth_m, &median, grasp_frame).unwrap_or(median)),
         }
     }
 
@@ -282,6 +313,7 @@ impl Localizer {
         &self,
         det: &Detection,
         round: bool,
+        radius_m: Option<f64>,
         depth_m: &[f32],
         seed: &Localization,
         hand: Option<&Isometry3<f64>>,
@@ -335,7 +367,13 @@ impl Localizer {
             if !(0.005..0.08).contains(&radius) {
                 return None;
             }
-            (x, y, 0.0)
+            match radius_m {
+                Some(r) => {
+                    let (x, y) = circle_of_radius(&side, (x, y, radius), r);
+                    (x, y, 0.0)
+                }
+                None => (x, y, 0.0),
+            }
         } else {
             let face: Vec<(f64, f64)> = pts.iter().filter(|p| p.z > top - 0.006).map(|p| (p.x, p.y)).collect();
             if face.len() < 10 {
@@ -401,6 +439,22 @@ mod tests {
             .collect();
         let (x, y, r) = fit_circle(&pts).expect("circle");
         assert!((x - 0.5).abs() < 1e-9 && (y + 0.2).abs() < 1e-9 && (r - 0.025).abs() < 1e-9, "{x} {y} {r}");
+    }
+
+    #[test]
+    fn a_known_radius_fixes_the_centre_of_a_short_noisy_arc() {
+        // A third of a 2.25 cm circle, with 1 mm of deterministic ripple.
+        let pts: Vec<(f64, f64)> = (0..60)
+            .map(|k| {
+                let a = -1.05 + 2.1 * k as f64 / 59.0;
+                let r = 0.0225 + 0.001 * (7.0 * a).sin();
+                (0.5 + r * a.cos(), -0.2 + r * a.sin())
+            })
+            .collect();
+        let free = fit_circle(&pts).expect("circle");
+        let (x, y) = circle_of_radius(&pts, free, 0.0225);
+        assert!((x - 0.5).hypot(y + 0.2) < 0.6e-3, "known radius: ({x}, {y})");
+        assert!((x - 0.5).hypot(y + 0.2) < (free.0 - 0.5).hypot(free.1 + 0.2), "free {free:?}");
     }
 
     #[test]

@@ -369,7 +369,12 @@ impl CameraPipeline {
         let rect = self.localizer.reads(det);
         crate::render::apply_depth_noise_in(&mut self.frame.depth_m, w, h, rect, &k, &self.depth_noise, &mut self.noise_rng);
         *noise_ms += t.elapsed().as_secs_f64() * 1e3;
-        let loc = self.localizer.localize_masked(det, kind.is_round(), &self.frame.depth_m, hand)?;
+        // The can's radius is known (the study cylinders' is not): it holds the fit of a half-hidden can.
+        let radius = match ObjectSpec::nominal(kind).shape {
+            crate::scene::ObjectShape::Cylinder { radius_m, .. } if kind == ObjectKind::Can => Some(radius_m),
+            _ => None,
+        };
+        let loc = self.localizer.localize_masked(det, kind.is_round(), radius, &self.frame.depth_m, hand)?;
         Some((*det, kind, loc))
     }
 
