@@ -254,6 +254,27 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
     assert!(err.contains("--perception full"), "{err}");
 }
 
+/// `eval` of models/stage1-camera through the full pipeline with the
+/// D435i-like depth calibration, 2 episodes, plus `extra`: its JSON report.
+fn d435i_stage1_camera_eval(extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "eval",
+        "--checkpoint",
+        "models/stage1-camera",
+        "--episodes",
+        "2",
+        "--perception",
+        "full",
+        "--calibration",
+        "models/calibration-d435i",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let (code, out, err) = beltgrasp(&args);
+    assert_eq!(code, 0, "{err}");
+    serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()
+}
+
 #[test]
 fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     // With D435i-like depth the hand hides the can's top in the last frames of
@@ -261,24 +282,7 @@ fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     // surface fit's spatial filter, under 1 cm with it); the track's
     // prediction keeps the policy's error well under the located one, and the
     // policy reaches the zone without touching the can either way.
-    let eval = |extra: &[&str]| {
-        let mut args = vec![
-            "eval",
-            "--checkpoint",
-            "models/stage1-camera",
-            "--episodes",
-            "2",
-            "--perception",
-            "full",
-            "--calibration",
-            "models/calibration-d435i",
-            "--json",
-        ];
-        args.extend_from_slice(extra);
-        let (code, out, err) = beltgrasp(&args);
-        assert_eq!(code, 0, "{err}");
-        serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()
-    };
+    let eval = d435i_stage1_camera_eval;
     let tracked = eval(&["--track"]);
     let p = &tracked["pipeline"];
     assert!(p["max_error_m"].as_f64().unwrap() < 0.6 * p["located_max_error_m"].as_f64().unwrap(), "{p}");
@@ -325,25 +329,7 @@ fn the_detector_skips_frames_the_track_carries_without_losing_accuracy() {
     // D435i-like depth, the detector on one frame in four: the frames between
     // localize the last box carried along the track, and the located points
     // stay as accurate as with the detector on every frame.
-    let eval = |every: &str| {
-        let (code, out, err) = beltgrasp(&[
-            "eval",
-            "--checkpoint",
-            "models/stage1-camera",
-            "--episodes",
-            "2",
-            "--perception",
-            "full",
-            "--calibration",
-            "models/calibration-d435i",
-            "--track",
-            "--detect-every",
-            every,
-            "--json",
-        ]);
-        assert_eq!(code, 0, "{err}");
-        serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()
-    };
+    let eval = |every: &str| d435i_stage1_camera_eval(&["--track", "--detect-every", every]);
     let (all, skip) = (eval("1"), eval("4"));
     let (pa, ps) = (&all["pipeline"], &skip["pipeline"]);
     assert_eq!(pa["detector_frames"], pa["frames"], "{pa}");
