@@ -11,13 +11,15 @@
 //! box centre at the median depth: a point on the visible front surface,
 //! whose offset from the object's centre the regression must absorb), and
 //! `SurfaceFit`, which uses the depth image as a point cloud: the box's
-//! pixels are deprojected into the robot frame, those standing above the
-//! belt plane (the cell's known geometry) near the box-median point are the
-//! object's visible surface; its top is their 97th height percentile; a
-//! round object's axis is the least-squares circle (Kasa) through its side
-//! points in plan (RANSAC, so an occluder or a finger is ignored), another object's centre is the mean of its top-face
-//! points, whose principal axis gives the yaw; the centre's height is
-//! halfway between belt and top. The study in `calibrate` reports both.
+//! pixels, each read through a 5 x 5 median, are deprojected into the robot
+//! frame, those standing above the belt plane (the cell's known geometry)
+//! near the box-median point are the object's visible surface; its top is
+//! their 97th height percentile; a round object's axis is the least-squares
+//! circle (Kasa) through its side points in plan (RANSAC, so an occluder or
+//! a finger is ignored; refitted with the radius when it is known), another
+//! object's top face is the smallest trimmed rectangle around its points,
+//! whose centre and long side give the centre and the yaw; the centre's
+//! height is halfway between belt and top. The study in `calibrate` reports both.
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
