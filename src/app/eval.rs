@@ -62,6 +62,8 @@ pub struct EvalOptions {
     pub hidden_s: Option<Range>,
     /// The detector runs on one frame in this many while the track holds (`Full` with `track`).
     pub detect_every: usize,
+    /// An actuation delay in place of the checkpoint's config's (s).
+    pub actuation_delay_s: Option<f64>,
     pub seed: u64,
     /// A vibration in place of the checkpoint's config's (PAPER.md Table 5).
     pub vibration: Option<crate::scene::Vibration>,
@@ -174,6 +176,10 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
     let mut env_cfg = run_config.env.clone();
     env_cfg.pick_place_on_success = true;
+    if let Some(d) = opts.actuation_delay_s {
+        env_cfg.actuation_delay_s = d;
+    }
+    env_cfg.validate().map_err(|e| anyhow::anyhow!("--actuation-delay-ms: {e}"))?;
     let panda = Arc::new(super::load_panda(config)?);
     let mut camera: Option<Box<dyn crate::env::Perception>> = None;
     match opts.perception {

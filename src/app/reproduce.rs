@@ -135,6 +135,8 @@ pub struct ReproduceOptions {
     pub latency_s: f64,
     /// The detector runs on one frame in this many while the track holds.
     pub detect_every: usize,
+    /// An actuation delay in place of the checkpoint's config's (s), for every row.
+    pub actuation_delay_s: Option<f64>,
     /// Also evaluate each row with oracle perception (when `perception` is not the oracle).
     pub oracle_beside: bool,
     pub out: PathBuf,
@@ -176,6 +178,8 @@ pub struct TableReport {
     pub track: bool,
     pub latency_ms: f64,
     pub detect_every: usize,
+    /// The actuation delay given in place of the checkpoint's (ms), if one was.
+    pub actuation_delay_ms: Option<f64>,
     pub episodes: usize,
     pub seed: u64,
     pub threads: usize,
@@ -201,6 +205,7 @@ fn eval_options(opts: &ReproduceOptions, row: &Row, mode: PerceptionMode) -> Eva
         latency_s: if full { opts.latency_s } else { 0.0 },
         hidden_s: None,
         detect_every: if full && opts.track { opts.detect_every } else { 1 },
+        actuation_delay_s: opts.actuation_delay_s,
         seed: opts.seed,
         first_episode: 0,
         vibration: row.vibration,
@@ -220,6 +225,9 @@ fn replay_command(opts: &ReproduceOptions, row: &Row, f: &Failure) -> String {
         f.episode
     );
     let _ = write!(c, " --perception {}", word(&opts.perception));
+    if let Some(d) = opts.actuation_delay_s {
+        let _ = write!(c, " --actuation-delay-ms {}", d * 1e3);
+    }
     if opts.perception != PerceptionMode::Oracle && opts.perception != PerceptionMode::Config {
         let _ = write!(c, " --calibration {}", opts.calibration.display());
     }
@@ -327,6 +335,7 @@ pub fn run_rows(
         track: opts.track,
         latency_ms: opts.latency_s * 1e3,
         detect_every: opts.detect_every,
+        actuation_delay_ms: opts.actuation_delay_s.map(|s| s * 1e3),
         episodes: opts.episodes,
         seed: opts.seed,
         threads: opts.threads,
@@ -351,7 +360,8 @@ pub fn markdown(r: &TableReport) -> String {
             (true, 1) => ", track".into(),
             (true, n) => format!(", track, detector on one frame in {n}"),
         },
-        if r.latency_ms > 0.0 { format!(", {:.0} ms latency", r.latency_ms) } else { String::new() },
+        if r.latency_ms > 0.0 { format!(", {:.0} ms latency", r.latency_ms) } else { String::new() }
+            + &r.actuation_delay_ms.map(|d| format!(", {d:.0} ms actuation delay")).unwrap_or_default(),
         r.episodes,
         r.seed,
         r.checkpoint.display()

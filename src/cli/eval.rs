@@ -61,6 +61,10 @@ pub struct EvalArgs {
     /// between localize the last box carried along the track's motion.
     #[arg(long, default_value_t = 1, value_parser = count(1..=100))]
     detect_every: usize,
+    /// Time from an action to the motors, ms, in place of the checkpoint's config's
+    /// [env] actuation_delay_s (whole physics steps of 1/240 s).
+    #[arg(long, value_parser = number_in(0.0, 500.0, false, " ms"))]
+    actuation_delay_ms: Option<f64>,
     /// The localization without the bias regression (PAPER.md Eq. 3) (--perception full).
     #[arg(long)]
     raw_localization: bool,
@@ -158,6 +162,7 @@ pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
         raw_localization: a.raw_localization,
         hidden_s: a.hidden_s,
         detect_every: a.detect_every,
+        actuation_delay_s: a.actuation_delay_ms.map(|ms| ms / 1e3),
         seed: cx.seed,
     };
     print_json(&evaluate(&cx.config, &opts)?, a.json)

@@ -52,6 +52,9 @@ pub struct CommonArgs {
     /// localize the last box carried along the track's motion (1 with --no-track).
     #[arg(long, default_value_t = 4, value_parser = count(1..=100))]
     detect_every: usize,
+    /// Time from an action to the motors (ms), in place of the checkpoint's config's.
+    #[arg(long, value_parser = number_in(0.0, 500.0, false, " ms"))]
+    actuation_delay_ms: Option<f64>,
     /// Do not evaluate each row with oracle perception beside.
     #[arg(long)]
     no_oracle: bool,
@@ -163,6 +166,7 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         track: !a.no_track,
         latency_s: a.latency_ms / 1e3,
         detect_every: if a.no_track { 1 } else { a.detect_every },
+        actuation_delay_s: a.actuation_delay_ms.map(|ms| ms / 1e3),
         oracle_beside: !a.no_oracle,
         out: a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(table)),
     };

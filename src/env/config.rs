@@ -134,6 +134,9 @@ pub struct EnvConfig {
     /// Run the scripted grasp-lift-place after a success and report its
     /// outcome in `info` (slow: seconds of simulated time; on in eval).
     pub pick_place_on_success: bool,
+    /// Time from an action to its joint targets reaching the motors (s,
+    /// default 0), in whole physics steps; until then the previous targets hold.
+    pub actuation_delay_s: f64,
 }
 
 impl Default for EnvConfig {
@@ -146,6 +149,7 @@ impl Default for EnvConfig {
             reward: RewardConfig::default(),
             perception: PerceptionConfig::default(),
             pick_place_on_success: false,
+            actuation_delay_s: 0.0,
         }
     }
 }
@@ -166,6 +170,9 @@ impl Validate for EnvConfig {
         }
         if !(self.zone_m > 0.0 && self.zone_m <= 0.2) {
             return bad("zone_m", format!("{} is not in (0, 0.2]", self.zone_m));
+        }
+        if !(0.0..=0.5).contains(&self.actuation_delay_s) {
+            return bad("actuation_delay_s", format!("{} is not in [0, 0.5] s", self.actuation_delay_s));
         }
         let p = &self.perception;
         if !(p.rate_hz > 0.0 && p.rate_hz <= 1000.0) {

@@ -180,6 +180,9 @@ pub struct GraspEnv {
     contacts: Vec<Contact>,
     joint_low: [f64; 7],
     joint_high: [f64; 7],
+    /// Joint targets on their way to the motors, one per physics step
+    /// (`actuation_delay_s`), oldest first.
+    in_flight: std::collections::VecDeque<[f64; 7]>,
 }
 
 /// Gripper yaw error modulo the gripper's 180-degree symmetry, in degrees.
@@ -214,7 +217,13 @@ impl GraspEnv {
             contacts: Vec::with_capacity(64),
             joint_low,
             joint_high,
+            in_flight: std::collections::VecDeque::new(),
         })
+    }
+
+    /// Physics steps between an action and its targets reaching the motors.
+    fn delay_steps(&self) -> usize {
+        (self.cfg.actuation_delay_s / self.physics.dt_s).round() as usize
     }
 
     /// The observation space (`Observation::space`).
@@ -264,6 +273,9 @@ impl GraspEnv {
         self.done = false;
         let state = self.cell.object_state()?.ok_or(SceneError::NoObject)?;
         let q = self.cell.panda.arm_q(&self.cell.world)?;
+        // Before the first action arrives the motors hold the start pose.
+        self.in_flight.clear();
+        self.in_flight.extend(std::iter::repeat_n(q, self.delay_steps()));
         let gripper = self.gripper(&q);
         self.last_distance_m = (gripper.point - grasp_point(&state, &self.pick)).norm();
         let obs = self.observe(&q, &gripper.point, &state, false)?;
@@ -321,7 +333,9 @@ impl GraspEnv {
         let allowed = self.last_distance_m < self.cfg.zone_m;
         let mut collision = None;
         for _ in 0..self.cfg.substeps {
-            self.cell.panda.command_arm(&mut self.cell.world, &targets)?;
+            self.in_flight.push_back(targets);
+            let arrived = self.in_flight.pop_front().expect("just pushed");
+            self.cell.panda.command_arm(&mut self.cell.world, &arrived)?;
             self.cell.panda.command_fingers(&mut self.cell.world, crate::robot::FINGERS_OPEN_M, self.cell.panda.finger_effort[0])?;
             self.cell.step()?;
             self.cell.contacts(&mut self.contacts)?;

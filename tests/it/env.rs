@@ -153,6 +153,28 @@ fn driving_into_the_belt_is_a_penalised_terminal_collision() {
 }
 
 #[test]
+fn an_actuation_delay_holds_the_arm_until_the_first_action_arrives() {
+    // 50 ms = 12 physics steps = 3 actions: the first three actions reach the
+    // motors only after them; the arm holds its start pose until then.
+    let panda = panda();
+    let joint0 = |delay_s: f64| {
+        let mut env = env_with(&panda, EnvConfig { actuation_delay_s: delay_s, ..EnvConfig::default() }, SceneConfig::default());
+        let (obs, _) = env.reset(10).unwrap();
+        let start = obs.joints_rad[0];
+        let mut action = [0.0; ACT_DIM];
+        action[0] = 1.0;
+        (0..8).map(|_| env.step(&action).unwrap().obs.joints_rad[0] - start).collect::<Vec<f32>>()
+    };
+    let (now, late) = (joint0(0.0), joint0(0.05));
+    assert!(now[2] > 0.02, "{now:?}");
+    assert!(late[..3].iter().all(|d| d.abs() < 2e-3), "held for three actions: {late:?}");
+    assert!(late[3] > 0.005 && late[7] > 0.02, "moving after: {late:?}");
+    let bad = EnvConfig { actuation_delay_s: 0.7, ..EnvConfig::default() };
+    let err = beltgrasp::util::Validate::validate(&bad).unwrap_err().to_string();
+    assert!(err.contains("actuation_delay_s"), "{err}");
+}
+
+#[test]
 fn the_time_limit_truncates() {
     let panda = panda();
     let cfg = EnvConfig { max_steps: 25, ..EnvConfig::default() };

@@ -47,6 +47,7 @@ fn pipeline_in_the_loop(config: &crate::config::Config, seed: u64, a: &Perceptio
                 latency_s: 0.0,
                 hidden_s: None,
                 detect_every: *every,
+                actuation_delay_s: None,
                 seed,
                 vibration: None,
                 raw_localization: false,
