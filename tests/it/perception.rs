@@ -254,21 +254,10 @@ fn a_stage1_policy_runs_through_the_full_camera_pipeline() {
     assert!(err.contains("--perception full"), "{err}");
 }
 
-/// `eval` of models/stage1-camera through the full pipeline with the
-/// D435i-like depth calibration, 2 episodes, plus `extra`: its JSON report.
-fn d435i_stage1_camera_eval(extra: &[&str]) -> serde_json::Value {
-    let mut args = vec![
-        "eval",
-        "--checkpoint",
-        "models/stage1-camera",
-        "--episodes",
-        "2",
-        "--perception",
-        "full",
-        "--calibration",
-        "models/calibration-d435i",
-        "--json",
-    ];
+/// `eval` of models/stage1-camera through the full pipeline, 2 episodes,
+/// plus `extra`: its JSON report.
+fn stage1_camera_eval(extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["eval", "--checkpoint", "models/stage1-camera", "--episodes", "2", "--perception", "full", "--json"];
     args.extend_from_slice(extra);
     let (code, out, err) = beltgrasp(&args);
     assert_eq!(code, 0, "{err}");
@@ -282,7 +271,7 @@ fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     // surface fit's spatial filter, under 1 cm with it); the track's
     // prediction keeps the policy's error well under the located one, and the
     // policy reaches the zone without touching the can either way.
-    let eval = d435i_stage1_camera_eval;
+    let eval = |extra: &[&str]| stage1_camera_eval(&[&["--calibration", "models/calibration-d435i"], extra].concat());
     let tracked = eval(&["--track"]);
     let p = &tracked["pipeline"];
     assert!(p["max_error_m"].as_f64().unwrap() < 0.6 * p["located_max_error_m"].as_f64().unwrap(), "{p}");
@@ -299,23 +288,7 @@ fn the_track_carries_a_fully_hidden_object_to_the_grasp() {
     // models/stage1-camera reaches the zone at about 1.5 s (0.05 m/s): the camera
     // sees nothing for the half second before, and 67 ms late all along. The track's
     // prediction brings the gripper to the can all the same.
-    let (code, out, err) = beltgrasp(&[
-        "eval",
-        "--checkpoint",
-        "models/stage1-camera",
-        "--episodes",
-        "2",
-        "--perception",
-        "full",
-        "--track",
-        "--latency-ms",
-        "67",
-        "--hidden-s",
-        "0.95-1.45",
-        "--json",
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let r = stage1_camera_eval(&["--track", "--latency-ms", "67", "--hidden-s", "0.95-1.45"]);
     assert_eq!(r["success_rate"], 1.0, "{r}");
     let t = r["mean_time_to_reach_s"].as_f64().unwrap();
     assert!(t > 1.45 && t < 1.7, "the zone is reached after the hidden half second: {t} s");
@@ -329,7 +302,7 @@ fn the_detector_skips_frames_the_track_carries_without_losing_accuracy() {
     // D435i-like depth, the detector on one frame in four: the frames between
     // localize the last box carried along the track, and the located points
     // stay as accurate as with the detector on every frame.
-    let eval = |every: &str| d435i_stage1_camera_eval(&["--track", "--detect-every", every]);
+    let eval = |every: &str| stage1_camera_eval(&["--calibration", "models/calibration-d435i", "--track", "--detect-every", every]);
     let (all, skip) = (eval("1"), eval("4"));
     let (pa, ps) = (&all["pipeline"], &skip["pipeline"]);
     assert_eq!(pa["detector_frames"], pa["frames"], "{pa}");
