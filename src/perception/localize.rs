@@ -209,10 +209,10 @@ fn top_rectangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
         (l1 - l0) * (w1 - w0)
     };
     let mut best = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let mut best_area = area(best);
     for step_deg in [3.0f64, 0.5, 0.1] {
         let step = step_deg.to_radians();
         let centre = best;
-        let mut best_area = area(centre);
         for k in (-6..=6).filter(|k| *k != 0) {
             let a = centre + k as f64 * step;
             let v = area(a);

@@ -219,17 +219,25 @@ fn convert_rows(
     for r in 0..rows {
         let src = (h - 1 - (first_row + r)) * w;
         let dst = r * w;
-        let src_rgba = &rgba[4 * src..4 * (src + w)];
-        for (o, i) in rgb[3 * dst..3 * (dst + w)].chunks_exact_mut(3).zip(src_rgba.chunks_exact(4)) {
-            o[0] = i[0];
-            o[1] = i[1];
-            o[2] = i[2];
-        }
-        for (o, &d) in depth[dst..dst + w].iter_mut().zip(&raw_depth[src..src + w]) {
-            *o = lin.depth_m(d);
-        }
-        seg[dst..dst + w].copy_from_slice(&ids[src..src + w]);
+        convert_row(
+            (&rgba[4 * src..4 * (src + w)], &raw_depth[src..src + w], &ids[src..src + w]),
+            (&mut rgb[3 * dst..3 * (dst + w)], &mut depth[dst..dst + w], &mut seg[dst..dst + w]),
+            lin,
+        );
     }
+}
+
+/// One row of pixels read back (RGBA8, depth-buffer values, ids) into a
+/// frame's row (RGB8, metres, ids); both the same length in pixels.
+fn convert_row(from: (&[u8], &[f32], &[u32]), to: (&mut [u8], &mut [f32], &mut [u32]), lin: &DepthLinearizer) {
+    let ((rgba, raw_depth, ids), (rgb, depth, seg)) = (from, to);
+    for (o, i) in rgb.chunks_exact_mut(3).zip(rgba.chunks_exact(4)) {
+        o.copy_from_slice(&i[..3]);
+    }
+    for (o, &d) in depth.iter_mut().zip(raw_depth) {
+        *o = lin.depth_m(d);
+    }
+    seg.copy_from_slice(ids);
 }
 
 /// How the GPU copy of one scene part is drawn.
@@ -557,12 +565,11 @@ impl Renderer {
             // GL row (bottom-up) of image row y, within the region.
             let src = (y1 - 1 - y) * rw;
             let dst = y * w + x0;
-            for k in 0..rw {
-                let (i, o) = (src + k, dst + k);
-                frame.rgb[3 * o..3 * o + 3].copy_from_slice(&self.raw_rgba[4 * i..4 * i + 3]);
-                frame.depth_m[o] = lin.depth_m(self.raw_depth[i]);
-                frame.seg[o] = self.raw_ids[i];
-            }
+            convert_row(
+                (&self.raw_rgba[4 * src..4 * (src + rw)], &self.raw_depth[src..src + rw], &self.raw_ids[src..src + rw]),
+                (&mut frame.rgb[3 * dst..3 * (dst + rw)], &mut frame.depth_m[dst..dst + rw], &mut frame.seg[dst..dst + rw]),
+                &lin,
+            );
         }
         Ok(())
     }
