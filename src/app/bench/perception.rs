@@ -29,10 +29,20 @@ pub struct PerceptionBenchOptions {
 /// amortized per-frame cost of each stage and the wall time per frame.
 fn pipeline_in_the_loop(config: &crate::config::Config, seed: u64, a: &PerceptionBenchOptions) -> anyhow::Result<serde_json::Value> {
     use crate::app::eval::{evaluate, EvalOptions, PerceptionMode};
+    /// Totals over a setting's episodes: frames, detector frames, and ms of each stage and of the wall.
+    #[derive(Default)]
+    struct Totals {
+        frames: f64,
+        detector_frames: f64,
+        render_ms: f64,
+        detect_ms: f64,
+        localize_ms: f64,
+        wall_ms: f64,
+    }
     let settings = [1, a.detect_every];
-    let mut sums = [[0.0f64; 6]; 2];
+    let mut totals = [Totals::default(), Totals::default()];
     for episode in 0..a.pipeline_episodes as u64 {
-        for (k, every) in settings.iter().enumerate() {
+        for (t, every) in totals.iter_mut().zip(settings) {
             let opts = EvalOptions {
                 checkpoint: a.checkpoint.clone(),
                 episodes: 1,
@@ -46,7 +56,7 @@ fn pipeline_in_the_loop(config: &crate::config::Config, seed: u64, a: &Perceptio
                 track: true,
                 latency_s: 0.0,
                 hidden_s: None,
-                detect_every: *every,
+                detect_every: every,
                 actuation_delay_s: None,
                 seed,
                 vibration: None,
@@ -56,26 +66,27 @@ fn pipeline_in_the_loop(config: &crate::config::Config, seed: u64, a: &Perceptio
             let r = evaluate(config, &opts)?;
             let p = r.pipeline.as_ref().ok_or_else(|| anyhow::anyhow!("the pipeline reported no statistics"))?;
             let n = p.frames as f64;
-            let s = &mut sums[k];
-            s[0] += n;
-            s[1] += p.detector_frames as f64;
-            s[2] += p.render_ms * n;
-            s[3] += p.detect_ms * n;
-            s[4] += p.localize_ms * n;
-            s[5] += r.wall_s * 1e3;
+            t.frames += n;
+            t.detector_frames += p.detector_frames as f64;
+            t.render_ms += p.render_ms * n;
+            t.detect_ms += p.detect_ms * n;
+            t.localize_ms += p.localize_ms * n;
+            t.wall_ms += r.wall_s * 1e3;
         }
     }
-    let report = |s: &[f64; 6], every: usize| {
-        let n = s[0].max(1.0);
+    let report = |t: &Totals, every: usize| {
+        let n = t.frames.max(1.0);
         serde_json::json!({
-            "detect_every": every, "frames": s[0], "detector_frames": s[1],
-            "render_ms": s[2] / n, "detector_ms": s[3] / n, "localization_ms": s[4] / n,
-            "pipeline_ms": (s[2] + s[3] + s[4]) / n, "wall_per_frame_ms": s[5] / n,
+            "detect_every": every, "frames": t.frames, "detector_frames": t.detector_frames,
+            "render_ms": t.render_ms / n, "detector_ms": t.detect_ms / n, "localization_ms": t.localize_ms / n,
+            "pipeline_ms": (t.render_ms + t.detect_ms + t.localize_ms) / n, "wall_per_frame_ms": t.wall_ms / n,
         })
     };
-    Ok(
-        serde_json::json!({"episodes": a.pipeline_episodes, "every_frame": report(&sums[0], 1), "skipping": report(&sums[1], a.detect_every)}),
-    )
+    Ok(serde_json::json!({
+        "episodes": a.pipeline_episodes,
+        "every_frame": report(&totals[0], 1),
+        "skipping": report(&totals[1], a.detect_every),
+    }))
 }
 
 /// Median and mean of a series (ms).
