@@ -29,6 +29,23 @@ fn renderer(camera: Camera) -> Renderer {
     Renderer::new(camera, cfg.lighting, cfg.background_rgb, &ContextOptions::default()).expect("OSMesa context (install libosmesa6)")
 }
 
+/// The conveyor cell with an episode of the embedded config's scene drawn by `seed`.
+fn sampled_cell(panda: &Panda, seed: u64) -> Cell {
+    let cfg = Config::embedded();
+    let mut cell = Cell::new(panda, &cfg.physics).unwrap();
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+    cell.reset(&cfg.scene.sample(&mut rng)).unwrap();
+    cell
+}
+
+/// A renderer of `camera` holding `cell`'s scene.
+fn cell_renderer(panda: &Panda, cell: &Cell, camera: Camera) -> Renderer {
+    let visuals = RobotVisuals::load(&panda.model, 0.0005).unwrap();
+    let mut r = renderer(camera);
+    r.set_scene(&cell_scene(cell, &visuals).unwrap()).unwrap();
+    r
+}
+
 fn static_body(world: &mut World, shape: ShapeDesc, pose: Isometry3<f64>) -> BodyHandle {
     let s = world.add_shape(&shape).unwrap();
     world.add_body(&RigidBodyDesc::new(s, BodyKind::Static, 0.0, pose)).unwrap()
@@ -169,18 +186,13 @@ fn box_segmentation_area_matches_its_analytic_projection() {
 #[test]
 fn depth_of_the_cell_matches_bullet_ray_hits_across_the_image() {
     let panda = panda();
-    let cfg = Config::embedded();
-    let mut cell = Cell::new(&panda, &cfg.physics).unwrap();
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);
-    cell.reset(&cfg.scene.sample(&mut rng)).unwrap();
+    let mut cell = sampled_cell(&panda, 4);
     for _ in 0..30 {
         cell.step().unwrap();
     }
     cell.world.forward_kinematics(cell.panda.spawned.handle).unwrap();
-    let visuals = RobotVisuals::load(&panda.model, 0.0005).unwrap();
     let camera = default_camera();
-    let mut r = renderer(camera);
-    r.set_scene(&cell_scene(&cell, &visuals).unwrap()).unwrap();
+    let mut r = cell_renderer(&panda, &cell, camera);
     let mut frame = Frame::default();
     r.render(&cell.world, cell.conveyor.travel_m(), &mut frame).unwrap();
     // Pixels on flat or primitive surfaces (table, belt, bins, the object):
@@ -220,10 +232,7 @@ fn world_hit(world: &World, camera: &Camera, u: f64, v: f64) -> Option<(Collider
 #[test]
 fn the_default_camera_sees_the_whole_grasping_region_and_the_panda() {
     let panda = panda();
-    let cfg = Config::embedded();
-    let mut cell = Cell::new(&panda, &cfg.physics).unwrap();
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
-    cell.reset(&cfg.scene.sample(&mut rng)).unwrap();
+    let cell = sampled_cell(&panda, 1);
     let visuals = RobotVisuals::load(&panda.model, 0.0005).unwrap();
     let camera = default_camera();
     let mut r = renderer(camera);
@@ -544,14 +553,9 @@ fn bench_render_prints_one_json_line_with_its_figures() {
 #[test]
 fn a_region_render_gives_the_whole_renders_pixels_inside_and_keeps_the_rest() {
     let panda = panda();
-    let cfg = Config::embedded();
-    let mut cell = Cell::new(&panda, &cfg.physics).unwrap();
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);
-    cell.reset(&cfg.scene.sample(&mut rng)).unwrap();
+    let mut cell = sampled_cell(&panda, 4);
     cell.world.forward_kinematics(cell.panda.spawned.handle).unwrap();
-    let visuals = RobotVisuals::load(&panda.model, 0.0005).unwrap();
-    let mut r = renderer(default_camera());
-    r.set_scene(&cell_scene(&cell, &visuals).unwrap()).unwrap();
+    let mut r = cell_renderer(&panda, &cell, default_camera());
     let mut whole = Frame::default();
     r.render(&cell.world, cell.conveyor.travel_m(), &mut whole).unwrap();
     // A frame of the right size holding something else everywhere.
