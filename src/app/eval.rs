@@ -191,6 +191,15 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         }
         PerceptionMode::Full => camera = Some(camera_pipeline(config, opts, &panda, run_config.pick_place)?),
     }
+    let layout = env_cfg.observation;
+    if policy.obs_dim() != layout.dim() {
+        bail!(
+            "{}: the policy takes {} observation floats, its config's [env] observation = {layout:?} gives {}",
+            dir.display(),
+            policy.obs_dim(),
+            layout.dim()
+        );
+    }
     let spec = EnvSpec { physics: config.physics.clone(), scene: scene.clone(), env: env_cfg, pick: run_config.pick_place };
     let mut env = GraspEnv::new(panda, &spec)?;
     if let Some(camera) = camera {
@@ -207,7 +216,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     for ep in opts.first_episode..opts.first_episode + opts.episodes as u64 {
         let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep))?;
         loop {
-            let mut act = policy.act(&obs.to_array(), run_config.ppo.clip_obs);
+            let mut act = policy.act(&obs.to_vec(layout), run_config.ppo.clip_obs);
             if opts.stochastic {
                 for (k, v) in act.iter_mut().enumerate() {
                     let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);

@@ -137,6 +137,9 @@ pub struct EnvConfig {
     /// Time from an action to its joint targets reaching the motors (s,
     /// default 0), in whole physics steps; until then the previous targets hold.
     pub actuation_delay_s: f64,
+    /// Which floats the policy gets: "paper" (PAPER.md's 15, the default) or
+    /// "speed" (those and the object's speed along the belt as perceived).
+    pub observation: super::observation::ObsLayout,
 }
 
 impl Default for EnvConfig {
@@ -150,6 +153,7 @@ impl Default for EnvConfig {
             perception: PerceptionConfig::default(),
             pick_place_on_success: false,
             actuation_delay_s: 0.0,
+            observation: super::observation::ObsLayout::Paper,
         }
     }
 }

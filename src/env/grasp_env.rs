@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::config::{EnvConfig, EnvSpec};
-use super::observation::Observation;
+use super::observation::{Observation, SPEED_BOUND_MPS};
 use super::perception::{self, Percept, Perception};
 use crate::physics::{Contact, WorldParams};
 use crate::robot::Panda;
@@ -226,9 +226,14 @@ impl GraspEnv {
         (self.cfg.actuation_delay_s / self.physics.dt_s).round() as usize
     }
 
-    /// The observation space (`Observation::space`).
+    /// The observation space (`Observation::space` of the config's layout).
     pub fn observation_space(&self) -> BoxSpace {
-        Observation::space(&self.joint_low, &self.joint_high)
+        Observation::space(self.cfg.observation, &self.joint_low, &self.joint_high)
+    }
+
+    /// Floats in this env's flat observation.
+    pub fn obs_dim(&self) -> usize {
+        self.cfg.observation.dim()
     }
 
     /// The action space: [-1, 1]^7.
@@ -302,14 +307,16 @@ impl GraspEnv {
         let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
         let yaw_rad = if kind.is_round() && !self.cfg.perception.yaw_of_round_objects { 0.0 } else { state.yaw_rad };
         let position = grasp_point(state, &self.pick) + self.cell.observation_offset();
-        let truth = Percept { class_id: kind.class_id(), position, yaw_rad };
+        let truth = Percept { class_id: kind.class_id(), position, yaw_rad, speed_mps: state.velocity_mps.y };
         let p = self.perception.observe(&self.cell, &truth, ended, &mut self.rng)?;
+        let bound = f64::from(SPEED_BOUND_MPS);
         Ok(Observation {
             joints_rad: q.map(|v| v as f32),
             gripper_m: [g.x as f32, g.y as f32, g.z as f32],
             class_id: f32::from(p.class_id),
             object_m: [p.position.x as f32, p.position.y as f32, p.position.z as f32],
             object_yaw_rad: p.yaw_rad as f32,
+            object_speed_mps: p.speed_mps.clamp(-bound, bound) as f32,
         })
     }
 

@@ -26,6 +26,43 @@ pub struct Percept {
     pub position: Point3<f64>,
     /// Yaw about z, rad.
     pub yaw_rad: f64,
+    /// Speed along the belt (+y), m/s.
+    pub speed_mps: f64,
+}
+
+/// The object's speed along the belt as the frames seen report it: with a
+/// track its fitted speed (Theil-Sen over its window), without one the
+/// difference of the last two frames seen (0 before the second). What the
+/// noise model and the camera pipeline both report.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SeenSpeed {
+    last: Option<(f64, f64)>,
+    difference_mps: f64,
+}
+
+impl SeenSpeed {
+    /// A new episode: nothing seen.
+    pub fn reset(&mut self) {
+        *self = SeenSpeed::default();
+    }
+
+    /// A frame taken at `taken_s` saw the object at `y` (m along the belt's direction).
+    pub fn add(&mut self, taken_s: f64, y: f64) {
+        if let Some((t0, y0)) = self.last {
+            if taken_s > t0 {
+                self.difference_mps = (y - y0) / (taken_s - t0);
+            }
+        }
+        self.last = Some((taken_s, y));
+    }
+
+    /// The speed to report: the track's when there is one.
+    pub fn speed_mps(&self, track: Option<&Track>) -> f64 {
+        match track {
+            Some(t) => t.speed_mps().unwrap_or(0.0),
+            None => self.difference_mps,
+        }
+    }
 }
 
 /// A perception model. `observe` is called after every reset and every
@@ -118,12 +155,21 @@ pub struct NoisyOracle {
     /// Frames taken and not yet seen, with when they were taken, oldest first.
     pending: VecDeque<(f64, Option<Percept>)>,
     track: Option<Track>,
+    speed: SeenSpeed,
 }
 
 impl NoisyOracle {
     pub fn new(cfg: PerceptionConfig) -> NoisyOracle {
         let track = cfg.track.then(|| Track::new(TrackParams::default()));
-        NoisyOracle { cfg, clock: FrameClock::new(cfg.rate_hz), occluded_until_s: -1.0, held: None, pending: VecDeque::new(), track }
+        NoisyOracle {
+            cfg,
+            clock: FrameClock::new(cfg.rate_hz),
+            occluded_until_s: -1.0,
+            held: None,
+            pending: VecDeque::new(),
+            track,
+            speed: SeenSpeed::default(),
+        }
     }
 
     /// The model at `time_s` (the part of `observe` that needs no cell).
@@ -143,6 +189,7 @@ impl NoisyOracle {
                 if let Some(track) = &mut self.track {
                     track.add(taken_s, f.position);
                 }
+                self.speed.add(taken_s, f.position.y);
                 self.held = Some(f);
             }
             if first {
@@ -150,9 +197,10 @@ impl NoisyOracle {
             }
         }
         let held = self.held.expect("the first frame is never occluded");
+        let speed_mps = self.speed.speed_mps(self.track.as_ref());
         match self.track.as_ref().and_then(|t| t.estimate(time_s)) {
-            Some(position) => Percept { position, ..held },
-            None => held,
+            Some(position) => Percept { position, speed_mps, ..held },
+            None => Percept { speed_mps, ..held },
         }
     }
 
@@ -175,7 +223,7 @@ impl NoisyOracle {
         let c = &self.cfg;
         let err = Vector3::new(c.bias_m[0] + n(c.noise_std_m[0]), c.bias_m[1] + n(c.noise_std_m[1]), c.bias_m[2] + n(c.noise_std_m[2]));
         let yaw = truth.yaw_rad + n(c.yaw_noise_deg.to_radians());
-        Some(Percept { class_id: truth.class_id, position: truth.position + err, yaw_rad: yaw })
+        Some(Percept { class_id: truth.class_id, position: truth.position + err, yaw_rad: yaw, speed_mps: truth.speed_mps })
     }
 }
 
@@ -185,6 +233,7 @@ impl Perception for NoisyOracle {
         self.occluded_until_s = -1.0;
         self.held = None;
         self.pending.clear();
+        self.speed.reset();
         if let Some(track) = &mut self.track {
             track.reset();
         }
@@ -229,7 +278,7 @@ mod tests {
         // 60 Hz control, 20 Hz camera: each frame is held for 3 steps.
         for k in 0..12 {
             let t = k as f64 / 60.0;
-            let truth = Percept { class_id: 3, position: Point3::new(0.5, t * 0.1, 0.15), yaw_rad: 0.0 };
+            let truth = Percept { class_id: 3, position: Point3::new(0.5, t * 0.1, 0.15), yaw_rad: 0.0, speed_mps: 0.0 };
             seen.push(p.sample(t, &truth, &mut rng));
         }
         for f in 0..4 {
@@ -247,7 +296,7 @@ mod tests {
         let cfg = PerceptionConfig { latency_s: 0.07, rate_hz: 20.0, ..Default::default() };
         let mut p = NoisyOracle::new(cfg);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let truth = |t: f64| Percept { class_id: 3, position: Point3::new(0.5, t, 0.15), yaw_rad: 0.0 };
+        let truth = |t: f64| Percept { class_id: 3, position: Point3::new(0.5, t, 0.15), yaw_rad: 0.0, speed_mps: 0.0 };
         let seen: Vec<f64> = (0..12).map(|k| k as f64 / 60.0).map(|t| p.sample(t, &truth(t), &mut rng).position.y).collect();
         let frame_of = |k: usize| (k as f64 / 60.0, seen[k]);
         assert_eq!(frame_of(0), (0.0, 0.0));
@@ -265,17 +314,33 @@ mod tests {
         let cfg = PerceptionConfig { latency_s: 0.1, track: true, noise_std_m: [0.001; 3], ..Default::default() };
         let mut p = NoisyOracle::new(cfg);
         let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let truth = |t: f64| Percept { class_id: 3, position: Point3::new(0.5, -0.3 + 0.2 * t, 0.15), yaw_rad: 0.0 };
+        let truth = |t: f64| Percept { class_id: 3, position: Point3::new(0.5, -0.3 + 0.2 * t, 0.15), yaw_rad: 0.0, speed_mps: 0.0 };
         let mut worst = 0.0f64;
         for k in 0..180 {
             let t = k as f64 / 60.0;
             let seen = p.sample(t, &truth(t), &mut rng);
             if t > 1.0 {
                 worst = worst.max((seen.position - truth(t).position).norm());
+                assert!((seen.speed_mps - 0.2).abs() < 0.01, "t {t}: the track's speed {}", seen.speed_mps);
             }
         }
         // 0.1 s at 0.2 m/s is 2 cm of lag without the prediction.
         assert!(worst < 0.004, "worst error {worst}");
+    }
+
+    #[test]
+    fn without_the_track_the_speed_is_the_difference_of_the_last_two_frames_seen() {
+        // 60 Hz control, 20 Hz camera, exact frames of an object at 0.1 m/s.
+        let cfg = PerceptionConfig { rate_hz: 20.0, latency_s: 0.05, ..Default::default() };
+        let mut p = NoisyOracle::new(cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let truth = |t: f64| Percept { class_id: 3, position: Point3::new(0.5, 0.1 * t, 0.15), yaw_rad: 0.0, speed_mps: 0.1 };
+        let speeds: Vec<f64> = (0..12).map(|k| k as f64 / 60.0).map(|t| p.sample(t, &truth(t), &mut rng).speed_mps).collect();
+        // Only the episode's first frame is seen before 0.10 s (the one of 0.05 s arrives then).
+        assert!(speeds[..6].iter().all(|s| *s == 0.0), "{speeds:?}");
+        assert!(speeds[6..].iter().all(|s| (s - 0.1).abs() < 1e-9), "{speeds:?}");
+        p.reset();
+        assert_eq!(p.sample(0.0, &truth(0.0), &mut rng).speed_mps, 0.0, "a new episode has seen one frame");
     }
 
     #[test]
@@ -295,10 +360,10 @@ mod tests {
         let cfg = PerceptionConfig { dropout_prob: 1.0, dropout_s: 10.0, noise_std_m: [0.001; 3], ..Default::default() };
         let mut p = NoisyOracle::new(cfg);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let first = p.sample(0.0, &Percept { class_id: 3, position: Point3::origin(), yaw_rad: 0.0 }, &mut rng);
+        let first = p.sample(0.0, &Percept { class_id: 3, position: Point3::origin(), yaw_rad: 0.0, speed_mps: 0.0 }, &mut rng);
         for k in 1..30 {
             let t = k as f64 / 60.0;
-            let o = p.sample(t, &Percept { class_id: 3, position: Point3::new(1.0, 1.0, 1.0), yaw_rad: 1.0 }, &mut rng);
+            let o = p.sample(t, &Percept { class_id: 3, position: Point3::new(1.0, 1.0, 1.0), yaw_rad: 1.0, speed_mps: 0.0 }, &mut rng);
             assert_eq!(o, first, "occluded: the first frame is held");
         }
     }

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use super::config::EnvSpec;
 use super::grasp_env::{EnvError, GraspEnv, StepInfo, ACT_DIM};
-use super::observation::{Observation, OBS_DIM};
+use super::observation::Observation;
 use crate::robot::Panda;
 use crate::task::mix_seed;
 
@@ -34,7 +34,8 @@ pub struct VecEnv {
     episodes: Vec<u64>,
     returns: Vec<f64>,
     pool: rayon::ThreadPool,
-    /// Observations after the last step (N x 15): after an auto-reset, the
+    obs_dim: usize,
+    /// Observations after the last step (N x `obs_dim`): after an auto-reset, the
     /// new episode's first observation (as Gymnasium's vector envs).
     pub obs: Vec<f32>,
     pub rewards: Vec<f32>,
@@ -53,23 +54,30 @@ impl VecEnv {
         let envs = (0..n.max(1)).map(|_| GraspEnv::new(panda.clone(), spec)).collect::<Result<Vec<_>, _>>()?;
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
         let n = envs.len();
+        let obs_dim = spec.env.observation.dim();
         Ok(VecEnv {
+            obs_dim,
             envs,
             seed,
             episodes: vec![0; n],
             returns: vec![0.0; n],
             pool,
-            obs: vec![0.0; n * OBS_DIM],
+            obs: vec![0.0; n * obs_dim],
             rewards: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
-            final_obs: vec![0.0; n * OBS_DIM],
+            final_obs: vec![0.0; n * obs_dim],
             finished: Vec::new(),
         })
     }
 
     pub fn num_envs(&self) -> usize {
         self.envs.len()
+    }
+
+    /// Floats per env in `obs` and `final_obs` (the config's `ObsLayout`).
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
     }
 
     /// The first environment (for spaces and inspection).
@@ -103,8 +111,9 @@ impl VecEnv {
                 })
                 .collect()
         });
+        let d = self.obs_dim;
         for (i, r) in results.into_iter().enumerate() {
-            self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&r?.to_array());
+            r?.write(&mut self.obs[i * d..(i + 1) * d]);
         }
         self.final_obs.copy_from_slice(&self.obs);
         self.returns.iter_mut().for_each(|r| *r = 0.0);
@@ -137,20 +146,21 @@ impl VecEnv {
                 .collect()
         });
         self.finished.clear();
+        let d = self.obs_dim;
         for (i, r) in results.into_iter().enumerate() {
             let (step, reset_obs) = r?;
             self.rewards[i] = step.reward as f32;
             self.terminated[i] = step.terminated;
             self.truncated[i] = step.truncated;
             self.returns[i] += step.reward;
-            self.final_obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&step.obs.to_array());
+            step.obs.write(&mut self.final_obs[i * d..(i + 1) * d]);
             match reset_obs {
                 Some(o) => {
-                    self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&o.to_array());
+                    o.write(&mut self.obs[i * d..(i + 1) * d]);
                     self.finished.push(EpisodeEnd { env: i, return_: self.returns[i], length: step.info.steps, info: step.info });
                     self.returns[i] = 0.0;
                 }
-                None => self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&step.obs.to_array()),
+                None => step.obs.write(&mut self.obs[i * d..(i + 1) * d]),
             }
         }
         Ok(())

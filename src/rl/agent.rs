@@ -126,6 +126,33 @@ impl Agent {
         agent
     }
 
+    /// Copies `from`'s parameters into this agent, whose first layers may
+    /// take more inputs than `from`'s (same hidden and action sizes): their
+    /// extra input columns are zeroed, so the widened networks compute what
+    /// `from`'s did until training finds a use for the new inputs.
+    pub fn copy_widened(&mut self, from: &Agent) -> Result<(), String> {
+        let (a, b) = (from.shape, self.shape);
+        if a.hidden != b.hidden || a.act_dim != b.act_dim || a.obs_dim > b.obs_dim {
+            return Err(format!("network {a:?} cannot be widened into {b:?}"));
+        }
+        let src = from.vs.variables();
+        tch::no_grad(|| {
+            for (name, dst) in self.vs.variables() {
+                let s = src.get(&name).ok_or_else(|| format!("no parameter {name}"))?;
+                let (ds, ss) = (dst.size(), s.size());
+                if ds == ss {
+                    dst.shallow_clone().copy_(s);
+                } else if ds.len() == 2 && ss.len() == 2 && ds[0] == ss[0] && ds[1] > ss[1] {
+                    dst.narrow(1, 0, ss[1]).copy_(s);
+                    let _ = dst.narrow(1, ss[1], ds[1] - ss[1]).zero_();
+                } else {
+                    return Err(format!("parameter {name} is {ss:?}, this network's {ds:?}"));
+                }
+            }
+            Ok(())
+        })
+    }
+
     /// Copies the parameters into one flat tensor and makes each parameter's
     /// data a view of its slice (PyTorch's `param.data = flat[a:b].view(...)`).
     fn alias_parameters(&self) -> Tensor {
@@ -241,6 +268,35 @@ mod tests {
         });
         assert_eq!(snap.mean(&obs), before);
         assert_ne!(agent.snapshot().mean(&obs), before);
+    }
+
+    #[test]
+    fn a_widened_agent_acts_as_its_source_whatever_the_new_input() {
+        let _rng = torch_rng();
+        tch::manual_seed(6);
+        let small = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.5);
+        crate::rl::loss::tests::perturb(&small, 0.2);
+        let mut wide = Agent::new(AgentShape { obs_dim: 16, act_dim: 7, hidden: 64 }, 0.0);
+        wide.copy_widened(&small).unwrap();
+        let obs = Tensor::randn([8, 15], (Kind::Float, tch::Device::Cpu));
+        for extra in [0.0, 3.0, -7.0] {
+            let wide_obs = Tensor::cat(&[obs.shallow_clone(), Tensor::full([8, 1], extra, (Kind::Float, tch::Device::Cpu))], 1);
+            tch::no_grad(|| {
+                assert!(wide.mean(&wide_obs).allclose(&small.mean(&obs), 1e-6, 1e-6, false), "extra input {extra}");
+                assert!(wide.value(&wide_obs).allclose(&small.value(&obs), 1e-5, 1e-5, false), "extra input {extra}");
+            });
+        }
+        assert!(wide.log_std.allclose(&small.log_std, 0.0, 0.0, false));
+        // The flat copy the optimizer steps still aliases the parameters.
+        tch::no_grad(|| {
+            let _ = wide.flat.shallow_clone().g_add_scalar_(0.5);
+        });
+        assert!(!wide.log_std.allclose(&small.log_std, 1e-3, 1e-3, false));
+        // Narrowing, or another hidden size, is refused.
+        let mut narrow = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, 0.0);
+        assert!(narrow.copy_widened(&wide).unwrap_err().contains("cannot be widened"));
+        let mut other = Agent::new(AgentShape { obs_dim: 16, act_dim: 7, hidden: 32 }, 0.0);
+        assert!(other.copy_widened(&small).is_err());
     }
 
     #[test]

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{ACT_DIM, OBS_DIM};
+use crate::env::{ObsLayout, ACT_DIM};
 use crate::util::WriteError;
 
 use super::normalize::{RewardScaler, RunningMeanStd};
@@ -112,14 +112,18 @@ pub fn read_state(dir: &Path) -> Result<TrainState, CheckpointError> {
     Ok(state)
 }
 
-/// Refuses a checkpoint whose observation or action sizes are not this build's.
+/// Refuses a checkpoint whose observation or action sizes no layout of this build has.
 pub fn check_sizes(dir: &Path, state: &TrainState) -> Result<(), CheckpointError> {
-    if state.shape.obs_dim != OBS_DIM as i64 || state.shape.act_dim != ACT_DIM as i64 {
+    let obs_ok = usize::try_from(state.shape.obs_dim).ok().and_then(ObsLayout::of_dim).is_some();
+    if !obs_ok || state.shape.act_dim != ACT_DIM as i64 {
         return Err(CheckpointError::Invalid {
             path: dir.to_path_buf(),
             reason: format!(
-                "observation/action sizes {}/{} differ from this build's {OBS_DIM}/{ACT_DIM}",
-                state.shape.obs_dim, state.shape.act_dim
+                "observation/action sizes {}/{} are not this build's ({} or {} / {ACT_DIM})",
+                state.shape.obs_dim,
+                state.shape.act_dim,
+                ObsLayout::Paper.dim(),
+                ObsLayout::Speed.dim()
             ),
         });
     }

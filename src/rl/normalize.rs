@@ -16,6 +16,16 @@ impl RunningMeanStd {
         RunningMeanStd { mean: vec![0.0; dim], var: vec![1.0; dim], count: 1e-4 }
     }
 
+    /// These statistics with more dimensions after the existing ones, of
+    /// the given means and variances (for a network widened to new inputs).
+    pub fn widened(&self, mean: &[f64], var: &[f64]) -> RunningMeanStd {
+        assert_eq!(mean.len(), var.len(), "one variance per mean");
+        let mut w = self.clone();
+        w.mean.extend_from_slice(mean);
+        w.var.extend_from_slice(var);
+        w
+    }
+
     /// Folds in a batch of rows of `dim` values.
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.mean.len();

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::{ACT_DIM, OBS_DIM};
+use crate::env::ACT_DIM;
 
 use super::checkpoint::{self, CheckpointError, TrainState};
 use super::normalize::RunningMeanStd;
@@ -131,7 +131,7 @@ impl Policy {
             }
             Ok(t.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
         };
-        let (h, o, a) = (state.shape.hidden as usize, OBS_DIM, ACT_DIM);
+        let (h, o, a) = (state.shape.hidden as usize, state.shape.obs_dim as usize, ACT_DIM);
         let dense = |name: String, inputs: usize, outputs: usize| -> Result<Dense, CheckpointError> {
             let w = read(&format!("{name}.weight"), &[outputs, inputs])?;
             Ok(Dense::new(inputs, outputs, &w, read(&format!("{name}.bias"), &[outputs])?))
@@ -145,9 +145,16 @@ impl Policy {
         Ok(SavedPolicy { policy, state, dir })
     }
 
+    /// Floats per observation the policy takes.
+    pub fn obs_dim(&self) -> usize {
+        self.snapshot.actor[0].inputs
+    }
+
     /// The deterministic action (the actor's tanh-bounded mean) for one
-    /// observation, normalized with the policy's statistics clipped at `clip_obs`.
-    pub fn act(&self, obs: &[f32; OBS_DIM], clip_obs: f64) -> [f32; ACT_DIM] {
+    /// observation of `obs_dim` floats, normalized with the policy's
+    /// statistics clipped at `clip_obs`.
+    pub fn act(&self, obs: &[f32], clip_obs: f64) -> [f32; ACT_DIM] {
+        assert_eq!(obs.len(), self.obs_dim(), "an observation of the policy's layout");
         let mut o = obs.to_vec();
         if let Some(rms) = &self.obs_rms {
             rms.normalize(&mut o, clip_obs);
@@ -196,7 +203,7 @@ mod tests {
         assert!(saved.policy.obs_rms.is_some());
         // At the statistics' mean the normalized observation is zero.
         let rms = saved.policy.obs_rms.as_ref().unwrap();
-        let obs: [f32; OBS_DIM] = std::array::from_fn(|k| rms.mean[k] as f32);
+        let obs: Vec<f32> = rms.mean.iter().map(|m| *m as f32).collect();
         let act = saved.policy.act(&obs, 10.0);
         assert!(act.iter().all(|a| a.abs() < 1.0) && act.iter().any(|a| *a != 0.0), "tanh-bounded: {act:?}");
         // The run folder resolves to the same checkpoint.

@@ -25,7 +25,7 @@ use super::normalize::{RewardScaler, RunningMeanStd};
 use super::rollout::{Forward, Normalization, Rollout};
 use super::update;
 use super::weights;
-use crate::env::{EnvError, EnvSpec, VecEnv, ACT_DIM, OBS_DIM};
+use crate::env::{EnvError, EnvSpec, VecEnv, ACT_DIM};
 use crate::robot::Panda;
 
 #[derive(Debug, thiserror::Error)]
@@ -137,6 +137,7 @@ fn restore(
     resume: bool,
     init: Option<&Path>,
     config_toml: &str,
+    speed_prior: (f64, f64),
 ) -> Result<Start, TrainError> {
     let Learner { agent, adam, norm, rng } = l;
     let fresh = Start { update: 0, global_step: 0, wall_s: 0.0 };
@@ -163,15 +164,16 @@ fn restore(
     }
     if let Some(init) = init {
         let (loaded, rms, _, _) = load_policy(init)?;
-        if loaded.shape != agent.shape {
-            return Err(TrainError::Run {
-                path: init.to_path_buf(),
-                reason: format!("--init network {:?} differs from this run's {:?}", loaded.shape, agent.shape),
-            });
-        }
-        agent.vs.copy(&loaded.vs)?;
+        // A paper-layout policy starts a run that also observes the speed:
+        // the new input's weights start at zero, its statistics at `speed_prior`.
+        agent.copy_widened(&loaded).map_err(|reason| TrainError::Run {
+            path: init.to_path_buf(),
+            reason: format!("--init network {:?} differs from this run's {:?} ({reason})", loaded.shape, agent.shape),
+        })?;
+        let extra = (agent.shape.obs_dim - loaded.shape.obs_dim) as usize;
         if norm.obs.is_some() {
-            norm.obs = rms.or(norm.obs.take());
+            let (mean, var) = speed_prior;
+            norm.obs = rms.map(|r| r.widened(&vec![mean; extra], &vec![var; extra])).or(norm.obs.take());
         }
     }
     Ok(fresh)
@@ -182,7 +184,8 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let TrainSetup { panda, spec, ppo, seed, run_dir, config_toml, resume, init, on_update } = setup;
     tch::set_num_threads(1);
     let n = ppo.num_envs;
-    let shape = AgentShape { obs_dim: OBS_DIM as i64, act_dim: ACT_DIM as i64, hidden: ppo.hidden };
+    let obs_dim = spec.env.observation.dim();
+    let shape = AgentShape { obs_dim: obs_dim as i64, act_dim: ACT_DIM as i64, hidden: ppo.hidden };
     let agent = {
         let _rng = agent::torch_rng();
         tch::manual_seed(seed as i64);
@@ -190,7 +193,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     };
     let adam = Adam::new(&agent.parameters(), ppo.learning_rate);
     let norm = Normalization {
-        obs: ppo.norm_obs.then(|| RunningMeanStd::new(OBS_DIM)),
+        obs: ppo.norm_obs.then(|| RunningMeanStd::new(obs_dim)),
         reward: ppo.norm_reward.then(|| RewardScaler::new(n, ppo.gamma)),
         clip_obs: ppo.clip_obs,
         clip_reward: ppo.clip_reward,
@@ -199,7 +202,10 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let mut vec = VecEnv::new(panda, &spec, n, ppo.threads, seed)?;
     let ckpt_dir = run_dir.join("checkpoints");
     let mut learner = Learner { agent, adam, norm, rng };
-    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init.as_deref(), &config_toml)?;
+    // The speed input's statistics before any data: uniform over the scene's speed range.
+    let speeds = spec.scene.speed_mps;
+    let speed_prior = ((speeds.min + speeds.max) / 2.0, ((speeds.max - speeds.min).powi(2) / 12.0).max(1e-4));
+    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init.as_deref(), &config_toml, speed_prior)?;
     let Learner { mut agent, mut adam, mut norm, mut rng } = learner;
     let mut global_step = start.global_step;
 
@@ -214,7 +220,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let num_updates = ppo.num_updates();
     let mut last_checkpoint = ckpt_dir.clone();
     vec.reset()?;
-    let mut rollout = Rollout::new(ppo.steps_per_update / n, n);
+    let mut rollout = Rollout::new(ppo.steps_per_update / n, n, obs_dim);
     let settings = update::Settings {
         coefs: loss::Coefs { clip: ppo.clip_coef, ent: ppo.ent_coef, vf: ppo.vf_coef },
         max_grad_norm: ppo.max_grad_norm,
@@ -245,7 +251,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
 
         // UPDATE
         let t_update = Instant::now();
-        let obs_all = Tensor::from_slice(&rollout.obs).view([rollout.rows() as i64, OBS_DIM as i64]);
+        let obs_all = Tensor::from_slice(&rollout.obs).view([rollout.rows() as i64, obs_dim as i64]);
         let batch = update::Batch {
             obs: &obs_all,
             actions: &rollout.actions,

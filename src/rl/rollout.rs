@@ -12,12 +12,14 @@ use super::gae::Transitions;
 use super::loss::to_vec;
 use super::normalize::{RewardScaler, RunningMeanStd};
 use super::policy::PolicySnapshot;
-use crate::env::{EnvError, VecEnv, ACT_DIM, OBS_DIM};
+use crate::env::{EnvError, VecEnv, ACT_DIM};
 
 /// The rollout's transitions. Row `t * envs + e` is env `e` at step `t`.
 pub struct Rollout {
     pub envs: usize,
-    /// Normalized observations the actions were taken from (rows x OBS_DIM).
+    /// Floats per observation (the env's `ObsLayout`).
+    pub obs_dim: usize,
+    /// Normalized observations the actions were taken from (rows x obs_dim).
     pub obs: Vec<f32>,
     /// Sampled actions before clipping (rows x ACT_DIM).
     pub actions: Vec<f32>,
@@ -69,7 +71,7 @@ impl Forward<'_> {
         match self {
             Forward::Snapshot(s) => (s.mean(obs), s.value(obs)),
             Forward::Torch(agent) => {
-                let t = batch_tensor(obs);
+                let t = batch_tensor(obs, agent.shape.obs_dim);
                 tch::no_grad(|| (to_vec(&agent.mean(&t)), to_vec(&agent.value(&t))))
             }
         }
@@ -79,13 +81,13 @@ impl Forward<'_> {
     pub fn value(&self, obs: &[f32]) -> Vec<f32> {
         match self {
             Forward::Snapshot(s) => s.value(obs),
-            Forward::Torch(agent) => tch::no_grad(|| to_vec(&agent.value(&batch_tensor(obs)))),
+            Forward::Torch(agent) => tch::no_grad(|| to_vec(&agent.value(&batch_tensor(obs, agent.shape.obs_dim)))),
         }
     }
 }
 
-fn batch_tensor(obs: &[f32]) -> Tensor {
-    Tensor::from_slice(obs).view([(obs.len() / OBS_DIM) as i64, OBS_DIM as i64])
+fn batch_tensor(obs: &[f32], obs_dim: i64) -> Tensor {
+    Tensor::from_slice(obs).view([obs.len() as i64 / obs_dim, obs_dim])
 }
 
 /// What a collection saw and how long it took.
@@ -109,11 +111,12 @@ pub struct Collected {
 }
 
 impl Rollout {
-    pub fn new(steps: usize, envs: usize) -> Rollout {
+    pub fn new(steps: usize, envs: usize, obs_dim: usize) -> Rollout {
         let rows = steps * envs;
         Rollout {
             envs,
-            obs: vec![0.0; rows * OBS_DIM],
+            obs_dim,
+            obs: vec![0.0; rows * obs_dim],
             actions: vec![0.0; rows * ACT_DIM],
             logprobs: vec![0.0; rows],
             rewards: vec![0.0; rows],
@@ -121,7 +124,7 @@ impl Rollout {
             terminated: vec![false; rows],
             truncated: vec![false; rows],
             truncated_values: vec![0.0; rows],
-            obs_n: vec![0.0; envs * OBS_DIM],
+            obs_n: vec![0.0; envs * obs_dim],
             env_actions: vec![0.0; envs * ACT_DIM],
             noise: vec![0.0; envs * ACT_DIM],
         }
@@ -191,7 +194,8 @@ impl Rollout {
                 self.logprobs[row + e] = logp as f32;
                 self.values[row + e] = v;
             }
-            self.obs[row * OBS_DIM..(row + n) * OBS_DIM].copy_from_slice(&self.obs_n);
+            let d = self.obs_dim;
+            self.obs[row * d..(row + n) * d].copy_from_slice(&self.obs_n);
             let t_step = Instant::now();
             vec.step(&self.env_actions)?;
             c.env_step_s += t_step.elapsed().as_secs_f64();
@@ -207,7 +211,7 @@ impl Rollout {
             let truncated: Vec<usize> = (0..n).filter(|&e| vec.truncated[e] && !vec.terminated[e]).collect();
             self.truncated_values[row..row + n].iter_mut().for_each(|v| *v = 0.0);
             if !truncated.is_empty() {
-                let mut fo: Vec<f32> = truncated.iter().flat_map(|&e| vec.final_obs[e * OBS_DIM..(e + 1) * OBS_DIM].to_vec()).collect();
+                let mut fo: Vec<f32> = truncated.iter().flat_map(|&e| vec.final_obs[e * d..(e + 1) * d].to_vec()).collect();
                 norm.normalize_obs(&mut fo);
                 let t_fwd = Instant::now();
                 let v = forward.value(&fo);

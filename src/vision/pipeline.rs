@@ -40,7 +40,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::{PipelineStats, VisionError};
 use crate::env::EnvError;
-use crate::env::{FrameClock, Percept, Perception};
+use crate::env::{FrameClock, Percept, Perception, SeenSpeed};
 use crate::perception::{Calibration, Detection, Detector, Localizer, Track, TrackParams};
 use crate::physics::{BodyHandle, ColliderRef};
 use crate::render::box_mesh;
@@ -74,6 +74,7 @@ pub struct CameraPipeline {
     hidden_s: Option<(f64, f64)>,
     occlusion: f64,
     track: Option<Track>,
+    speed: SeenSpeed,
     detect_every: usize,
     /// The last box localized, its kind, the raw point it gave, when; and
     /// frames since the detector last ran.
@@ -185,6 +186,7 @@ impl CameraPipeline {
             hidden_s,
             occlusion,
             track: track.map(Track::new),
+            speed: SeenSpeed::default(),
             detect_every,
             last_box: None,
             since_detector: 0,
@@ -281,6 +283,7 @@ impl CameraPipeline {
             self.held = None;
             self.last_box = None;
             self.pending.clear();
+            self.speed.reset();
             if let Some(track) = &mut self.track {
                 track.reset();
             }
@@ -324,6 +327,7 @@ impl CameraPipeline {
             track.add(p.taken_s, located);
             self.stats.refused_by_track = track.refused_total;
         }
+        self.speed.add(p.taken_s, located.y);
         self.held = Some((kind.class_id(), located, yaw));
     }
 
@@ -337,7 +341,7 @@ impl CameraPipeline {
             let c = belt_to_world(along, 0.0, ObjectSpec::nominal(ObjectKind::Can).shape.bottom_offset_m());
             (ObjectKind::Can.class_id(), grasp_point_of(ObjectKind::Can, &c, &self.pick), 0.0)
         });
-        Percept { class_id, position, yaw_rad }
+        Percept { class_id, position, yaw_rad, speed_mps: self.speed.speed_mps(self.track.as_ref()) }
     }
 
     /// The last box carried to time `t` along the track's motion, when the

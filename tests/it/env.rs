@@ -2,7 +2,7 @@
 //! the vectorized environment's determinism.
 use std::sync::Arc;
 
-use beltgrasp::env::{Blowup, EnvConfig, EnvError, EnvSpec, GraspEnv, Observation, VecEnv, ACT_DIM};
+use beltgrasp::env::{Blowup, EnvConfig, EnvError, EnvSpec, GraspEnv, ObsLayout, Observation, VecEnv, ACT_DIM};
 use beltgrasp::robot::IkParams;
 use beltgrasp::robot::Panda;
 use beltgrasp::scene::{ObjectKind, Range, SceneConfig};
@@ -34,10 +34,10 @@ fn same_seed_gives_the_same_observations_and_rewards_and_another_seed_other_ones
         let mut env = env_with(&panda, EnvConfig::default(), scene.clone());
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (obs0, _) = env.reset(seed).unwrap();
-        let mut trace = vec![obs0.to_array().to_vec()];
+        let mut trace = vec![obs0.to_vec(ObsLayout::Speed)];
         for _ in 0..100 {
             let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
-            trace.push(s.obs.to_array().to_vec());
+            trace.push(s.obs.to_vec(ObsLayout::Speed));
             trace.push(vec![s.reward as f32]);
             if s.terminated || s.truncated {
                 break;
@@ -57,22 +57,31 @@ fn observations_stay_in_the_space_and_nothing_is_nan_over_10000_random_steps() {
         speed_mps: Range::new(0.03, 0.22),
         ..SceneConfig::default()
     };
-    let mut env = env_with(&panda, EnvConfig::default(), scene);
+    // The longer layout: its speed is checked as well.
+    let mut env = env_with(&panda, EnvConfig { observation: ObsLayout::Speed, ..EnvConfig::default() }, scene);
     let space = env.observation_space();
+    assert_eq!(space.low.len(), 16);
     let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let (mut obs, _) = env.reset(0).unwrap();
+    let (mut obs, info) = env.reset(0).unwrap();
+    assert!((f64::from(obs.object_speed_mps) - info.speed_mps).abs() < 1e-6);
     let mut episodes = 1;
+    let mut speed_checked = 0;
     for _ in 0..10_000 {
-        assert!(space.contains(&obs.to_array()), "observation out of space: {obs:?}");
+        assert!(space.contains(&obs.to_vec(ObsLayout::Speed)), "observation out of space: {obs:?}");
         let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
         assert!(s.reward.is_finite());
-        assert!(s.obs.to_array().iter().all(|v| v.is_finite()));
+        assert!(s.obs.to_vec(ObsLayout::Speed).iter().all(|v| v.is_finite()));
         obs = s.obs;
         if s.terminated || s.truncated {
-            obs = env.reset(episodes).unwrap().0;
+            let (o, info) = env.reset(episodes).unwrap();
+            // The oracle reports the belt's speed the object starts at.
+            assert!((f64::from(o.object_speed_mps) - info.speed_mps).abs() < 1e-6, "{} vs {}", o.object_speed_mps, info.speed_mps);
+            speed_checked += 1;
+            obs = o;
             episodes += 1;
         }
     }
+    assert!(speed_checked > 10, "{speed_checked} episodes");
     assert!(episodes > 10);
 }
 
@@ -227,14 +236,14 @@ fn a_blown_up_world_truncates_the_episode_with_a_flag_and_the_next_reset_works()
         assert!(matches!(b, Blowup::ObjectTooFast { .. } | Blowup::NotFinite), "{b:?}");
         assert!(s.truncated && !s.terminated && !s.info.success);
         assert_eq!(s.reward, 0.0);
-        assert!(s.obs.to_array().iter().all(|v| v.is_finite()), "the last sane observation: {:?}", s.obs);
+        assert!(s.obs.to_vec(ObsLayout::Speed).iter().all(|v| v.is_finite()), "the last sane observation: {:?}", s.obs);
         assert!(matches!(env.step(&[0.0; ACT_DIM]), Err(EnvError::StepAfterDone)));
         // A new world: the next episode steps normally and starts as a fresh env's.
         let (obs, _) = env.reset(seed).unwrap();
         assert_eq!(obs, obs0);
         for _ in 0..20 {
             let s = env.step(&[0.1; ACT_DIM]).unwrap();
-            assert!(s.info.blowup.is_none() && s.obs.to_array().iter().all(|v| v.is_finite()));
+            assert!(s.info.blowup.is_none() && s.obs.to_vec(ObsLayout::Speed).iter().all(|v| v.is_finite()));
         }
     }
 }

@@ -279,6 +279,49 @@ fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
         v["obs_rms"]["count"].as_f64().unwrap()
     };
     assert!((count("s2") - count("s1") - 128.0).abs() < 1e-6, "{} vs {}", count("s2"), count("s1"));
+    // A run that also observes the speed starts from the paper-layout run:
+    // the statistics gain a 16th input, its mean the scene's middle speed at first.
+    let speed = dir.join("speed.toml");
+    std::fs::write(
+        &speed,
+        format!(
+            "{TINY}
+[scene]
+speed_mps = {{ min = 0.1, max = 0.1 }}
+"
+        )
+        .replace(
+            "[env]
+",
+            "[env]
+observation = \"speed\"
+",
+        ),
+    )
+    .unwrap();
+    let (code, _, err) = beltgrasp(&[
+        "--config",
+        speed.to_str().unwrap(),
+        "train",
+        "--name",
+        "s4",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--total-steps",
+        "128",
+        "--init",
+        init.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(runs.join("s4/checkpoints/update-000001/state.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mean: Vec<f64> = v["obs_rms"]["mean"].as_array().unwrap().iter().map(|m| m.as_f64().unwrap()).collect();
+    assert_eq!((mean.len(), v["shape"]["obs_dim"].as_i64()), (16, Some(16)));
+    assert!((mean[15] - 0.1).abs() < 0.02, "the speed's mean {}", mean[15]);
+    // Its policy evaluates on its own layout.
+    let (code, out, err) = beltgrasp(&["eval", "--checkpoint", runs.join("s4").to_str().unwrap(), "--episodes", "1", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("success_rate"), "{out}");
     let wider = dir.join("wider.toml");
     std::fs::write(&wider, TINY.replace("[ppo]\n", "[ppo]\nhidden = 32\n")).unwrap();
     let (code, _, err) = beltgrasp(&[

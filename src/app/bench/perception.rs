@@ -109,7 +109,8 @@ pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBench
     let cal = Calibration::load(&a.calibration)?;
     let mut det = Detector::load(&a.detector, &DETECTOR_LABELS)?;
     let crate::rl::SavedPolicy { policy: agent, state, .. } = crate::rl::Policy::load(&a.checkpoint)?;
-    let clip_obs = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?.ppo.clip_obs;
+    let run_config = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?;
+    let (clip_obs, layout) = (run_config.ppo.clip_obs, run_config.env.observation);
     let localizer = cal.localizer();
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
     let mut renderer = Renderer::configured(&config.render)?;
@@ -143,7 +144,7 @@ pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBench
         if let Some(p) = l {
             obs.object_m = [p.x as f32, p.y as f32, p.z as f32];
         }
-        let act = agent.act(&obs.to_array(), clip_obs);
+        let act = agent.act(&obs.to_vec(layout), clip_obs);
         let t4 = Instant::now();
         std::hint::black_box(act);
         if k < 5 {
