@@ -14,4 +14,4 @@ pub use grasp_env::{
 };
 pub use observation::{ObsLayout, Observation, MAX_OBS_DIM, OBS_DIM, SPEED_BOUND_MPS};
 pub use perception::{FrameClock, Percept, Perception, SeenSpeed};
-pub use vec_env::{episode_seed, EpisodeEnd, VecEnv};
+pub use vec_env::{episode_seed, AutoReset, EpisodeEnd, VecEnv};

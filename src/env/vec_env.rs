@@ -8,7 +8,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use super::config::EnvSpec;
-use super::grasp_env::{EnvError, GraspEnv, StepInfo, ACT_DIM};
+use super::grasp_env::{EnvError, GraspEnv, ResetInfo, StepInfo, ACT_DIM};
 use super::observation::Observation;
 use crate::robot::Panda;
 use crate::task::mix_seed;
@@ -27,6 +27,20 @@ pub struct EpisodeEnd {
     pub info: StepInfo,
 }
 
+/// When an env whose episode ended starts its next one (Gymnasium's
+/// `AutoresetMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AutoReset {
+    /// Inside the step that ended it: `obs` is the new episode's first
+    /// observation, `final_obs` the ended one's last (what the learner uses).
+    #[default]
+    SameStep,
+    /// At the env's next step, whose action is ignored: that step returns
+    /// the new episode's first observation, reward 0, neither flag set
+    /// (Gymnasium's default).
+    NextStep,
+}
+
 /// The vectorized environment.
 pub struct VecEnv {
     envs: Vec<GraspEnv>,
@@ -35,8 +49,11 @@ pub struct VecEnv {
     returns: Vec<f64>,
     pool: rayon::ThreadPool,
     obs_dim: usize,
-    /// Observations after the last step (N x `obs_dim`): after an auto-reset, the
-    /// new episode's first observation (as Gymnasium's vector envs).
+    autoreset: AutoReset,
+    /// With `AutoReset::NextStep`: the env ended at the last step.
+    resetting: Vec<bool>,
+    /// Observations after the last step (N x `obs_dim`): after an
+    /// auto-reset, the new episode's first observation (`AutoReset::SameStep`).
     pub obs: Vec<f32>,
     pub rewards: Vec<f32>,
     pub terminated: Vec<bool>,
@@ -44,9 +61,17 @@ pub struct VecEnv {
     /// The last observation of an episode that just ended (for bootstrapping
     /// truncated episodes); equals `obs` for envs that did not end.
     pub final_obs: Vec<f32>,
+    /// Each env's `info` of the last step (None for an env that reset instead of stepping).
+    pub infos: Vec<Option<StepInfo>>,
+    /// Each env's reset info, for the envs that started an episode in the last call.
+    pub reset_infos: Vec<Option<ResetInfo>>,
     /// Episodes that ended in the last step.
     pub finished: Vec<EpisodeEnd>,
 }
+
+/// What one env did in a step: its transition (None when it reset instead),
+/// and the new episode's start if it began one.
+type EnvOutcome = (Option<crate::env::Step>, Option<(Observation, ResetInfo)>);
 
 impl VecEnv {
     /// `n` environments over `threads` worker threads.
@@ -57,6 +82,8 @@ impl VecEnv {
         let obs_dim = spec.env.observation.dim();
         Ok(VecEnv {
             obs_dim,
+            autoreset: AutoReset::SameStep,
+            resetting: vec![false; n],
             envs,
             seed,
             episodes: vec![0; n],
@@ -67,8 +94,16 @@ impl VecEnv {
             terminated: vec![false; n],
             truncated: vec![false; n],
             final_obs: vec![0.0; n * obs_dim],
+            infos: vec![None; n],
+            reset_infos: vec![None; n],
             finished: Vec::new(),
         })
+    }
+
+    /// The same envs with another autoreset mode (`SameStep` by default).
+    pub fn with_autoreset(mut self, mode: AutoReset) -> VecEnv {
+        self.autoreset = mode;
+        self
     }
 
     pub fn num_envs(&self) -> usize {
@@ -95,11 +130,18 @@ impl VecEnv {
         self.episodes.copy_from_slice(counts);
     }
 
+    /// Starts the episode seeds over from `seed` (each env's count back to 0),
+    /// as a new `VecEnv` of that seed would; takes effect at the next `reset`.
+    pub fn reseed(&mut self, seed: u64) {
+        self.seed = seed;
+        self.episodes.iter_mut().for_each(|e| *e = 0);
+    }
+
     /// Resets every env to its next episode.
     pub fn reset(&mut self) -> Result<(), EnvError> {
         let seed = self.seed;
         let episodes = &mut self.episodes;
-        let results: Vec<Result<Observation, EnvError>> = self.pool.install(|| {
+        let results: Vec<Result<(Observation, ResetInfo), EnvError>> = self.pool.install(|| {
             self.envs
                 .par_iter_mut()
                 .zip(episodes.par_iter_mut())
@@ -107,60 +149,92 @@ impl VecEnv {
                 .map(|(i, (env, ep))| {
                     let s = episode_seed(seed, i, *ep);
                     *ep += 1;
-                    env.reset(s).map(|(o, _)| o)
+                    env.reset(s)
                 })
                 .collect()
         });
         let d = self.obs_dim;
         for (i, r) in results.into_iter().enumerate() {
-            r?.write(&mut self.obs[i * d..(i + 1) * d]);
+            let (o, info) = r?;
+            o.write(&mut self.obs[i * d..(i + 1) * d]);
+            self.reset_infos[i] = Some(info);
+            self.infos[i] = None;
         }
         self.final_obs.copy_from_slice(&self.obs);
         self.returns.iter_mut().for_each(|r| *r = 0.0);
+        self.resetting.iter_mut().for_each(|r| *r = false);
         Ok(())
     }
 
-    /// Steps every env with its action (N x 7, row-major); ended envs reset.
+    /// Steps every env with its action (N x 7, row-major); ended envs reset
+    /// as the autoreset mode says.
     pub fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
         assert_eq!(actions.len(), self.envs.len() * ACT_DIM, "one action per env");
-        let seed = self.seed;
+        let (seed, mode) = (self.seed, self.autoreset);
         let episodes = &mut self.episodes;
-        type Out = Result<(crate::env::Step, Option<Observation>), EnvError>;
-        let results: Vec<Out> = self.pool.install(|| {
+        let resetting = &mut self.resetting;
+        let results: Vec<Result<EnvOutcome, EnvError>> = self.pool.install(|| {
             self.envs
                 .par_iter_mut()
                 .zip(episodes.par_iter_mut())
+                .zip(resetting.par_iter_mut())
                 .zip(actions.par_chunks(ACT_DIM))
                 .enumerate()
-                .map(|(i, ((env, ep), a))| {
-                    let step = env.step(a)?;
-                    let reset_obs = if step.terminated || step.truncated {
+                .map(|(i, (((env, ep), resetting), a))| {
+                    let mut next = |env: &mut GraspEnv| {
                         let s = episode_seed(seed, i, *ep);
                         *ep += 1;
-                        Some(env.reset(s)?.0)
-                    } else {
-                        None
+                        env.reset(s)
                     };
-                    Ok((step, reset_obs))
+                    if std::mem::take(resetting) {
+                        return Ok((None, Some(next(env)?)));
+                    }
+                    let step = env.step(a)?;
+                    let ended = step.terminated || step.truncated;
+                    let start = match mode {
+                        AutoReset::SameStep if ended => Some(next(env)?),
+                        _ => {
+                            *resetting = ended;
+                            None
+                        }
+                    };
+                    Ok((Some(step), start))
                 })
                 .collect()
         });
         self.finished.clear();
         let d = self.obs_dim;
         for (i, r) in results.into_iter().enumerate() {
-            let (step, reset_obs) = r?;
-            self.rewards[i] = step.reward as f32;
-            self.terminated[i] = step.terminated;
-            self.truncated[i] = step.truncated;
-            self.returns[i] += step.reward;
-            step.obs.write(&mut self.final_obs[i * d..(i + 1) * d]);
-            match reset_obs {
-                Some(o) => {
-                    o.write(&mut self.obs[i * d..(i + 1) * d]);
-                    self.finished.push(EpisodeEnd { env: i, return_: self.returns[i], length: step.info.steps, info: step.info });
-                    self.returns[i] = 0.0;
+            let (step, start) = r?;
+            let rows = i * d..(i + 1) * d;
+            self.reset_infos[i] = None;
+            match step {
+                Some(step) => {
+                    self.rewards[i] = step.reward as f32;
+                    self.terminated[i] = step.terminated;
+                    self.truncated[i] = step.truncated;
+                    self.returns[i] += step.reward;
+                    step.obs.write(&mut self.final_obs[rows.clone()]);
+                    step.obs.write(&mut self.obs[rows.clone()]);
+                    if step.terminated || step.truncated {
+                        self.finished.push(EpisodeEnd { env: i, return_: self.returns[i], length: step.info.steps, info: step.info.clone() });
+                        self.returns[i] = 0.0;
+                    }
+                    self.infos[i] = Some(step.info);
                 }
-                None => step.obs.write(&mut self.obs[i * d..(i + 1) * d]),
+                None => {
+                    self.rewards[i] = 0.0;
+                    self.terminated[i] = false;
+                    self.truncated[i] = false;
+                    self.infos[i] = None;
+                }
+            }
+            if let Some((o, info)) = start {
+                o.write(&mut self.obs[rows.clone()]);
+                if self.infos[i].is_none() {
+                    o.write(&mut self.final_obs[rows]);
+                }
+                self.reset_infos[i] = Some(info);
             }
         }
         Ok(())

@@ -2,7 +2,7 @@
 //! the vectorized environment's determinism.
 use std::sync::Arc;
 
-use beltgrasp::env::{Blowup, EnvConfig, EnvError, EnvSpec, GraspEnv, ObsLayout, Observation, VecEnv, ACT_DIM};
+use beltgrasp::env::{AutoReset, Blowup, EnvConfig, EnvError, EnvSpec, GraspEnv, ObsLayout, Observation, VecEnv, ACT_DIM};
 use beltgrasp::robot::IkParams;
 use beltgrasp::robot::Panda;
 use beltgrasp::scene::{ObjectKind, Range, SceneConfig};
@@ -218,6 +218,52 @@ fn vec_env_is_deterministic_for_a_seed_and_n_whatever_the_threads() {
     assert_eq!(ea, eb);
     assert!(ea.iter().all(|e| *e >= 3), "episodes auto-reset: {ea:?}");
     assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+}
+
+#[test]
+fn next_step_autoreset_plays_the_same_episodes_one_step_later_at_each_end() {
+    // Zero actions: the episodes do not depend on which step an action
+    // came at, only on their seeds, so the two modes must play the same ones.
+    let panda = panda();
+    let spec = EnvSpec { env: EnvConfig { max_steps: 7, ..EnvConfig::default() }, ..EnvSpec::default() };
+    let mut same = VecEnv::new(panda.clone(), &spec, 2, 2, 3).unwrap();
+    let mut next = VecEnv::new(panda.clone(), &spec, 2, 2, 3).unwrap().with_autoreset(AutoReset::NextStep);
+    same.reset().unwrap();
+    next.reset().unwrap();
+    assert_eq!(same.obs, next.obs);
+    assert!(next.reset_infos.iter().all(Option::is_some));
+    let zeros = vec![0.0f32; 2 * ACT_DIM];
+    let mut ends = 0;
+    for _ in 0..3 {
+        for _ in 0..7 {
+            same.step(&zeros).unwrap();
+            next.step(&zeros).unwrap();
+            assert_eq!((&same.rewards, &same.final_obs), (&next.rewards, &next.final_obs));
+            assert!(next.infos.iter().all(Option::is_some));
+        }
+        // Both ended each episode at its 7th step (truncated); SAME_STEP shows the next one's start already.
+        assert!(same.truncated.iter().all(|t| *t) && next.truncated.iter().all(|t| *t));
+        assert_eq!(same.finished.len(), 2);
+        assert_eq!(next.finished.len(), 2);
+        assert_eq!(next.obs, next.final_obs, "NEXT_STEP returns the last observation");
+        assert!(same.reset_infos.iter().all(Option::is_some) && next.reset_infos.iter().all(Option::is_none));
+        let started = same.obs.clone();
+        next.step(&vec![1.0f32; 2 * ACT_DIM]).unwrap();
+        assert_eq!(next.obs, started, "the reset step starts the same episodes, its actions ignored");
+        assert_eq!((next.rewards.clone(), next.terminated.clone(), next.truncated.clone()), (vec![0.0; 2], vec![false; 2], vec![false; 2]));
+        assert!(next.infos.iter().all(Option::is_none) && next.reset_infos.iter().all(Option::is_some));
+        ends += 1;
+    }
+    assert_eq!(same.episode_counts(), next.episode_counts());
+    // Reseeding starts the episode seeds over: the first episode again.
+    let first = {
+        let mut v = VecEnv::new(panda.clone(), &spec, 2, 1, 3).unwrap();
+        v.reset().unwrap();
+        v.obs.clone()
+    };
+    same.reseed(3);
+    same.reset().unwrap();
+    assert_eq!((same.obs.clone(), ends), (first, 3));
 }
 
 #[test]
