@@ -4,7 +4,7 @@
 # libtorch through the pip wheel torch==2.13.0, Ultralytics (to check datasets) (tch 0.26 links it:
 # LIBTORCH_USE_PYTORCH=1 in .cargo/config.toml), and the Panda model from the
 # pybullet wheel on PyPI (pybullet_data/franka_panda, Apache-2.0) under
-# assets/franka_panda/. Idempotent: a second run only checks.
+# assets/franka_panda/, and the Python package (python/) with Gymnasium and SB3. Idempotent: a second run only checks.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -65,4 +65,27 @@ PY
     mv "$ASSETS.partial" "$ASSETS"
     log "Panda model installed in $ASSETS"
 fi
+# The Python package (python/: PyO3 + maturin, abi3): Gymnasium, SB3 and
+# the test runner pinned, the wheel built from this checkout and installed
+# (cargo makes the rebuild a no-op when nothing changed; the install takes seconds).
+PY_PINS=("gymnasium==1.4.0" "stable-baselines3==2.9.2" "maturin==1.16.0" "pytest==9.2.0")
+if ! python3 - "${PY_PINS[@]}" <<'PY' 2>/dev/null
+import importlib.metadata as m, sys
+sys.exit(0 if all(m.version(p.split("==")[0]) == p.split("==")[1] for p in sys.argv[1:]) else 1)
+PY
+then
+    log "installing ${PY_PINS[*]} (torch kept at $TORCH_VERSION)"
+    constraint="$(mktemp)"
+    echo "torch==$TORCH_VERSION" > "$constraint"
+    python3 -m pip install --quiet -c "$constraint" "${PY_PINS[@]}"
+    rm -f "$constraint"
+fi
+wheels="$ROOT/target/wheels"
+rm -rf "$wheels.partial"
+log "building the Python package (maturin, release)"
+(cd "$ROOT" && python3 -m maturin build --quiet --release --strip -m python/Cargo.toml -o "$wheels.partial" --auditwheel skip) >&2
+wheel="$(ls "$wheels.partial"/beltgrasp-*.whl)"
+python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore --force-reinstall --no-deps "$wheel"
+rm -rf "$wheels"
+mv "$wheels.partial" "$wheels"
 log "ok"

@@ -1,7 +1,344 @@
-//! The Python face of beltgrasp: `beltgrasp._native`.
+//! The Python face of beltgrasp: `beltgrasp._native`, the simulator's env
+//! and vector env over the libtorch-free library. The Gymnasium classes in
+//! `beltgrasp/` wrap these; this module converts and releases the GIL, and
+//! owns no logic of its own.
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use beltgrasp::config::Config;
+use beltgrasp::env::{AutoReset, EnvSpec, GraspEnv, ObsLayout, VecEnv, ACT_DIM};
+use beltgrasp::render::{cell_scene, Frame, Renderer, RobotVisuals};
+use beltgrasp::robot::Panda;
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+create_exception!(_native, ConfigError, PyValueError, "A config that cannot be read or has a bad field (the message names it).");
+create_exception!(_native, EnvError, PyRuntimeError, "The simulator failed (the message says where).");
+
+fn env_error(e: impl std::fmt::Display) -> PyErr {
+    EnvError::new_err(e.to_string())
+}
+
+/// The config a Python caller gave: None (the embedded default), a TOML
+/// file's path, or a dict with the fields of configs/*.toml.
+fn config_of(config: Option<&Bound<'_, PyAny>>) -> PyResult<Config> {
+    let Some(obj) = config else { return Ok(Config::embedded()) };
+    if obj.is_instance_of::<PyDict>() {
+        let value: serde_json::Value =
+            pythonize::depythonize(obj).map_err(|e| ConfigError::new_err(format!("invalid config dict: {e}")))?;
+        let table = toml::Value::try_from(value).map_err(|e| ConfigError::new_err(format!("invalid config dict: {e}")))?;
+        let text = toml::to_string(&table).map_err(|e| ConfigError::new_err(format!("invalid config dict: {e}")))?;
+        return Config::parse(Path::new("<config dict>"), &text).map_err(|e| ConfigError::new_err(e.to_string()));
+    }
+    let path: PathBuf = obj.extract().map_err(|_| ConfigError::new_err("config must be None, a path to a TOML file or a dict"))?;
+    Config::load(&path).map_err(|e| ConfigError::new_err(e.to_string()))
+}
+
+fn spec_of(config: &Config) -> EnvSpec {
+    EnvSpec { physics: config.physics.clone(), scene: config.scene.clone(), env: config.env.clone(), pick: config.pick_place }
+}
+
+fn panda_of(config: &Config) -> PyResult<Arc<Panda>> {
+    let path = config.assets.panda_urdf_path();
+    Panda::load(&path).map(Arc::new).map_err(|e| {
+        EnvError::new_err(format!(
+            "loading the Panda from {} (run tools/setup.sh, or set BELTGRASP_ASSETS to the assets folder): {e}",
+            path.display()
+        ))
+    })
+}
+
+/// A seed from the operating system, for a first reset without one.
+fn fresh_seed() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0));
+    h.finish()
+}
+
+/// The OSMesa camera of `rgb_array` rendering.
+struct Camera {
+    renderer: Renderer,
+    visuals: RobotVisuals,
+    frame: Frame,
+}
+
+impl Camera {
+    fn new(config: &Config, panda: &Panda) -> PyResult<Camera> {
+        let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m).map_err(env_error)?;
+        let renderer = Renderer::configured(&config.render).map_err(env_error)?;
+        Ok(Camera { renderer, visuals, frame: Frame::default() })
+    }
+
+    /// The env's cell now, as an RGB8 array of shape (height, width, 3).
+    fn draw<'py>(&mut self, py: Python<'py>, env: &mut GraspEnv) -> PyResult<Bound<'py, PyAny>> {
+        let Camera { renderer, visuals, frame } = self;
+        py.detach(|| -> Result<(), String> {
+            let cell = env.cell_mut();
+            cell.world.forward_kinematics(cell.panda.spawned.handle).map_err(|e| e.to_string())?;
+            let cell = env.cell();
+            renderer.set_scene(&cell_scene(cell, visuals).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+            renderer.render(&cell.world, cell.conveyor.travel_m(), frame).map_err(|e| e.to_string())
+        })
+        .map_err(env_error)?;
+        let (h, w) = (frame.height as usize, frame.width as usize);
+        Ok(frame.rgb.clone().into_pyarray(py).reshape([h, w, 3])?.into_any())
+    }
+}
+
+/// One environment: the conveyor cell, its episode and its perception model.
+#[pyclass(module = "beltgrasp._native")]
+struct Env {
+    inner: Mutex<EnvState>,
+    #[pyo3(get)]
+    obs_dim: usize,
+    #[pyo3(get)]
+    act_dim: usize,
+    /// Seconds of simulated time per step.
+    #[pyo3(get)]
+    control_dt_s: f64,
+}
+
+struct EnvState {
+    env: GraspEnv,
+    layout: ObsLayout,
+    camera: Option<Camera>,
+    /// The seed of the last `reset(seed)` and the episodes since it.
+    seed: Option<u64>,
+    episode: u64,
+}
+
+impl Env {
+    fn state(&self) -> MutexGuard<'_, EnvState> {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+fn obs_array<'py>(py: Python<'py>, obs: &beltgrasp::env::Observation, layout: ObsLayout) -> Bound<'py, PyArray1<f32>> {
+    obs.to_vec(layout).into_pyarray(py)
+}
+
+#[pymethods]
+impl Env {
+    /// `config`: None, a TOML path or a dict; `render`: make the camera for `render()`.
+    #[new]
+    #[pyo3(signature = (config=None, render=false))]
+    fn new(config: Option<&Bound<'_, PyAny>>, render: bool) -> PyResult<Env> {
+        let config = config_of(config)?;
+        let panda = panda_of(&config)?;
+        let camera = if render { Some(Camera::new(&config, &panda)?) } else { None };
+        let env = GraspEnv::new(panda, &spec_of(&config)).map_err(env_error)?;
+        let layout = config.env.observation;
+        let control_dt_s = config.env.control_dt_s(config.physics.dt_s);
+        Ok(Env {
+            inner: Mutex::new(EnvState { env, layout, camera, seed: None, episode: 0 }),
+            obs_dim: layout.dim(),
+            act_dim: ACT_DIM,
+            control_dt_s,
+        })
+    }
+
+    /// The observation space's bounds (float32 arrays).
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        let space = self.state().env.observation_space();
+        (space.low.into_pyarray(py), space.high.into_pyarray(py))
+    }
+
+    /// Starts an episode: with `seed`, the first of that seed's sequence;
+    /// without, the next of the last seed's (a fresh seed the first time).
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyAny>)> {
+        let mut s = self.state();
+        let st = &mut *s;
+        match seed {
+            Some(seed) => (st.seed, st.episode) = (Some(seed), 0),
+            None if st.seed.is_none() => (st.seed, st.episode) = (Some(fresh_seed()), 0),
+            None => st.episode += 1,
+        }
+        let episode_seed = beltgrasp::env::episode_seed(st.seed.expect("set above"), 0, st.episode);
+        let env = &mut st.env;
+        let (obs, info) = py.detach(|| env.reset(episode_seed)).map_err(env_error)?;
+        Ok((obs_array(py, &obs, st.layout), pythonize::pythonize(py, &info)?))
+    }
+
+    /// One action (7 float32 in [-1, 1]): (obs, reward, terminated, truncated, info).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f32>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyAny>)> {
+        let action = action.as_slice()?.to_vec();
+        let mut s = self.state();
+        let st = &mut *s;
+        let env = &mut st.env;
+        let step = py.detach(|| env.step(&action)).map_err(env_error)?;
+        Ok((obs_array(py, &step.obs, st.layout), step.reward, step.terminated, step.truncated, pythonize::pythonize(py, &step.info)?))
+    }
+
+    /// The camera frame of the cell now, uint8 (height, width, 3); needs `render=True`.
+    fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let mut s = self.state();
+        let st = &mut *s;
+        let camera = st.camera.as_mut().ok_or_else(|| EnvError::new_err("render() needs the env made with render=True"))?;
+        camera.draw(py, &mut st.env)
+    }
+}
+
+/// N environments stepped on Rust threads with the GIL released.
+#[pyclass(module = "beltgrasp._native", name = "VecEnv")]
+struct PyVecEnv {
+    inner: Mutex<VecState>,
+    #[pyo3(get)]
+    num_envs: usize,
+    #[pyo3(get)]
+    obs_dim: usize,
+    #[pyo3(get)]
+    control_dt_s: f64,
+    /// "next_step" or "same_step".
+    #[pyo3(get)]
+    autoreset: String,
+}
+
+struct VecState {
+    vec: VecEnv,
+    cameras: Vec<Camera>,
+}
+
+impl PyVecEnv {
+    fn state(&self) -> MutexGuard<'_, VecState> {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// `rows` floats per env of a VecEnv buffer as an (N, rows) array that owns
+/// the buffer (the VecEnv writes the next step into a new one).
+fn take_rows<'py>(py: Python<'py>, buf: &mut Vec<f32>, rows: usize) -> PyResult<Bound<'py, PyAny>> {
+    let fresh = vec![0.0; buf.len()];
+    let n = buf.len() / rows;
+    Ok(std::mem::replace(buf, fresh).into_pyarray(py).reshape([n, rows])?.into_any())
+}
+
+fn infos_list<'py, T: serde::Serialize>(py: Python<'py>, infos: &[Option<T>]) -> PyResult<Bound<'py, PyList>> {
+    let items = infos.iter().map(|i| match i {
+        Some(i) => pythonize::pythonize(py, i).map_err(PyErr::from),
+        None => Ok(py.None().into_bound(py)),
+    });
+    PyList::new(py, items.collect::<PyResult<Vec<_>>>()?)
+}
+
+#[pymethods]
+impl PyVecEnv {
+    /// `num_envs` envs of `config` on `threads` worker threads; episode seeds
+    /// from (seed, env index, episode count), so the same seed and N give the
+    /// same episodes whatever the threads.
+    #[new]
+    #[pyo3(signature = (config=None, num_envs=1, threads=1, seed=0, autoreset="next_step", render=false))]
+    fn new(
+        config: Option<&Bound<'_, PyAny>>,
+        num_envs: usize,
+        threads: usize,
+        seed: u64,
+        autoreset: &str,
+        render: bool,
+    ) -> PyResult<PyVecEnv> {
+        let mode = match autoreset {
+            "next_step" => AutoReset::NextStep,
+            "same_step" => AutoReset::SameStep,
+            other => return Err(PyValueError::new_err(format!("autoreset {other:?} is not \"next_step\" or \"same_step\""))),
+        };
+        if num_envs == 0 || threads == 0 {
+            return Err(PyValueError::new_err("num_envs and threads must be at least 1"));
+        }
+        let config = config_of(config)?;
+        let panda = panda_of(&config)?;
+        let cameras = if render { (0..num_envs).map(|_| Camera::new(&config, &panda)).collect::<PyResult<Vec<_>>>()? } else { vec![] };
+        let vec = VecEnv::new(panda, &spec_of(&config), num_envs, threads, seed).map_err(env_error)?.with_autoreset(mode);
+        Ok(PyVecEnv {
+            inner: Mutex::new(VecState { vec, cameras }),
+            num_envs,
+            obs_dim: config.env.observation.dim(),
+            control_dt_s: config.env.control_dt_s(config.physics.dt_s),
+            autoreset: autoreset.to_string(),
+        })
+    }
+
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        let space = self.state().vec.env(0).observation_space();
+        (space.low.into_pyarray(py), space.high.into_pyarray(py))
+    }
+
+    /// Resets every env (with `seed`, the episode seeds start over from it):
+    /// (obs (N, obs_dim), reset infos, one dict per env).
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyList>)> {
+        let mut s = self.state();
+        let vec = &mut s.vec;
+        if let Some(seed) = seed {
+            vec.reseed(seed);
+        }
+        py.detach(|| vec.reset()).map_err(env_error)?;
+        let d = vec.obs_dim();
+        Ok((take_rows(py, &mut vec.obs, d)?, infos_list(py, &vec.reset_infos)?))
+    }
+
+    /// One action per env ((N, 7) float32): (obs, rewards, terminated,
+    /// truncated, step infos, reset infos, final obs); an info is None for
+    /// an env that did not step (or reset) in this call.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyAny>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyList>,
+        Bound<'py, PyList>,
+        Bound<'py, PyAny>,
+    )> {
+        let actions = actions.as_slice()?.to_vec();
+        let mut s = self.state();
+        let vec = &mut s.vec;
+        if actions.len() != vec.num_envs() * ACT_DIM {
+            return Err(PyValueError::new_err(format!("actions hold {} values, expected {} x {ACT_DIM}", actions.len(), vec.num_envs())));
+        }
+        py.detach(|| vec.step(&actions)).map_err(env_error)?;
+        let d = vec.obs_dim();
+        let rewards: Vec<f64> = vec.rewards.iter().map(|r| f64::from(*r)).collect();
+        Ok((
+            take_rows(py, &mut vec.obs, d)?,
+            rewards.into_pyarray(py),
+            vec.terminated.clone().into_pyarray(py),
+            vec.truncated.clone().into_pyarray(py),
+            infos_list(py, &vec.infos)?,
+            infos_list(py, &vec.reset_infos)?,
+            take_rows(py, &mut vec.final_obs, d)?,
+        ))
+    }
+
+    /// Each env's camera frame, uint8 (height, width, 3); needs `render=True`.
+    fn render<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        let mut s = self.state();
+        let VecState { vec, cameras } = &mut *s;
+        if cameras.is_empty() {
+            return Err(EnvError::new_err("render() needs the vector env made with render=True"));
+        }
+        cameras.iter_mut().enumerate().map(|(i, c)| c.draw(py, vec.env_mut(i))).collect()
+    }
+}
 
 #[pymodule]
-fn _native(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<PyVecEnv>()?;
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add("EnvError", m.py().get_type::<EnvError>())?;
+    m.add("OBS_DIM_PAPER", ObsLayout::Paper.dim())?;
     Ok(())
 }

@@ -120,6 +120,12 @@ impl VecEnv {
         &self.envs[i]
     }
 
+    /// Env `i`, to change it from outside (rendering, diagnostics); the
+    /// vector's bookkeeping assumes only `step` and `reset` move it.
+    pub fn env_mut(&mut self, i: usize) -> &mut GraspEnv {
+        &mut self.envs[i]
+    }
+
     /// Episodes started so far per env (the next episode's index).
     pub fn episode_counts(&self) -> &[u64] {
         &self.episodes
@@ -217,7 +223,12 @@ impl VecEnv {
                     step.obs.write(&mut self.final_obs[rows.clone()]);
                     step.obs.write(&mut self.obs[rows.clone()]);
                     if step.terminated || step.truncated {
-                        self.finished.push(EpisodeEnd { env: i, return_: self.returns[i], length: step.info.steps, info: step.info.clone() });
+                        self.finished.push(EpisodeEnd {
+                            env: i,
+                            return_: self.returns[i],
+                            length: step.info.steps,
+                            info: step.info.clone(),
+                        });
                         self.returns[i] = 0.0;
                     }
                     self.infos[i] = Some(step.info);
