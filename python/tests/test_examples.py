@@ -1,0 +1,23 @@
+"""The examples run as tests with small budgets (real runs take --steps)."""
+import json
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+EXAMPLES = pathlib.Path(__file__).resolve().parents[2] / "examples"
+
+
+@pytest.mark.parametrize(
+    "script, args",
+    [
+        ("sb3_ppo.py", ["--steps", "2048", "--envs", "4", "--threads", "2"]),
+        ("cleanrl_ppo.py", ["--total-timesteps", "2048", "--num-envs", "4", "--num-steps", "64", "--num-minibatches", "4"]),
+    ],
+)
+def test_an_example_trains_and_reports_json(script, args):
+    out = subprocess.run([sys.executable, str(EXAMPLES / script), *args], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert report["env_steps"] >= 2048 and report["env_steps_per_s"] > 0
