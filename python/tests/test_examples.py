@@ -21,3 +21,11 @@ def test_an_example_trains_and_reports_json(script, args):
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout.strip().splitlines()[-1])
     assert report["env_steps"] >= 2048 and report["env_steps_per_s"] > 0
+
+
+def test_rllib_ppo_trains_with_two_env_runners():
+    args = ["--env-runners", "2", "--envs-per-runner", "1", "--iterations", "1", "--batch", "256"]
+    out = subprocess.run([sys.executable, str(EXAMPLES / "rllib_ppo.py"), *args], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert report["env_runners"] == 2 and report["env_steps"] >= 256 and report["nodes"] == 1
