@@ -187,7 +187,7 @@ fn scripted(cx: &Context, a: &ScriptedArgs) -> anyhow::Result<()> {
     let bar = progress_bar(total, "{bar:40} {pos}/{len} trials  {elapsed} (eta {eta})", a.json);
     let wall = Instant::now();
     let table = run_plan(&panda, &plan, &|| bar.inc(1))?;
-    bar.finish_and_clear();
+    bar.finish();
     if a.json {
         let out = serde_json::json!({
             "eval": "scripted", "seed": seed, "threads": threads, "trials_per_cell": plan.trials_per_cell,

@@ -173,14 +173,78 @@ pub fn set_lp_threads(n: Option<u32>) {
     }
 }
 
-/// A progress bar on stderr, hidden when `hidden` (JSON output).
-pub fn progress_bar(len: u64, template: &str, hidden: bool) -> indicatif::ProgressBar {
+/// Seconds between the plain progress lines written when stderr is not a
+/// terminal (`BELTGRASP_PROGRESS_S` overrides it).
+const PLAIN_PROGRESS_S: f64 = 10.0;
+
+/// A progress bar on stderr, hidden when `hidden` (JSON output). Off a
+/// terminal (a log file, a pipe), where indicatif draws nothing, a line
+/// with the same figures goes to stderr every `PLAIN_PROGRESS_S` seconds and
+/// once more at `finish`.
+pub struct Progress {
+    bar: indicatif::ProgressBar,
+    plain: Option<std::thread::JoinHandle<()>>,
+}
+
+impl std::ops::Deref for Progress {
+    type Target = indicatif::ProgressBar;
+    fn deref(&self) -> &indicatif::ProgressBar {
+        &self.bar
+    }
+}
+
+impl Progress {
+    /// Clears the bar (off a terminal: writes the last line).
+    pub fn finish(mut self) {
+        self.bar.finish_and_clear();
+        if let Some(t) = self.plain.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+pub fn progress_bar(len: u64, template: &str, hidden: bool) -> Progress {
+    use std::io::IsTerminal;
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(indicatif::ProgressStyle::with_template(template).expect("a valid progress template"));
+    let mut plain = None;
     if hidden {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    } else if !std::io::stderr().is_terminal() {
+        let every = std::env::var("BELTGRASP_PROGRESS_S").ok().and_then(|v| v.parse::<f64>().ok()).filter(|s| *s > 0.0);
+        let watched = bar.downgrade();
+        let every = std::time::Duration::from_secs_f64(every.unwrap_or(PLAIN_PROGRESS_S));
+        plain = Some(std::thread::spawn(move || plain_progress(watched, every)));
     }
-    bar
+    Progress { bar, plain }
+}
+
+/// Writes `bar`'s state as a line every `every`, until the bar is finished or dropped.
+fn plain_progress(bar: indicatif::WeakProgressBar, every: std::time::Duration) {
+    let line = |b: &indicatif::ProgressBar| {
+        let (pos, len) = (b.position(), b.length().unwrap_or(0));
+        let pct = if len > 0 { 100.0 * pos as f64 / len as f64 } else { 0.0 };
+        let msg = b.message();
+        let sep = if msg.is_empty() { "" } else { "  " };
+        eprintln!(
+            "[progress] {pos}/{len} ({pct:.1} %){sep}{msg}  elapsed {:.0} s  eta {:.0} s",
+            b.elapsed().as_secs_f64(),
+            b.eta().as_secs_f64()
+        );
+    };
+    let mut last = std::time::Instant::now();
+    loop {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let Some(b) = bar.upgrade() else { return };
+        if b.is_finished() {
+            line(&b);
+            return;
+        }
+        if last.elapsed() >= every {
+            line(&b);
+            last = std::time::Instant::now();
+        }
+    }
 }
 
 #[cfg(test)]

@@ -175,7 +175,7 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     if a.json {
         return print_json(&report, true);
     }

@@ -75,6 +75,6 @@ pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
         bar.set_message(format!("{:>6.0} steps/s  success {:>5.1}%", s.sps, 100.0 * smoothed.unwrap_or(0.0)));
     };
     let report = train(&cx.config, &opts, &mut on_update)?;
-    bar.finish_and_clear();
+    bar.finish();
     print_json(&report, true)
 }

@@ -423,3 +423,22 @@ fn twenty_kills_at_random_moments_lose_and_repeat_no_update() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn train_into_a_log_file_writes_plain_progress_lines() {
+    let dir = scratch("progress");
+    let cfg = tiny_config(&dir);
+    let runs = dir.join("runs");
+    // stderr is a pipe here, not a terminal: the bar draws nothing, the lines come instead.
+    let out = Command::new(env!("CARGO_BIN_EXE_beltgrasp"))
+        .env("BELTGRASP_PROGRESS_S", "0.05")
+        .args(["--config", cfg.to_str().unwrap(), "train", "--name", "p", "--runs-dir", runs.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("[progress] ")).collect();
+    assert!(!lines.is_empty() && lines.iter().all(|l| l.contains("/512 (")), "{err}");
+    assert!(lines.iter().any(|l| l.contains("steps/s")), "the bar's message is in the line: {lines:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
