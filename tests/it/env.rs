@@ -248,7 +248,7 @@ fn next_step_autoreset_plays_the_same_episodes_one_step_later_at_each_end() {
         assert_eq!(next.obs, next.final_obs, "NEXT_STEP returns the last observation");
         assert!(same.reset_infos.iter().all(Option::is_some) && next.reset_infos.iter().all(Option::is_none));
         let started = same.obs.clone();
-        next.step(&vec![1.0f32; 2 * ACT_DIM]).unwrap();
+        next.step(&[1.0f32; 2 * ACT_DIM]).unwrap();
         assert_eq!(next.obs, started, "the reset step starts the same episodes, its actions ignored");
         assert_eq!((next.rewards.clone(), next.terminated.clone(), next.truncated.clone()), (vec![0.0; 2], vec![false; 2], vec![false; 2]));
         assert!(next.infos.iter().all(Option::is_none) && next.reset_infos.iter().all(Option::is_some));
