@@ -66,10 +66,10 @@ PY
     log "Panda model installed in $ASSETS"
 fi
 # The Python package (python/: PyO3 + maturin, abi3): Gymnasium, SB3, Ray
-# RLlib and the test runner pinned, the wheel built from this checkout and installed
+# RLlib, moviepy (Gymnasium's RecordVideo) and the test runner pinned, the wheel built from this checkout and installed
 # (cargo makes the rebuild a no-op when nothing changed; the install takes seconds).
 # gymnasium at 1.2.2: ray[rllib] 2.60.0 pins it (SB3 2.9.2 takes it too).
-PY_PINS=("gymnasium==1.2.2" "stable-baselines3==2.9.2" "ray[rllib]==2.60.0" "maturin==1.16.0" "pytest==9.2.0")
+PY_PINS=("gymnasium==1.2.2" "stable-baselines3==2.9.2" "ray[rllib]==2.60.0" "moviepy==2.2.1" "maturin==1.16.0" "pytest==9.2.0")
 if ! python3 - "${PY_PINS[@]}" <<'PY' 2>/dev/null
 import importlib.metadata as m, sys
 sys.exit(0 if all(m.version(p.split("==")[0].split("[")[0]) == p.split("==")[1] for p in sys.argv[1:]) else 1)

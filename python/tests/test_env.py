@@ -114,3 +114,24 @@ def test_rgb_array_renders_the_camera_frame():
     assert frame.std() > 10, "a scene, not a blank frame"
     env.step(np.ones(7, np.float32))
     assert not np.array_equal(env.render(), frame), "the arm moved"
+
+
+def test_record_video_writes_an_episode(tmp_path):
+    config = {"render": {"width_px": 160, "height_px": 120}, "env": {"max_steps": 12}}
+    env = gym.make(beltgrasp.ENV_ID, config=config, render_mode="rgb_array")
+    env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda e: True, disable_logger=True)
+    env.reset(seed=1)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(np.zeros(7, np.float32))
+        done = terminated or truncated
+    env.close()
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+    import imageio_ffmpeg
+
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(videos[0]))
+    assert frames >= 12
+    reader = imageio_ffmpeg.read_frames(str(videos[0]))
+    meta = next(reader)
+    assert tuple(meta["size"]) == (160, 120)
