@@ -170,6 +170,8 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     if let Some(o) = opts.object {
         scene.objects = vec![o];
     }
+    // A training run's random vibrations are not evaluated: the vibration is `--vibration`'s, or the checkpoint's fixed one.
+    scene.vibration_random = None;
     if opts.vibration.is_some() {
         scene.vibration = opts.vibration;
     }

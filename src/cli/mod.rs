@@ -226,11 +226,10 @@ fn plain_progress(bar: indicatif::WeakProgressBar, every: std::time::Duration) {
         let pct = if len > 0 { 100.0 * pos as f64 / len as f64 } else { 0.0 };
         let msg = b.message();
         let sep = if msg.is_empty() { "" } else { "  " };
-        eprintln!(
-            "[progress] {pos}/{len} ({pct:.1} %){sep}{msg}  elapsed {:.0} s  eta {:.0} s",
-            b.elapsed().as_secs_f64(),
-            b.eta().as_secs_f64()
-        );
+        let elapsed = b.elapsed().as_secs_f64();
+        // From the rate so far: indicatif's own estimate swings when the length is set late.
+        let eta = if pos > 0 && len >= pos { format!("{:.0} s", elapsed * (len - pos) as f64 / pos as f64) } else { "?".into() };
+        eprintln!("[progress] {pos}/{len} ({pct:.1} %){sep}{msg}  elapsed {elapsed:.0} s  eta {eta}");
     };
     let mut last = std::time::Instant::now();
     loop {

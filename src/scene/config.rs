@@ -110,6 +110,40 @@ fn default_vibration_mode() -> VibrationMode {
     VibrationMode::Observation
 }
 
+/// Vibrations drawn per episode, for training a policy that copes with
+/// them (PAPER.md Table 5's rows as a distribution rather than one setting).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomVibration {
+    /// Chance that an episode shakes at all.
+    pub probability: f64,
+    /// Amplitude in m, uniform (PAPER.md: 0.01 and 0.02).
+    pub amplitude_m: Range,
+    /// Frequency in Hz (default 2).
+    #[serde(default = "default_vibration_hz")]
+    pub frequency_hz: f64,
+    /// Axes drawn uniformly.
+    pub axes: Vec<Axis>,
+    /// What shakes, drawn uniformly (both readings of PAPER.md by default).
+    #[serde(default = "both_vibration_modes")]
+    pub modes: Vec<VibrationMode>,
+}
+
+fn both_vibration_modes() -> Vec<VibrationMode> {
+    vec![VibrationMode::Observation, VibrationMode::Body]
+}
+
+impl RandomVibration {
+    /// One episode's vibration, or None (the draw order is fixed: whether, amplitude, axis, mode).
+    fn sample(&self, rng: &mut ChaCha8Rng) -> Option<Vibration> {
+        let shakes = rng.random::<f64>() < self.probability;
+        let amplitude_m = self.amplitude_m.sample(rng);
+        let axis = self.axes[rng.random_range(0..self.axes.len())];
+        let mode = self.modes[rng.random_range(0..self.modes.len())];
+        shakes.then_some(Vibration { axis, amplitude_m, frequency_hz: self.frequency_hz, mode })
+    }
+}
+
 /// Randomization of the conveyor cell. Defaults: PAPER.md Stage 1 (can,
 /// 0.05 m/s), spawned 0.30 m upstream of the robot's y, on the belt centre.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -135,6 +169,8 @@ pub struct SceneConfig {
     pub randomize_colors: bool,
     /// Optional vibration (PAPER.md Table 5).
     pub vibration: Option<Vibration>,
+    /// Optional vibrations drawn per episode (exclusive with `vibration`).
+    pub vibration_random: Option<RandomVibration>,
 }
 
 impl Default for SceneConfig {
@@ -151,6 +187,7 @@ impl Default for SceneConfig {
             cylinder_height_m: Range::new(0.08, 0.12),
             randomize_colors: true,
             vibration: None,
+            vibration_random: None,
         }
     }
 }
@@ -183,13 +220,30 @@ impl Validate for SceneConfig {
                 return Err(SceneConfig::invalid(field("frequency_hz"), format!("{} Hz is not in (0, 30]", v.frequency_hz)));
             }
         }
+        if let Some(r) = &self.vibration_random {
+            let bad = |f: &str, reason: String| Err(SceneConfig::invalid(format!("vibration_random.{f}"), reason));
+            if self.vibration.is_some() {
+                return bad("probability", "vibration and vibration_random are exclusive".into());
+            }
+            if !(0.0..=1.0).contains(&r.probability) {
+                return bad("probability", format!("{} is not in [0, 1]", r.probability));
+            }
+            r.amplitude_m.check("vibration_random.amplitude_m", 0.0, 0.1)?;
+            if !(r.frequency_hz > 0.0 && r.frequency_hz <= 30.0) {
+                return bad("frequency_hz", format!("{} Hz is not in (0, 30]", r.frequency_hz));
+            }
+            if r.axes.is_empty() || r.modes.is_empty() {
+                return bad(if r.axes.is_empty() { "axes" } else { "modes" }, "needs at least one".into());
+            }
+        }
         Ok(())
     }
 }
 
 impl SceneConfig {
     /// Samples one episode. The draw order is fixed (speed, kind, pose,
-    /// sizes, colours, vibration phase) so a seed always gives the same episode.
+    /// sizes, colours, vibration phase, then the random vibration's draws if
+    /// configured) so a seed always gives the same episode.
     pub fn sample(&self, rng: &mut ChaCha8Rng) -> EpisodeSpec {
         let speed_mps = self.speed_mps.sample(rng);
         let kind = self.objects[rng.random_range(0..self.objects.len())];
@@ -215,7 +269,11 @@ impl SceneConfig {
             }
         }
         let vibration_phase_rad = rng.random_range(0.0..std::f64::consts::TAU);
-        EpisodeSpec { speed_mps, object, along_m, lateral_m, yaw_rad, vibration: self.vibration, vibration_phase_rad }
+        let vibration = match &self.vibration_random {
+            Some(r) => r.sample(rng),
+            None => self.vibration,
+        };
+        EpisodeSpec { speed_mps, object, along_m, lateral_m, yaw_rad, vibration, vibration_phase_rad }
     }
 }
 
@@ -270,6 +328,50 @@ mod tests {
         let vib = Vibration { axis: Axis::Z, amplitude_m: -1.0, frequency_hz: 2.0, mode: VibrationMode::Body };
         assert_eq!(bad(SceneConfig { vibration: Some(vib), ..Default::default() }), "vibration.amplitude_m");
         assert!(SceneConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn random_vibrations_are_drawn_per_episode_and_leave_other_draws_alone() {
+        let plain = SceneConfig { speed_mps: Range::new(0.03, 0.22), ..SceneConfig::default() };
+        let random = SceneConfig {
+            vibration_random: Some(RandomVibration {
+                probability: 0.5,
+                amplitude_m: Range::new(0.005, 0.02),
+                frequency_hz: 2.0,
+                axes: vec![Axis::X, Axis::Y, Axis::Z],
+                modes: both_vibration_modes(),
+            }),
+            ..plain.clone()
+        };
+        let draw = |cfg: &SceneConfig| -> Vec<EpisodeSpec> {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            (0..400).map(|_| cfg.sample(&mut rng)).collect()
+        };
+        let (a, b) = (draw(&plain), draw(&random));
+        // The first episode's draws before the vibration's are the same.
+        assert_eq!((a[0].speed_mps, a[0].yaw_rad), (b[0].speed_mps, b[0].yaw_rad));
+        let shaken: Vec<Vibration> = b.iter().filter_map(|e| e.vibration).collect();
+        assert!((150..250).contains(&shaken.len()), "{} of 400 shake", shaken.len());
+        assert!(shaken.iter().all(|v| (0.005..=0.02).contains(&v.amplitude_m) && v.frequency_hz == 2.0));
+        for axis in [Axis::X, Axis::Y, Axis::Z] {
+            assert!(shaken.iter().any(|v| v.axis == axis), "{axis:?} drawn");
+        }
+        assert!(shaken.iter().any(|v| v.mode == VibrationMode::Body) && shaken.iter().any(|v| v.mode == VibrationMode::Observation));
+        let bad = |cfg: SceneConfig| cfg.validate().unwrap_err().field;
+        let with = |f: &dyn Fn(&mut RandomVibration)| {
+            let mut c = random.clone();
+            f(c.vibration_random.as_mut().unwrap());
+            c
+        };
+        assert_eq!(bad(with(&|r| r.probability = 1.5)), "vibration_random.probability");
+        assert_eq!(bad(with(&|r| r.axes.clear())), "vibration_random.axes");
+        assert_eq!(bad(with(&|r| r.amplitude_m = Range::new(0.0, 0.5))), "vibration_random.amplitude_m");
+        let both = SceneConfig {
+            vibration: Some(Vibration { axis: Axis::Z, amplitude_m: 0.01, frequency_hz: 2.0, mode: VibrationMode::Body }),
+            ..random.clone()
+        };
+        assert!(both.validate().unwrap_err().reason.contains("exclusive"));
+        assert!(random.validate().is_ok());
     }
 
     #[test]
