@@ -13,6 +13,14 @@ TORCH_VERSION="2.13.0"
 APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++ libosmesa6-dev fonts-dejavu-core)
 
 log() { echo "[setup] $*" >&2; }
+# pip install of the given requirements with torch held at its pinned version.
+pip_pinned() {
+    local constraint
+    constraint="$(mktemp)"
+    echo "torch==$TORCH_VERSION" > "$constraint"
+    python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore -c "$constraint" "$@"
+    rm -f "$constraint"
+}
 
 missing=()
 for pkg in "${APT_PACKAGES[@]}"; do
@@ -36,10 +44,7 @@ fi
 ULTRALYTICS_VERSION="8.4.190"
 if ! python3 -c "import ultralytics, sys; sys.exit(0 if ultralytics.__version__ == '$ULTRALYTICS_VERSION' else 1)" 2>/dev/null; then
     log "installing ultralytics==$ULTRALYTICS_VERSION (checks exported datasets; torch kept at $TORCH_VERSION)"
-    constraint="$(mktemp)"
-    echo "torch==$TORCH_VERSION" > "$constraint"
-    python3 -m pip install --quiet -c "$constraint" "ultralytics==$ULTRALYTICS_VERSION"
-    rm -f "$constraint"
+    pip_pinned "ultralytics==$ULTRALYTICS_VERSION"
 fi
 
 ASSETS="$ROOT/assets/franka_panda"
@@ -76,10 +81,7 @@ sys.exit(0 if all(m.version(p.split("==")[0].split("[")[0]) == p.split("==")[1] 
 PY
 then
     log "installing ${PY_PINS[*]} (torch kept at $TORCH_VERSION)"
-    constraint="$(mktemp)"
-    echo "torch==$TORCH_VERSION" > "$constraint"
-    python3 -m pip install --quiet -c "$constraint" "${PY_PINS[@]}"
-    rm -f "$constraint"
+    pip_pinned "${PY_PINS[@]}"
 fi
 wheels="$ROOT/target/wheels"
 rm -rf "$wheels.partial"

@@ -257,64 +257,29 @@ fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
     std::fs::write(&stage2, format!("{TINY}\n[scene]\nobjects = [\"can\", \"carton\"]\nspeed_mps = {{ min = 0.03, max = 0.22 }}\n"))
         .unwrap();
     let init = runs.join("s1");
-    let (code, _, err) = beltgrasp(&[
-        "--config",
-        stage2.to_str().unwrap(),
-        "train",
-        "--name",
-        "s2",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-        "--total-steps",
-        "128",
-        "--init",
-        init.to_str().unwrap(),
-    ]);
+    // `train --total-steps 128 --init s1` of `cfg` into runs/NAME.
+    let train_from_s1 = |cfg: &Path, name: &str| {
+        let args = ["--config", cfg.to_str().unwrap(), "train", "--name", name, "--runs-dir", runs.to_str().unwrap()];
+        beltgrasp(&[&args[..], &["--total-steps", "128", "--init", init.to_str().unwrap()]].concat())
+    };
+    let (code, _, err) = train_from_s1(&stage2, "s2");
     assert_eq!(code, 0, "{err}");
     // The transferred run continued the first run's observation statistics:
     // its count is the first run's plus the 128 observations it saw itself.
-    let count = |run: &str| {
+    let state = |run: &str| -> serde_json::Value {
         let text = std::fs::read_to_string(runs.join(run).join("checkpoints/update-000001/state.json")).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-        v["obs_rms"]["count"].as_f64().unwrap()
+        serde_json::from_str(&text).unwrap()
     };
+    let count = |run: &str| state(run)["obs_rms"]["count"].as_f64().unwrap();
     assert!((count("s2") - count("s1") - 128.0).abs() < 1e-6, "{} vs {}", count("s2"), count("s1"));
     // A run that also observes the speed starts from the paper-layout run:
     // the statistics gain a 16th input, its mean the scene's middle speed at first.
     let speed = dir.join("speed.toml");
-    std::fs::write(
-        &speed,
-        format!(
-            "{TINY}
-[scene]
-speed_mps = {{ min = 0.1, max = 0.1 }}
-"
-        )
-        .replace(
-            "[env]
-",
-            "[env]
-observation = \"speed\"
-",
-        ),
-    )
-    .unwrap();
-    let (code, _, err) = beltgrasp(&[
-        "--config",
-        speed.to_str().unwrap(),
-        "train",
-        "--name",
-        "s4",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-        "--total-steps",
-        "128",
-        "--init",
-        init.to_str().unwrap(),
-    ]);
+    let speed_toml = TINY.replace("[env]\n", "[env]\nobservation = \"speed\"\n") + "\n[scene]\nspeed_mps = { min = 0.1, max = 0.1 }\n";
+    std::fs::write(&speed, speed_toml).unwrap();
+    let (code, _, err) = train_from_s1(&speed, "s4");
     assert_eq!(code, 0, "{err}");
-    let text = std::fs::read_to_string(runs.join("s4/checkpoints/update-000001/state.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let v = state("s4");
     let mean: Vec<f64> = v["obs_rms"]["mean"].as_array().unwrap().iter().map(|m| m.as_f64().unwrap()).collect();
     assert_eq!((mean.len(), v["shape"]["obs_dim"].as_i64()), (16, Some(16)));
     assert!((mean[15] - 0.1).abs() < 0.02, "the speed's mean {}", mean[15]);
@@ -324,19 +289,7 @@ observation = \"speed\"
     assert!(out.contains("success_rate"), "{out}");
     let wider = dir.join("wider.toml");
     std::fs::write(&wider, TINY.replace("[ppo]\n", "[ppo]\nhidden = 32\n")).unwrap();
-    let (code, _, err) = beltgrasp(&[
-        "--config",
-        wider.to_str().unwrap(),
-        "train",
-        "--name",
-        "s3",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-        "--total-steps",
-        "128",
-        "--init",
-        init.to_str().unwrap(),
-    ]);
+    let (code, _, err) = train_from_s1(&wider, "s3");
     assert_ne!(code, 0);
     assert!(err.contains("differs") || err.contains("shape"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
