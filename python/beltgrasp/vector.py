@@ -8,7 +8,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._native import VecEnv
-from .env import action_space, observation_space, plain_info
+from .env import action_space, observation_space
 
 _MODES = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step"}
 
@@ -52,30 +52,13 @@ class ConveyorGraspVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)  # refuses a negative seed
-        obs, reset_infos = self._native.reset(seed)
-        return obs, self._merge({}, reset_infos)
+        return self._native.reset_batched(seed)
 
     def step(self, actions):
+        # The infos come batched from Rust (Gymnasium's _add_info layout, with
+        # final_obs / final_info under SAME_STEP): no per-key work in Python.
         a = np.ascontiguousarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
-        obs, rewards, terminated, truncated, infos, reset_infos, final_obs = self._native.step(a)
-        batched: dict[str, Any] = {}
-        if self._mode == AutoresetMode.SAME_STEP:
-            for i, (step_info, reset_info) in enumerate(zip(infos, reset_infos)):
-                if reset_info is not None:
-                    batched = self._add_info(batched, {"final_obs": final_obs[i], "final_info": plain_info(step_info)}, i)
-                    batched = self._add_info(batched, plain_info(reset_info), i)
-                else:
-                    batched = self._add_info(batched, plain_info(step_info), i)
-        else:
-            for i, (step_info, reset_info) in enumerate(zip(infos, reset_infos)):
-                batched = self._add_info(batched, plain_info(step_info if step_info is not None else reset_info), i)
-        return obs, rewards, terminated, truncated, batched
-
-    def _merge(self, batched: dict, infos: list) -> dict:
-        for i, info in enumerate(infos):
-            if info is not None:
-                batched = self._add_info(batched, plain_info(info), i)
-        return batched
+        return self._native.step_batched(a)
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -230,6 +230,70 @@ fn infos_list<'py, T: serde::Serialize>(py: Python<'py>, infos: &[Option<T>]) ->
     PyList::new(py, items.collect::<PyResult<Vec<_>>>()?)
 }
 
+/// Gymnasium's batched info (`VectorEnv._add_info`) of one info per env
+/// (None where an env has none): for each key an array over the envs (bool,
+/// int64, uint64 past int64, float64, (N, k) float64 for vectors, object
+/// otherwise) and its `_key` mask, built here rather than key by key in Python.
+fn batched_info<'py>(py: Python<'py>, infos: &[Option<serde_json::Value>]) -> PyResult<Bound<'py, PyDict>> {
+    use serde_json::Value;
+    let n = infos.len();
+    let out = PyDict::new(py);
+    let mut keys: Vec<&String> = Vec::new();
+    for info in infos.iter().flatten() {
+        if let Value::Object(m) = info {
+            for k in m.keys() {
+                if !keys.contains(&k) {
+                    keys.push(k);
+                }
+            }
+        }
+    }
+    for key in keys {
+        let values: Vec<Option<&Value>> = infos.iter().map(|i| i.as_ref().and_then(|v| v.get(key))).collect();
+        let mask: Vec<bool> = values.iter().map(Option::is_some).collect();
+        let present = || values.iter().flatten().copied();
+        let array: Bound<'py, PyAny> = if present().all(Value::is_boolean) {
+            values.iter().map(|v| v.and_then(Value::as_bool).unwrap_or(false)).collect::<Vec<_>>().into_pyarray(py).into_any()
+        } else if present().all(|v| v.is_u64() || v.is_i64()) {
+            if present().all(Value::is_i64) {
+                values.iter().map(|v| v.and_then(Value::as_i64).unwrap_or(0)).collect::<Vec<_>>().into_pyarray(py).into_any()
+            } else {
+                values.iter().map(|v| v.and_then(Value::as_u64).unwrap_or(0)).collect::<Vec<_>>().into_pyarray(py).into_any()
+            }
+        } else if present().all(Value::is_number) {
+            values.iter().map(|v| v.and_then(Value::as_f64).unwrap_or(0.0)).collect::<Vec<_>>().into_pyarray(py).into_any()
+        } else if let Some(k) = present()
+            .next()
+            .and_then(Value::as_array)
+            .map(Vec::len)
+            .filter(|_| present().all(|v| v.as_array().is_some_and(|a| a.iter().all(Value::is_number))))
+        {
+            let mut flat = vec![0.0f64; n * k];
+            for (i, v) in values.iter().enumerate() {
+                if let Some(a) = v.and_then(Value::as_array) {
+                    for (j, x) in a.iter().take(k).enumerate() {
+                        flat[i * k + j] = x.as_f64().unwrap_or(0.0);
+                    }
+                }
+            }
+            flat.into_pyarray(py).reshape([n, k])?.into_any()
+        } else {
+            let objects = values
+                .iter()
+                .map(|v| Ok(pythonize::pythonize(py, &v.unwrap_or(&Value::Null))?.unbind()))
+                .collect::<PyResult<Vec<Py<PyAny>>>>()?;
+            objects.into_pyarray(py).into_any()
+        };
+        out.set_item(key, array)?;
+        out.set_item(format!("_{key}"), mask.into_pyarray(py))?;
+    }
+    Ok(out)
+}
+
+fn json_of<T: serde::Serialize>(v: &Option<T>) -> PyResult<Option<serde_json::Value>> {
+    v.as_ref().map(|v| serde_json::to_value(v).map_err(env_error)).transpose()
+}
+
 #[pymethods]
 impl PyVecEnv {
     /// `num_envs` envs of `config` on `threads` worker threads; episode seeds
@@ -320,6 +384,88 @@ impl PyVecEnv {
             infos_list(py, &vec.reset_infos)?,
             take_rows(py, &mut vec.final_obs, d)?,
         ))
+    }
+
+    /// `step` with the infos as Gymnasium's vector envs batch them: (obs,
+    /// rewards, terminated, truncated, info). Each env contributes its step
+    /// info, or its reset info where it started an episode; under SAME_STEP
+    /// the ended envs' last observations and step infos are in `final_obs`
+    /// and `final_info` (with their masks), as Gymnasium's SyncVectorEnv does.
+    #[allow(clippy::type_complexity)]
+    fn step_batched<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>)>
+    {
+        let actions = actions.as_slice()?.to_vec();
+        let mut s = self.state();
+        let vec = &mut s.vec;
+        if actions.len() != vec.num_envs() * ACT_DIM {
+            return Err(PyValueError::new_err(format!("actions hold {} values, expected {} x {ACT_DIM}", actions.len(), vec.num_envs())));
+        }
+        py.detach(|| vec.step(&actions)).map_err(env_error)?;
+        let n = vec.num_envs();
+        let steps = vec.infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
+        let resets = vec.reset_infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
+        let same_step = self.autoreset == "same_step";
+        // Under SAME_STEP an env that ended also reset: its step info goes to final_info.
+        let ended: Vec<bool> = (0..n).map(|i| same_step && resets[i].is_some() && steps[i].is_some()).collect();
+        let top: Vec<Option<serde_json::Value>> =
+            (0..n).map(|i| if resets[i].is_some() { resets[i].clone() } else { steps[i].clone() }).collect();
+        let info = batched_info(py, &top)?;
+        let d = vec.obs_dim();
+        if ended.iter().any(|e| *e) {
+            let finals: Vec<Option<serde_json::Value>> = (0..n).map(|i| if ended[i] { steps[i].clone() } else { None }).collect();
+            info.set_item("final_info", batched_info(py, &finals)?)?;
+            info.set_item("_final_info", ended.clone().into_pyarray(py))?;
+            let final_obs = vec
+                .final_obs
+                .chunks(d)
+                .zip(&ended)
+                .map(|(o, e)| if *e { o.to_vec().into_pyarray(py).into_any().unbind() } else { py.None() })
+                .collect::<Vec<Py<PyAny>>>();
+            info.set_item("final_obs", final_obs.into_pyarray(py))?;
+            info.set_item("_final_obs", ended.into_pyarray(py))?;
+        }
+        let rewards: Vec<f64> = vec.rewards.iter().map(|r| f64::from(*r)).collect();
+        Ok((
+            take_rows(py, &mut vec.obs, d)?,
+            rewards.into_pyarray(py),
+            vec.terminated.clone().into_pyarray(py),
+            vec.truncated.clone().into_pyarray(py),
+            info,
+        ))
+    }
+
+    /// `reset` with the reset infos batched as Gymnasium's vector envs do.
+    #[pyo3(signature = (seed=None))]
+    fn reset_batched<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+        let mut s = self.state();
+        let vec = &mut s.vec;
+        if let Some(seed) = seed {
+            vec.reseed(seed);
+        }
+        py.detach(|| vec.reset()).map_err(env_error)?;
+        let resets = vec.reset_infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
+        let d = vec.obs_dim();
+        Ok((take_rows(py, &mut vec.obs, d)?, batched_info(py, &resets)?))
+    }
+
+    /// Steps/s of this vector with uniform random actions drawn in Rust, no
+    /// Python per step (what `beltgrasp bench env` measures): `steps` vector
+    /// steps after a 50-step warm-up. Returns (env steps/s, episodes finished).
+    fn rust_rate(&self, py: Python<'_>, steps: usize, seed: u64) -> PyResult<(f64, usize)> {
+        let mut s = self.state();
+        let vec = &mut s.vec;
+        py.detach(|| -> Result<(f64, usize), beltgrasp::env::EnvError> {
+            let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+            vec.random_steps(50, &mut rng)?;
+            let t = std::time::Instant::now();
+            let episodes = vec.random_steps(steps, &mut rng)?;
+            Ok(((steps * vec.num_envs()) as f64 / t.elapsed().as_secs_f64(), episodes))
+        })
+        .map_err(env_error)
     }
 
     /// Each env's camera frame, uint8 (height, width, 3); needs `render=True`.

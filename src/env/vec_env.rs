@@ -172,6 +172,21 @@ impl VecEnv {
         Ok(())
     }
 
+    /// `steps` steps of uniform random actions in [-1, 1] drawn from `rng`
+    /// (what `bench env` and the bindings' bench time). Returns the episodes
+    /// that ended.
+    pub fn random_steps(&mut self, steps: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Result<usize, EnvError> {
+        use rand::Rng;
+        let mut actions = vec![0.0f32; self.envs.len() * ACT_DIM];
+        let mut episodes = 0;
+        for _ in 0..steps {
+            actions.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
+            self.step(&actions)?;
+            episodes += self.finished.len();
+        }
+        Ok(episodes)
+    }
+
     /// Steps every env with its action (N x 7, row-major); ended envs reset
     /// as the autoreset mode says.
     pub fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {

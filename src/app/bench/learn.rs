@@ -4,12 +4,12 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::bail;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::config::Config;
-use crate::env::{EnvSpec, VecEnv, ACT_DIM};
+use crate::env::{EnvSpec, VecEnv};
 use crate::rl::{self, UpdateStats};
 use crate::util::Validate;
 
@@ -81,15 +81,9 @@ pub fn env(config: &Config, seed: u64, a: &EnvBenchOptions) -> anyhow::Result<En
     let mut vec = VecEnv::new(panda, &spec, a.envs, a.threads, seed)?;
     vec.reset()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut actions = vec![0.0f32; a.envs * ACT_DIM];
     let mut run = |steps: usize| -> anyhow::Result<(f64, usize)> {
         let t = Instant::now();
-        let mut episodes = 0;
-        for _ in 0..steps {
-            actions.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
-            vec.step(&actions)?;
-            episodes += vec.finished.len();
-        }
+        let episodes = vec.random_steps(steps, &mut rng)?;
         Ok((t.elapsed().as_secs_f64(), episodes))
     };
     run(50)?;
