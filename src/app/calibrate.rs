@@ -68,6 +68,8 @@ pub struct CalibrateOptions<'a> {
     pub yaw_instances: usize,
     pub seed: u64,
     pub overwrite: bool,
+    /// Called after each study frame (progress).
+    pub on_frame: &'a dyn Fn(),
 }
 
 /// Cartons at random yaw: how well the top face gives the yaw (modulo
@@ -285,7 +287,7 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     scene.speed_mps = Range::new(0.03, 0.22);
     scene.spawn_along_m = Range::new(-0.60, 0.30);
     scene.spawn_lateral_m = Range::new(-0.12, 0.12);
-    scene.vibration = None;
+    scene = scene.still();
     let cylinder = DETECTOR_LABELS.iter().position(|l| *l == ObjectKind::Cylinder.label()).expect("listed");
     let mut frame = Frame::default();
     let mut ctx = StudyContext {
@@ -296,6 +298,7 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         detector: &mut detector,
         frame: &mut frame,
         rng: &mut rng,
+        on_frame: opts.on_frame,
     };
     let mut study: Vec<StudyInstance> = Vec::with_capacity(opts.instances);
     let (mut misses, mut misclassified) = (0, 0);
@@ -425,6 +428,7 @@ struct StudyContext<'a> {
     detector: &'a mut Detector,
     frame: &'a mut Frame,
     rng: &'a mut ChaCha8Rng,
+    on_frame: &'a dyn Fn(),
 }
 
 impl StudyContext<'_> {
@@ -433,6 +437,7 @@ impl StudyContext<'_> {
     /// noise) and detected. Returns the episode, the object's true state, and
     /// the detections (best first); the frame stays in `self.frame`.
     fn capture_riding(&mut self, scene: &SceneConfig) -> anyhow::Result<(EpisodeSpec, ObjectState, Vec<Detection>)> {
+        (self.on_frame)();
         let episode = scene.sample(self.rng);
         self.cell.reset(&episode)?;
         let ride = self.rng.random_range(0.3..1.0);
@@ -466,7 +471,7 @@ fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) 
     scene.spawn_along_m = Range::new(-0.60, 0.30);
     scene.spawn_lateral_m = Range::new(-0.12, 0.12);
     scene.yaw_deg = Range::new(0.0, 360.0);
-    scene.vibration = None;
+    let scene = scene.still();
     let fit_localizer = Localizer { method: Method::SurfaceFit, ..*localizer };
     let (mut yaw_err, mut sq, mut misses) = (Vec::new(), 0.0, 0);
     while yaw_err.len() < instances && misses <= instances {

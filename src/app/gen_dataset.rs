@@ -38,12 +38,13 @@ pub struct GenOptions<'a> {
     pub overwrite: bool,
     pub preview: usize,
     pub seed: u64,
+    /// Called after each source image is rendered (progress).
+    pub on_source: &'a dyn Fn(),
 }
 
 fn sample_object(kind: ObjectKind, scene: &SceneConfig, rng: &mut ChaCha8Rng) -> ObjectSpec {
-    let mut cfg = scene.clone();
+    let mut cfg = scene.still();
     cfg.objects = vec![kind];
-    cfg.vibration = None;
     cfg.sample(rng).object
 }
 
@@ -161,6 +162,7 @@ pub fn generate(config: &Config, panda: &Panda, opts: &GenOptions<'_>) -> anyhow
                 .ok_or_else(|| anyhow::anyhow!("frame buffer size mismatch"))?;
             Ok(SourceImage { rgb, seg_ids, instances })
         })();
+        (opts.on_source)();
         match r {
             Ok(s) => Some(s),
             Err(e) => {

@@ -6,7 +6,7 @@ use clap::Args;
 use beltgrasp::app::gen_dataset::{generate, GenOptions};
 
 use super::values::count;
-use super::{print_json, Context};
+use super::{print_json, progress_bar, Context};
 
 #[derive(Debug, Args)]
 pub struct GenDatasetArgs {
@@ -26,6 +26,11 @@ pub struct GenDatasetArgs {
 
 pub fn run(cx: &Context, a: &GenDatasetArgs) -> anyhow::Result<()> {
     let panda = beltgrasp::app::load_panda(&cx.config)?;
-    let opts = GenOptions { sources: a.sources, out: &a.out, overwrite: a.overwrite, preview: a.preview, seed: cx.seed };
-    print_json(&generate(&cx.config, &panda, &opts)?, true)
+    let bar = progress_bar(a.sources as u64, "{bar:40} {pos}/{len} sources  {elapsed} (eta {eta})", false);
+    let on_source = || bar.inc(1);
+    let opts =
+        GenOptions { sources: a.sources, out: &a.out, overwrite: a.overwrite, preview: a.preview, seed: cx.seed, on_source: &on_source };
+    let report = generate(&cx.config, &panda, &opts);
+    bar.finish();
+    print_json(&report?, true)
 }

@@ -137,6 +137,9 @@ pub fn train_detector(cx: &Context, a: &TrainDetectorArgs) -> anyhow::Result<()>
 #[cfg(feature = "torch")]
 pub fn calibrate(cx: &Context, a: &CalibrateArgs) -> anyhow::Result<()> {
     let panda = beltgrasp::app::load_panda(&cx.config)?;
+    let frames = (a.instances + a.yaw_instances) as u64;
+    let bar = super::progress_bar(frames, "{bar:40} {pos}/{len} study frames  {elapsed} (eta {eta})", a.json);
+    let on_frame = || bar.inc(1);
     let opts = CalibrateOptions {
         out: &a.out,
         detector: &a.detector,
@@ -150,6 +153,9 @@ pub fn calibrate(cx: &Context, a: &CalibrateArgs) -> anyhow::Result<()> {
         },
         seed: cx.seed,
         overwrite: a.overwrite,
+        on_frame: &on_frame,
     };
-    print_json(&run_calibration(&cx.config, &panda, &opts)?, a.json)
+    let report = run_calibration(&cx.config, &panda, &opts);
+    bar.finish();
+    print_json(&report?, a.json)
 }

@@ -241,6 +241,12 @@ impl Validate for SceneConfig {
 }
 
 impl SceneConfig {
+    /// The same randomization with no vibration at all (neither the fixed
+    /// one nor the random ones): what studies and datasets sample.
+    pub fn still(&self) -> SceneConfig {
+        SceneConfig { vibration: None, vibration_random: None, ..self.clone() }
+    }
+
     /// Samples one episode. The draw order is fixed (speed, kind, pose,
     /// sizes, colours, vibration phase, then the random vibration's draws if
     /// configured) so a seed always gives the same episode.

@@ -154,6 +154,8 @@ fn gen_dataset_renders_scenes_into_an_ultralytics_tree_and_refuses_to_clobber_it
     let report: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     let images: u64 = ["train", "val", "test"].iter().map(|s| report["images"][s].as_u64().unwrap()).sum();
     assert_eq!(images, 12, "4 sources and 2 augmented copies each");
+    // stderr is a pipe: the progress bar's last state comes as a plain line.
+    assert!(err.lines().any(|l| l.starts_with("[progress] 4/4 (100.0 %)")), "{err}");
     for f in ["data.yaml", "README.md", "config.toml", "detect", "images/train", "labels/train"] {
         assert!(out.join(f).exists(), "{f} missing");
     }

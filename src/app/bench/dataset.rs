@@ -26,7 +26,7 @@ pub fn dataset(config: &Config, seed: u64, sources: usize) -> anyhow::Result<Dat
     let panda = crate::app::load_panda(config)?;
     let dir = std::env::temp_dir().join(format!("beltgrasp-bench-dataset-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let opts = GenOptions { sources, out: &dir, overwrite: true, preview: 0, seed };
+    let opts = GenOptions { sources, out: &dir, overwrite: true, preview: 0, seed, on_source: &|| {} };
     let t = Instant::now();
     let report = generate(config, &panda, &opts);
     let seconds = t.elapsed().as_secs_f64();
