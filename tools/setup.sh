@@ -10,7 +10,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PYBULLET_VERSION="3.2.7"
 TORCH_VERSION="2.13.0"
-APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++ libosmesa6-dev fonts-dejavu-core)
+APT_PACKAGES=(libbullet-dev pkg-config libclang1-14 libclang-common-14-dev g++ libosmesa6-dev fonts-dejavu-core ffmpeg)
 
 log() { echo "[setup] $*" >&2; }
 # pip install of the given requirements with torch held at its pinned version.

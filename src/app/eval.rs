@@ -134,14 +134,22 @@ pub struct EvalReport {
     pub wall_s: f64,
 }
 
-/// Runs `opts.episodes` seeded episodes of the checkpoint's policy.
-/// `config` gives the physics, the assets and the camera; the checkpoint's
-/// own config gives the scene, the env, the grasp cycle and the normalization.
-pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalReport> {
-    let seed = opts.seed;
-    if opts.episodes == 0 {
-        bail!("--episodes must be at least 1");
-    }
+/// What an evaluation runs: the checkpoint's policy and its config, the
+/// Panda, and the env of the evaluated scene with its perception model.
+pub struct EvalSetup {
+    pub policy: rl::Policy,
+    /// The checkpoint folder the path resolved to.
+    pub dir: PathBuf,
+    pub run_config: Config,
+    pub panda: Arc<crate::robot::Panda>,
+    pub env: GraspEnv,
+    pub layout: crate::env::ObsLayout,
+    pub scene: crate::scene::SceneConfig,
+}
+
+/// Checks `opts` and builds what `evaluate` (and `record`) run; with
+/// `pick_place_in_env` the env runs the scripted grasp after a success itself.
+pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) -> anyhow::Result<EvalSetup> {
     if opts.occlusion != 0.0 && opts.perception != PerceptionMode::Full {
         bail!("--occlusion needs --perception full (the occluder hides the object from the camera)");
     }
@@ -177,7 +185,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     }
     scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
     let mut env_cfg = run_config.env.clone();
-    env_cfg.pick_place_on_success = true;
+    env_cfg.pick_place_on_success = pick_place_in_env;
     if let Some(d) = opts.actuation_delay_s {
         env_cfg.actuation_delay_s = d;
     }
@@ -203,10 +211,22 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         );
     }
     let spec = EnvSpec { physics: config.physics.clone(), scene: scene.clone(), env: env_cfg, pick: run_config.pick_place };
-    let mut env = GraspEnv::new(panda, &spec)?;
+    let mut env = GraspEnv::new(panda.clone(), &spec)?;
     if let Some(camera) = camera {
         env.set_perception(camera);
     }
+    Ok(EvalSetup { policy, dir, run_config, panda, env, layout, scene })
+}
+
+/// Runs `opts.episodes` seeded episodes of the checkpoint's policy.
+/// `config` gives the physics, the assets and the camera; the checkpoint's
+/// own config gives the scene, the env, the grasp cycle and the normalization.
+pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalReport> {
+    let seed = opts.seed;
+    if opts.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let EvalSetup { policy, dir, run_config, mut env, layout, scene, .. } = eval_setup(config, opts, true)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let wall = Instant::now();
     let (mut reached, mut succeeded, mut placed, mut collided, mut truncated, mut blowups) =

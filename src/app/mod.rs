@@ -14,6 +14,7 @@ pub mod demo;
 pub mod detector;
 pub mod eval;
 pub mod gen_dataset;
+pub mod record;
 pub mod render;
 pub mod reproduce;
 #[cfg(feature = "torch")]

@@ -23,6 +23,17 @@ pub struct EvalArgs {
     /// Episodes to run.
     #[arg(long, default_value_t = 100, value_parser = count(1..=10_000_000))]
     episodes: usize,
+    #[command(flatten)]
+    policy: PolicyArgs,
+    /// Print one JSON line.
+    #[arg(long)]
+    json: bool,
+}
+
+/// How a policy is evaluated: the scene, its perception and the episode
+/// range (`eval` and `record` share them).
+#[derive(Debug, Args)]
+pub(super) struct PolicyArgs {
     /// Belt speed in m/s, one value or a range "a-b" (default: the checkpoint's config).
     #[arg(long, value_parser = speed)]
     speed: Option<Range>,
@@ -76,9 +87,37 @@ pub struct EvalArgs {
     /// (the failures a report names).
     #[arg(long, default_value_t = 0)]
     first_episode: u64,
-    /// Print one JSON line.
-    #[arg(long)]
-    json: bool,
+}
+
+impl PolicyArgs {
+    /// The evaluation these flags describe.
+    pub(super) fn options(&self, checkpoint: PathBuf, episodes: usize, seed: u64) -> EvalOptions {
+        EvalOptions {
+            checkpoint,
+            episodes,
+            speed_mps: self.speed,
+            object: self.object,
+            stochastic: self.stochastic,
+            perception: self.perception.into(),
+            calibration: self.calibration.clone(),
+            detector: self.detector.clone(),
+            occlusion: self.occlusion,
+            track: self.track,
+            latency_s: self.latency_ms / 1e3,
+            first_episode: self.first_episode,
+            vibration: self.vibration,
+            raw_localization: self.raw_localization,
+            hidden_s: self.hidden_s,
+            detect_every: self.detect_every,
+            actuation_delay_s: self.actuation_delay_ms.map(|ms| ms / 1e3),
+            seed,
+        }
+    }
+
+    /// Through the camera pipeline (the detector), an evaluation needs libtorch.
+    pub(super) fn needs_torch(&self) -> bool {
+        self.perception == PerceptionArg::Full
+    }
 }
 
 /// `--perception`.
@@ -134,7 +173,7 @@ impl EvalArgs {
     /// Through the camera pipeline (the detector), an evaluation needs libtorch.
     #[cfg_attr(feature = "torch", allow(dead_code))]
     pub fn needs_torch(&self) -> bool {
-        self.command.is_none() && self.perception == PerceptionArg::Full
+        self.command.is_none() && self.policy.needs_torch()
     }
 }
 
@@ -145,26 +184,7 @@ pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
     let Some(checkpoint) = a.checkpoint else {
         anyhow::bail!("eval needs --checkpoint FILE (or `eval scripted` for the scripted baseline)");
     };
-    let opts = EvalOptions {
-        checkpoint,
-        episodes: a.episodes,
-        speed_mps: a.speed,
-        object: a.object,
-        stochastic: a.stochastic,
-        perception: a.perception.into(),
-        calibration: a.calibration,
-        detector: a.detector,
-        occlusion: a.occlusion,
-        track: a.track,
-        latency_s: a.latency_ms / 1e3,
-        first_episode: a.first_episode,
-        vibration: a.vibration,
-        raw_localization: a.raw_localization,
-        hidden_s: a.hidden_s,
-        detect_every: a.detect_every,
-        actuation_delay_s: a.actuation_delay_ms.map(|ms| ms / 1e3),
-        seed: cx.seed,
-    };
+    let opts = a.policy.options(checkpoint, a.episodes, cx.seed);
     print_json(&evaluate(&cx.config, &opts)?, a.json)
 }
 

@@ -21,6 +21,7 @@ mod eval;
 // command line goes to the torch build: their handlers are not built.
 #[cfg_attr(not(feature = "torch"), allow(dead_code))]
 mod perception;
+mod record;
 mod render;
 mod reproduce;
 #[cfg_attr(not(feature = "torch"), allow(dead_code))]
@@ -53,6 +54,9 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Train PPO on the config's curriculum stage (the main job).
     Train(train::TrainArgs),
+    /// One evaluation episode as a video (GIF or MP4): the camera's view with the
+    /// detection, the reported point and the gripper's target drawn in.
+    Record(record::RecordArgs),
     /// One camera frame: rgb.png, depth.png (16-bit mm), seg.png, seg.json,
     /// camera.json in --out.
     Render(render::RenderArgs),
@@ -80,6 +84,7 @@ impl Command {
             Command::Bench(b) => b.needs_torch(),
             Command::Eval(a) => a.needs_torch(),
             Command::Reproduce(r) => r.needs_torch(),
+            Command::Record(a) => a.needs_torch(),
             Command::Config | Command::Demo(_) | Command::Render(_) | Command::GenDataset(_) => false,
         }
     }
@@ -114,6 +119,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(a) => demo::run(&cx, &a),
         Command::Eval(a) => eval::run(&cx, a),
         Command::Render(a) => render::run(&cx, &a),
+        Command::Record(a) => record::run(&cx, &a),
         Command::GenDataset(a) => dataset::run(&cx, &a),
         Command::Reproduce(c) => reproduce::run(&cx, c),
         #[cfg(feature = "torch")]

@@ -83,6 +83,8 @@ pub struct CameraPipeline {
     /// Observations with a detection behind them (the error statistics' count).
     observed: usize,
     located_error_sum: f64,
+    speed_error_sum: f64,
+    speed_offset_sum: f64,
     plate_height_m: f64,
     occlusion_sum: f64,
     episodes: usize,
@@ -138,6 +140,12 @@ fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams
 }
 
 impl CameraPipeline {
+    /// The last box localized (detected, or carried along the track), in
+    /// the pipeline's frame's pixels, and that frame's size.
+    pub fn last_box(&self) -> Option<(Detection, (u32, u32))> {
+        self.last_box.map(|(det, ..)| (det, (self.frame.width, self.frame.height)))
+    }
+
     /// The pipeline of the `render` camera.
     pub fn new(
         render: &RenderConfig,
@@ -192,6 +200,8 @@ impl CameraPipeline {
             since_detector: 0,
             observed: 0,
             located_error_sum: 0.0,
+            speed_error_sum: 0.0,
+            speed_offset_sum: 0.0,
             plate_height_m: 0.0,
             occlusion_sum: 0.0,
             episodes: 0,
@@ -309,6 +319,11 @@ impl CameraPipeline {
         let seen = self.held_or_prior(cell);
         if let (Some(truth), true) = (truth, self.held.is_some()) {
             self.observed += 1;
+            let dv = seen.speed_mps - cell.conveyor.speed_mps();
+            self.speed_error_sum += dv.abs();
+            self.speed_offset_sum += dv;
+            self.stats.mean_speed_error_mps = self.speed_error_sum / self.observed as f64;
+            self.stats.mean_speed_offset_mps = self.speed_offset_sum / self.observed as f64;
             let e = (seen.position - truth).norm();
             self.error_sum += e;
             self.stats.mean_error_m = self.error_sum / self.observed as f64;

@@ -14,6 +14,11 @@ pub struct PipelineStats {
     /// observations after the first detection (m): latency, hold and track included.
     pub mean_error_m: f64,
     pub max_error_m: f64,
+    /// |speed along the belt the policy sees - the belt's| over the same
+    /// observations (m/s): what `[env] observation = "speed"` gets wrong.
+    pub mean_speed_error_mps: f64,
+    /// Mean (reported - belt) speed (m/s): its bias.
+    pub mean_speed_offset_mps: f64,
     /// |located point - true grasp point| when its frame was taken, over detected frames.
     pub located_mean_error_m: f64,
     pub located_max_error_m: f64,

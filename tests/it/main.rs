@@ -9,6 +9,7 @@ mod layers;
 mod parity;
 mod perception;
 mod physics;
+mod record;
 mod render;
 mod train;
 mod ultralytics;
