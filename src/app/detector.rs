@@ -18,6 +18,11 @@ pub fn tool(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tools").join(name)
 }
 
+/// An image given to `detect`, as RGB8.
+pub fn read_image(path: &Path) -> anyhow::Result<image::RgbImage> {
+    Ok(image::open(path).with_context(|| format!("{}: cannot read the image", path.display()))?.to_rgb8())
+}
+
 /// Runs the detector on each image; `each` gets one JSON value per image
 /// (its path and detections: class, label, confidence, centre, sides and
 /// angle in frame pixels), in order.
@@ -26,7 +31,7 @@ pub fn detect_images(model: &Path, conf: f32, iou: f32, images: &[PathBuf], mut 
     det.conf = conf;
     det.iou = iou;
     for path in images {
-        let img = image::open(path).with_context(|| format!("{}: cannot read the image", path.display()))?.to_rgb8();
+        let img = read_image(path)?;
         let dets = det.detect(img.as_raw(), img.width(), img.height())?;
         let list: Vec<_> = dets
             .iter()

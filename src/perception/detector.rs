@@ -127,7 +127,7 @@ impl Detector {
             input: Vec::new(),
         };
         let blank = vec![0.0f32; (3 * imgsz * imgsz) as usize];
-        let out = d.forward(&blank)?;
+        let out = d.forward(&blank).map_err(|e| model_err(path, format!("its forward pass on a blank input failed: {e}")))?;
         let rows = out.size();
         let nc = d.names.len() as i64;
         if rows.len() != 3 || rows[0] != 1 || rows[1] != 4 + nc + 1 {

@@ -5,6 +5,7 @@ mod cell;
 mod cli;
 mod dataset;
 mod env;
+mod fuzz;
 mod layers;
 mod parity;
 mod perception;
