@@ -25,6 +25,13 @@ fn main() {
         build.include(path);
     }
     build.include("shim");
+    // BELTGRASP_SANITIZE=address,undefined (tools/sanitize.sh): the shim
+    // instrumented with gcc's sanitizers, their runtimes linked.
+    println!("cargo:rerun-if-env-changed=BELTGRASP_SANITIZE");
+    let sanitize = env::var("BELTGRASP_SANITIZE").unwrap_or_default();
+    if !sanitize.is_empty() {
+        build.flag(format!("-fsanitize={sanitize}")).flag("-fno-omit-frame-pointer").flag("-fno-sanitize-recover=all").flag("-g");
+    }
     for src in SHIM_SOURCES {
         build.file(src);
         println!("cargo:rerun-if-changed={src}");
@@ -40,6 +47,11 @@ fn main() {
         println!("cargo:rustc-link-lib=dylib={lib}");
     }
     println!("cargo:rustc-link-lib=dylib=stdc++");
+    for (name, lib) in [("address", "asan"), ("undefined", "ubsan")] {
+        if sanitize.split(',').any(|s| s == name) {
+            println!("cargo:rustc-link-lib=dylib={lib}");
+        }
+    }
 
     let bindings = bindgen::Builder::default()
         .header("shim/bs.h")

@@ -183,10 +183,10 @@ pub fn set_lp_threads(n: Option<u32>) {
 /// terminal (`BELTGRASP_PROGRESS_S` overrides it).
 const PLAIN_PROGRESS_S: f64 = 10.0;
 
-/// A progress bar on stderr, hidden when `hidden` (JSON output). Off a
-/// terminal (a log file, a pipe), where indicatif draws nothing, a line
-/// with the same figures goes to stderr every `PLAIN_PROGRESS_S` seconds and
-/// once more at `finish`.
+/// A progress bar on stderr, on a terminal unless `hidden` (JSON output).
+/// Off a terminal (a log file, a pipe), where indicatif draws nothing, a
+/// line with the same figures goes to stderr every `PLAIN_PROGRESS_S`
+/// seconds and once more at `finish`, with or without JSON on stdout.
 pub struct Progress {
     bar: indicatif::ProgressBar,
     plain: Option<std::thread::JoinHandle<()>>,
@@ -214,13 +214,14 @@ pub fn progress_bar(len: u64, template: &str, hidden: bool) -> Progress {
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(indicatif::ProgressStyle::with_template(template).expect("a valid progress template"));
     let mut plain = None;
-    if hidden {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    } else if !std::io::stderr().is_terminal() {
+    if !std::io::stderr().is_terminal() {
+        // Plain lines on stderr for a log, --json or not (stdout keeps its one JSON line).
         let every = std::env::var("BELTGRASP_PROGRESS_S").ok().and_then(|v| v.parse::<f64>().ok()).filter(|s| *s > 0.0);
         let watched = bar.downgrade();
         let every = std::time::Duration::from_secs_f64(every.unwrap_or(PLAIN_PROGRESS_S));
         plain = Some(std::thread::spawn(move || plain_progress(watched, every)));
+    } else if hidden {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     Progress { bar, plain }
 }

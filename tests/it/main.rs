@@ -6,6 +6,7 @@ mod cli;
 mod dataset;
 mod env;
 mod fuzz;
+mod kills;
 mod layers;
 mod parity;
 mod perception;

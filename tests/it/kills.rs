@@ -1,0 +1,142 @@
+//! Every command that writes outputs, killed with SIGKILL at random moments
+//! (seeded): its final path is either absent or whole (the files of an
+//! uninterrupted run), and the next run succeeds and leaves nothing stale
+//! beside it. `train`'s twenty kills are in train.rs.
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+
+const KILLS: usize = 5;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("beltgrasp-kills-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The files under `root`, relative to it (a file alone: its own name).
+fn tree(root: &Path) -> BTreeSet<PathBuf> {
+    fn walk(dir: &Path, root: &Path, out: &mut BTreeSet<PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(&p, root, out);
+            } else {
+                out.insert(p.strip_prefix(root).unwrap().to_path_buf());
+            }
+        }
+    }
+    let mut out = BTreeSet::new();
+    if root.is_dir() {
+        walk(root, root, &mut out);
+    } else if root.exists() {
+        out.insert(PathBuf::from(root.file_name().unwrap()));
+    }
+    out
+}
+
+fn run(args: &[String]) -> Duration {
+    let t = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args).stdout(Stdio::null()).output().unwrap();
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    t.elapsed()
+}
+
+/// Runs `args` (which write `out`) once whole for reference, then `KILLS`
+/// times killed at a random moment of that run's length, then once more whole.
+fn killed_at_random(name: &str, out_name: &str, args: impl Fn(&Path) -> Vec<String>) {
+    let dir = scratch(name);
+    let reference = dir.join("reference").join(out_name);
+    std::fs::create_dir_all(reference.parent().unwrap()).unwrap();
+    let length = run(&args(&reference));
+    let whole = tree(&reference);
+    assert!(!whole.is_empty());
+    let work = dir.join("work");
+    std::fs::create_dir_all(&work).unwrap();
+    let out = work.join(out_name);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(name.len() as u64 * 31);
+    let mut killed = 0;
+    while killed < KILLS {
+        let mut child =
+            Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args(&out)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let at = length.mul_f64(rng.random_range(0.05..0.95));
+        std::thread::sleep(at);
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap();
+            killed += 1;
+        }
+        child.wait().unwrap();
+        if out.exists() {
+            // The rename landed before the kill: the output is whole.
+            assert_eq!(tree(&out), whole, "{name}: killed after {at:?}, {} is not whole", out.display());
+            if out.is_dir() {
+                std::fs::remove_dir_all(&out).unwrap();
+            } else {
+                std::fs::remove_file(&out).unwrap();
+            }
+        }
+    }
+    run(&args(&out));
+    assert_eq!(tree(&out), whole, "{name}: the run after the kills");
+    let beside: Vec<_> = std::fs::read_dir(&work).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(beside, vec![std::ffi::OsString::from(out_name)], "{name}: stale files beside the output");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn strings(v: &[&str], out: &Path) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).chain([out.to_str().unwrap().to_string()]).collect()
+}
+
+#[test]
+fn render_killed_at_random_moments_leaves_nothing_half_written() {
+    killed_at_random("render", "out", |out| strings(&["--seed", "2", "render", "--noise", "--out"], out));
+}
+
+#[test]
+fn gen_dataset_killed_at_random_moments_leaves_nothing_half_written() {
+    killed_at_random("gen-dataset", "out", |out| {
+        strings(&["--seed", "4", "gen-dataset", "--sources", "3", "--preview", "1", "--out"], out)
+    });
+}
+
+#[test]
+fn calibrate_killed_at_random_moments_leaves_nothing_half_written() {
+    killed_at_random("calibrate", "out", |out| {
+        strings(&["--seed", "3", "calibrate", "--instances", "30", "--fit", "15", "--poses", "16", "--out"], out)
+    });
+}
+
+#[test]
+fn reproduce_killed_at_random_moments_leaves_nothing_half_written() {
+    killed_at_random("reproduce", "out", |out| {
+        strings(
+            &[
+                "--seed",
+                "3",
+                "reproduce",
+                "table4",
+                "--perception",
+                "oracle",
+                "--episodes",
+                "2",
+                "--objects",
+                "can",
+                "--speeds",
+                "0.05-0.07",
+                "--out",
+            ],
+            out,
+        )
+    });
+}
+
+#[test]
+fn record_killed_at_random_moments_leaves_nothing_half_written() {
+    killed_at_random("record", "episode.gif", |out| {
+        strings(&["record", "--checkpoint", "models/stage1", "--width", "160", "--height", "120", "--fps", "10", "--out"], out)
+    });
+}
