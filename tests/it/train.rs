@@ -395,3 +395,41 @@ fn train_into_a_log_file_writes_plain_progress_lines() {
     assert!(lines.iter().any(|l| l.contains("steps/s")), "the bar's message is in the line: {lines:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_full_disk_stops_the_run_with_a_clear_error_and_keeps_the_last_checkpoint() {
+    let dir = scratch("full");
+    let cfg = tiny_config(&dir);
+    let runs = dir.join("runs");
+    let run = runs.join("f");
+    let base = ["--config", cfg.to_str().unwrap(), "train", "--name", "f", "--runs-dir", runs.to_str().unwrap()];
+    let (code, _, err) = beltgrasp(&base);
+    assert_eq!(code, 0, "{err}");
+    let latest = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    // The resumed run may write no file over 64 KiB (`ulimit -f`, with SIGXFSZ
+    // ignored so that the write fails with EFBIG as on a full disk, rather than
+    // killing the process): the Adam state of its next checkpoint does not fit.
+    let mut args: Vec<&str> = base.to_vec();
+    args.extend(["--resume", "--total-steps", "1024"]);
+    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
+    let script = format!("ulimit -f 64; trap '' XFSZ; exec '{}' {}", env!("CARGO_BIN_EXE_beltgrasp"), quoted.join(" "));
+    let out = Command::new("bash").args(["-c", &script]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("safetensors") && err.contains(run.to_str().unwrap()), "one error naming the file: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(std::fs::read_to_string(run.join("checkpoints/latest")).unwrap(), latest, "latest unchanged");
+    beltgrasp::rl::load_policy(&run.join("checkpoints").join(latest.trim())).expect("the last good checkpoint loads");
+    // With room again the run resumes from it and finishes, its log one run.
+    let (code, _, err) = beltgrasp(&args);
+    assert_eq!(code, 0, "{err}");
+    let updates = column(&run, "update");
+    assert!(updates.windows(2).all(|w| w[1] == w[0] + 1.0) && updates[0] == 1.0 && *updates.last().unwrap() == 8.0, "{updates:?}");
+    let stale: Vec<_> = std::fs::read_dir(run.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n != "latest" && !n.starts_with("update-"))
+        .collect();
+    assert!(stale.is_empty(), "{stale:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
