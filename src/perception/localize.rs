@@ -48,6 +48,25 @@ pub enum Method {
     SurfaceFit,
 }
 
+/// What an object looks like from above, for the surface fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Plan {
+    /// A circle (can, cylinder, apple): the centre by a circle fit, refitted
+    /// with the radius when it is known; no yaw.
+    Round { radius_m: Option<f64> },
+    /// A rectangle (carton): the smallest trimmed rectangle.
+    Rectangle,
+    /// A triangle standing on its end (the prism): its principal axes give
+    /// the yaw, its trimmed extents the centroid.
+    Triangle,
+}
+
+impl Plan {
+    pub fn is_round(self) -> bool {
+        matches!(self, Plan::Round { .. })
+    }
+}
+
 /// Points higher than this above the belt are not an object (the tallest is 0.12 m).
 const MAX_OBJECT_HEIGHT_M: f64 = 0.15;
 /// The gripper's volume in its grasp frame (origin between the fingertips,
@@ -230,6 +249,36 @@ fn top_rectangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
     (x, y, yaw.rem_euclid(std::f64::consts::PI))
 }
 
+/// The triangle a prism's top face is, from its points in plan: an
+/// isosceles triangle's points spread more along its height than along its
+/// base (h^2/18 against b^2/24 for the prism's b = h), so the minor principal
+/// axis is the base's direction, the object's x (its yaw, in [0, pi)); no
+/// rectangle can say that, as the three edge-aligned rectangles of such a
+/// triangle have the same area. The centre: the middle of the trimmed
+/// extents along both axes, halfway between base and apex, where the
+/// fingers close on a prism (`ObjectSpec::grasp_center_local`).
+fn top_triangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
+    let n = pts.len() as f64;
+    let (mx, my) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let (dx, dy) = (p.0 - mx, p.1 - my);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+    }
+    // The major axis's angle; the base runs across it.
+    let major = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let yaw = major + std::f64::consts::FRAC_PI_2;
+    let (c, s) = (yaw.cos(), yaw.sin());
+    let mut buf = Vec::with_capacity(pts.len());
+    let (b0, b1) = extent(pts, c, s, &mut buf);
+    let (h0, h1) = extent(pts, -s, c, &mut buf);
+    let h = 0.5 * (h0 + h1);
+    let u = 0.5 * (b0 + b1);
+    (u * c - h * s, u * s + h * c, yaw.rem_euclid(std::f64::consts::PI))
+}
+
 /// The median of the valid depths (> 0, finite) in the (2r+1)^2 window at
 /// (u, v); 0 when the centre pixel is a hole.
 fn median_depth(depth: &[f32], w: i64, h: i64, u: i64, v: i64, r: i64, window: &mut Vec<f32>) -> f32 {
@@ -286,7 +335,8 @@ impl Localizer {
     /// (apple, can, cylinder). A surface fit with too few points falls back
     /// to the box median.
     pub fn localize(&self, det: &Detection, round: bool, depth_m: &[f32]) -> Option<Localization> {
-        self.localize_masked(det, round, None, depth_m, None)
+        let plan = if round { Plan::Round { radius_m: None } } else { Plan::Rectangle };
+        self.localize_masked(det, plan, depth_m, None)
     }
 
     /// `localize`, with the surface fit ignoring the points inside the
@@ -294,11 +344,11 @@ impl Localizer {
     pub fn localize_masked(
         &self,
         det: &Detection,
-        round: bool,
-        radius_m: Option<f64>,
+        plan: Plan,
         depth_m: &[f32],
         grasp_frame: Option<&Isometry3<f64>>,
     ) -> Option<Localization> {
+        let round = plan.is_round();
         let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
         let (d, n) = Self::box_depth(det, depth_m, w, h)?;
         let camera_point = self.intrinsics.deproject(det.cx as f64, det.cy as f64, d);
@@ -307,15 +357,14 @@ impl Localizer {
         let median = Localization { camera_point, robot_point, yaw_rad, depth_m: d, depth_pixels: n };
         match self.method {
             Method::BoxMedian => Some(median),
-            Method::SurfaceFit => Some(self.surface_fit(det, round, radius_m, depth_m, &median, grasp_frame).unwrap_or(median)),
+            Method::SurfaceFit => Some(self.surface_fit(det, plan, depth_m, &median, grasp_frame).unwrap_or(median)),
         }
     }
 
     fn surface_fit(
         &self,
         det: &Detection,
-        round: bool,
-        radius_m: Option<f64>,
+        plan: Plan,
         depth_m: &[f32],
         seed: &Localization,
         hand: Option<&Isometry3<f64>>,
@@ -358,7 +407,7 @@ impl Localizer {
         }
         let top = percentile(&mut pts.iter().map(|p| p.z).collect::<Vec<_>>(), 0.97);
         let z = 0.5 * (self.belt_z_m + top);
-        let (x, y, yaw) = if round {
+        let (x, y, yaw) = if let Plan::Round { radius_m } = plan {
             let side: Vec<(f64, f64)> =
                 pts.iter().filter(|p| p.z > self.belt_z_m + 0.01 && p.z < top - 0.008).map(|p| (p.x, p.y)).collect();
             if side.len() < 20 {
@@ -381,7 +430,11 @@ impl Localizer {
             if face.len() < 10 {
                 return None;
             }
-            top_rectangle(&face)
+            if plan == Plan::Triangle {
+                top_triangle(&face)
+            } else {
+                top_rectangle(&face)
+            }
         };
         let robot_point = Point3::new(x, y, z);
         let camera_point = self.robot_from_camera.inverse_transform_point(&robot_point);
@@ -491,6 +544,32 @@ mod tests {
         let (x, y, got) = top_rectangle(&pts);
         assert!((x - cx).hypot(y - cy) < 5e-4, "centre ({x}, {y})");
         assert!((got - yaw).abs() < 0.5f64.to_radians(), "yaw {} deg", got.to_degrees());
+    }
+
+    #[test]
+    fn a_triangular_top_face_gives_its_centroid_and_the_base_direction() {
+        // The prism's 5 x 5 cm triangle (base along the object's x, centroid at
+        // the origin: base at y' = -h/3, apex at 2h/3), on a 1 mm grid, turned;
+        // a 6 mm band of one slanted side, denser, as the camera sees it. Its
+        // grasp centre is halfway between base and apex: y' = h/6.
+        for yaw_deg in [0.0f64, 50.0, 200.0, 290.0] {
+            let (yaw, (cx, cy), (b, h)) = (yaw_deg.to_radians(), (0.45, 0.1), (0.05, 0.05));
+            let (c, s) = (yaw.cos(), yaw.sin());
+            let at = |u: f64, v: f64| (cx + u * c - v * s, cy + u * s + v * c);
+            let inside = |u: f64, v: f64| v >= -h / 3.0 && v <= 2.0 * h / 3.0 && u.abs() <= b / 2.0 * (2.0 * h / 3.0 - v) / h;
+            let mut pts: Vec<(f64, f64)> = (0..=50)
+                .flat_map(|i| (0..=50).map(move |j| (-0.025 + 0.001 * i as f64, -h / 3.0 + 0.001 * j as f64)))
+                .filter(|&(u, v)| inside(u, v))
+                .map(|(u, v)| at(u, v))
+                .collect();
+            pts.extend((0..=50).map(|i| i as f64 / 50.0).map(|t| (b / 2.0 * (1.0 - t), -h / 3.0 + h * t)).map(|(u, v)| at(u, v)));
+            let (x, y, got) = top_triangle(&pts);
+            let (gx, gy) = at(0.0, h / 6.0);
+            // The trim takes more length off the thin apex than off the base.
+            assert!((x - gx).hypot(y - gy) < 2.5e-3, "{yaw_deg} deg: centre ({x}, {y})");
+            let e = (got - yaw).rem_euclid(std::f64::consts::PI);
+            assert!(e.min(std::f64::consts::PI - e) < 3f64.to_radians(), "{yaw_deg} deg: yaw {} deg", got.to_degrees());
+        }
     }
 
     #[test]

@@ -32,5 +32,5 @@ pub use detector::{Detector, DetectorError};
 pub use figures::{figure4, figure5};
 pub use handeye::{kabsch, pose_error, RigidFit};
 pub use letterbox::{resize_linear_u8c3, Letterbox};
-pub use localize::{Localization, Localizer, Method};
+pub use localize::{Localization, Localizer, Method, Plan};
 pub use track::{Track, TrackParams};

@@ -41,7 +41,7 @@ use rand_chacha::ChaCha8Rng;
 use super::{PipelineStats, VisionError};
 use crate::env::EnvError;
 use crate::env::{FrameClock, Percept, Perception, SeenSpeed};
-use crate::perception::{Calibration, Detection, Detector, Localizer, Track, TrackParams};
+use crate::perception::{Calibration, Detection, Detector, Localizer, Plan, Track, TrackParams};
 use crate::physics::{BodyHandle, ColliderRef};
 use crate::render::box_mesh;
 use crate::render::BoxUv;
@@ -389,11 +389,13 @@ impl CameraPipeline {
         crate::render::apply_depth_noise_in(&mut self.frame.depth_m, w, h, rect, &k, &self.depth_noise, &mut self.noise_rng);
         *noise_ms += t.elapsed().as_secs_f64() * 1e3;
         // The can's radius is known (the study cylinders' is not): it holds the fit of a half-hidden can.
-        let radius = match ObjectSpec::nominal(kind).shape {
-            crate::scene::ObjectShape::Cylinder { radius_m, .. } if kind == ObjectKind::Can => Some(radius_m),
-            _ => None,
+        let plan = match (kind, ObjectSpec::nominal(kind).shape) {
+            (ObjectKind::Can, crate::scene::ObjectShape::Cylinder { radius_m, .. }) => Plan::Round { radius_m: Some(radius_m) },
+            (ObjectKind::Prism, _) => Plan::Triangle,
+            (k, _) if k.is_round() => Plan::Round { radius_m: None },
+            _ => Plan::Rectangle,
         };
-        let loc = self.localizer.localize_masked(det, kind.is_round(), radius, &self.frame.depth_m, hand)?;
+        let loc = self.localizer.localize_masked(det, plan, &self.frame.depth_m, hand)?;
         Some((*det, kind, loc))
     }
 
