@@ -51,9 +51,11 @@ pub enum Method {
 /// What an object looks like from above, for the surface fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Plan {
-    /// A circle (can, cylinder, apple): the centre by a circle fit, refitted
-    /// with the radius when it is known; no yaw.
-    Round { radius_m: Option<f64> },
+    /// A circle (can, cylinder, apple): the centre by a circle fit through
+    /// the side points (those of `side_band_m`, heights above the belt, when
+    /// given: where the radius is the same), refitted with the radius when it
+    /// is known; no yaw.
+    Round { radius_m: Option<f64>, side_band_m: Option<(f64, f64)> },
     /// A rectangle (carton): the smallest trimmed rectangle.
     Rectangle,
     /// A triangle standing on its end (the prism): its principal axes give
@@ -335,7 +337,7 @@ impl Localizer {
     /// (apple, can, cylinder). A surface fit with too few points falls back
     /// to the box median.
     pub fn localize(&self, det: &Detection, round: bool, depth_m: &[f32]) -> Option<Localization> {
-        let plan = if round { Plan::Round { radius_m: None } } else { Plan::Rectangle };
+        let plan = if round { Plan::Round { radius_m: None, side_band_m: None } } else { Plan::Rectangle };
         self.localize_masked(det, plan, depth_m, None)
     }
 
@@ -407,9 +409,9 @@ impl Localizer {
         }
         let top = percentile(&mut pts.iter().map(|p| p.z).collect::<Vec<_>>(), 0.97);
         let z = 0.5 * (self.belt_z_m + top);
-        let (x, y, yaw) = if let Plan::Round { radius_m } = plan {
-            let side: Vec<(f64, f64)> =
-                pts.iter().filter(|p| p.z > self.belt_z_m + 0.01 && p.z < top - 0.008).map(|p| (p.x, p.y)).collect();
+        let (x, y, yaw) = if let Plan::Round { radius_m, side_band_m } = plan {
+            let (lo, hi) = side_band_m.map_or((self.belt_z_m + 0.01, top - 0.008), |(a, b)| (self.belt_z_m + a, self.belt_z_m + b));
+            let side: Vec<(f64, f64)> = pts.iter().filter(|p| p.z > lo && p.z < hi).map(|p| (p.x, p.y)).collect();
             if side.len() < 20 {
                 return None;
             }

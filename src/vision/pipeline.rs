@@ -139,6 +139,12 @@ fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams
     Point3::new(center.x, center.y, z)
 }
 
+/// The apple (`scene::apple_hull`: a 12-sided hull of an ellipsoid of semi-axes 23, 23 and
+/// 40.5 mm, cut flat 34.5 mm below its centre) is 21-23 mm in radius, 22 on average, within
+/// 12 mm of its equator, 34.5 mm above the belt: the band its circle is fitted in, and that radius.
+const APPLE_EQUATOR_BAND_M: (f64, f64) = (0.0225, 0.0465);
+const APPLE_EQUATOR_RADIUS_M: f64 = 0.022;
+
 impl CameraPipeline {
     /// The last box localized (detected, or carried along the track), in
     /// the pipeline's frame's pixels, and that frame's size.
@@ -389,10 +395,14 @@ impl CameraPipeline {
         crate::render::apply_depth_noise_in(&mut self.frame.depth_m, w, h, rect, &k, &self.depth_noise, &mut self.noise_rng);
         *noise_ms += t.elapsed().as_secs_f64() * 1e3;
         // The can's radius is known (the study cylinders' is not): it holds the fit of a half-hidden can.
+        // The apple's sides curve: only the band about its equator has one radius.
         let plan = match (kind, ObjectSpec::nominal(kind).shape) {
-            (ObjectKind::Can, crate::scene::ObjectShape::Cylinder { radius_m, .. }) => Plan::Round { radius_m: Some(radius_m) },
+            (ObjectKind::Can, crate::scene::ObjectShape::Cylinder { radius_m, .. }) => {
+                Plan::Round { radius_m: Some(radius_m), side_band_m: None }
+            }
+            (ObjectKind::Apple, _) => Plan::Round { radius_m: Some(APPLE_EQUATOR_RADIUS_M), side_band_m: Some(APPLE_EQUATOR_BAND_M) },
             (ObjectKind::Prism, _) => Plan::Triangle,
-            (k, _) if k.is_round() => Plan::Round { radius_m: None },
+            (k, _) if k.is_round() => Plan::Round { radius_m: None, side_band_m: None },
             _ => Plan::Rectangle,
         };
         let loc = self.localizer.localize_masked(det, plan, &self.frame.depth_m, hand)?;
