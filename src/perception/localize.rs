@@ -205,14 +205,8 @@ fn extent(pts: &[(f64, f64)], c: f64, s: f64, buf: &mut Vec<f64>) -> (f64, f64) 
     (lo, hi)
 }
 
-/// The rectangle a box's top face is, from its points in plan: the
-/// orientation whose trimmed bounding box is smallest (searched about the
-/// principal axis, then finer), its centre the middle of both extents, its
-/// yaw the long side's direction in [0, pi). The middle of the extents, not
-/// the mean, because the camera also sees the top band of the sides facing
-/// it: those points lie on the face's edge, so they move the mean but not
-/// the extent.
-fn top_rectangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
+/// The second moments (xx, yy, xy) of points in plan about their mean.
+fn second_moments(pts: &[(f64, f64)]) -> (f64, f64, f64) {
     let n = pts.len() as f64;
     let (mx, my) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
@@ -222,6 +216,18 @@ fn top_rectangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
         syy += dy * dy;
         sxy += dx * dy;
     }
+    (sxx, syy, sxy)
+}
+
+/// The rectangle a box's top face is, from its points in plan: the
+/// orientation whose trimmed bounding box is smallest (searched about the
+/// principal axis, then finer), its centre the middle of both extents, its
+/// yaw the long side's direction in [0, pi). The middle of the extents, not
+/// the mean, because the camera also sees the top band of the sides facing
+/// it: those points lie on the face's edge, so they move the mean but not
+/// the extent.
+fn top_rectangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
+    let (sxx, syy, sxy) = second_moments(pts);
     let mut buf = Vec::with_capacity(pts.len());
     let mut area = |a: f64| {
         let (c, s) = (a.cos(), a.sin());
@@ -260,15 +266,7 @@ fn top_rectangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
 /// extents along both axes, halfway between base and apex, where the
 /// fingers close on a prism (`ObjectSpec::grasp_center_local`).
 fn top_triangle(pts: &[(f64, f64)]) -> (f64, f64, f64) {
-    let n = pts.len() as f64;
-    let (mx, my) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
-    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
-    for p in pts {
-        let (dx, dy) = (p.0 - mx, p.1 - my);
-        sxx += dx * dx;
-        syy += dy * dy;
-        sxy += dx * dy;
-    }
+    let (sxx, syy, sxy) = second_moments(pts);
     // The major axis's angle; the base runs across it.
     let major = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let yaw = major + std::f64::consts::FRAC_PI_2;
