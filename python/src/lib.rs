@@ -212,6 +212,29 @@ impl PyVecEnv {
     fn state(&self) -> MutexGuard<'_, VecState> {
         self.inner.lock().unwrap_or_else(|p| p.into_inner())
     }
+
+    /// Resets every env (reseeded first when `seed` is given), the GIL released.
+    fn reset_all(&self, py: Python<'_>, seed: Option<u64>) -> PyResult<MutexGuard<'_, VecState>> {
+        let mut s = self.state();
+        let vec = &mut s.vec;
+        if let Some(seed) = seed {
+            vec.reseed(seed);
+        }
+        py.detach(|| vec.reset()).map_err(env_error)?;
+        Ok(s)
+    }
+
+    /// Steps every env with one action each ((N, 7)), the GIL released.
+    fn step_all(&self, py: Python<'_>, actions: &PyReadonlyArray2<'_, f32>) -> PyResult<MutexGuard<'_, VecState>> {
+        let actions = actions.as_slice()?.to_vec();
+        let mut s = self.state();
+        let vec = &mut s.vec;
+        if actions.len() != vec.num_envs() * ACT_DIM {
+            return Err(PyValueError::new_err(format!("actions hold {} values, expected {} x {ACT_DIM}", actions.len(), vec.num_envs())));
+        }
+        py.detach(|| vec.step(&actions)).map_err(env_error)?;
+        Ok(s)
+    }
 }
 
 /// `rows` floats per env of a VecEnv buffer as an (N, rows) array that owns
@@ -339,12 +362,8 @@ impl PyVecEnv {
     /// (obs (N, obs_dim), reset infos, one dict per env).
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyList>)> {
-        let mut s = self.state();
+        let mut s = self.reset_all(py, seed)?;
         let vec = &mut s.vec;
-        if let Some(seed) = seed {
-            vec.reseed(seed);
-        }
-        py.detach(|| vec.reset()).map_err(env_error)?;
         let d = vec.obs_dim();
         Ok((take_rows(py, &mut vec.obs, d)?, infos_list(py, &vec.reset_infos)?))
     }
@@ -366,13 +385,8 @@ impl PyVecEnv {
         Bound<'py, PyList>,
         Bound<'py, PyAny>,
     )> {
-        let actions = actions.as_slice()?.to_vec();
-        let mut s = self.state();
+        let mut s = self.step_all(py, &actions)?;
         let vec = &mut s.vec;
-        if actions.len() != vec.num_envs() * ACT_DIM {
-            return Err(PyValueError::new_err(format!("actions hold {} values, expected {} x {ACT_DIM}", actions.len(), vec.num_envs())));
-        }
-        py.detach(|| vec.step(&actions)).map_err(env_error)?;
         let d = vec.obs_dim();
         let rewards: Vec<f64> = vec.rewards.iter().map(|r| f64::from(*r)).collect();
         Ok((
@@ -398,13 +412,8 @@ impl PyVecEnv {
         actions: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>)>
     {
-        let actions = actions.as_slice()?.to_vec();
-        let mut s = self.state();
+        let mut s = self.step_all(py, &actions)?;
         let vec = &mut s.vec;
-        if actions.len() != vec.num_envs() * ACT_DIM {
-            return Err(PyValueError::new_err(format!("actions hold {} values, expected {} x {ACT_DIM}", actions.len(), vec.num_envs())));
-        }
-        py.detach(|| vec.step(&actions)).map_err(env_error)?;
         let n = vec.num_envs();
         let steps = vec.infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
         let resets = vec.reset_infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
@@ -441,12 +450,8 @@ impl PyVecEnv {
     /// `reset` with the reset infos batched as Gymnasium's vector envs do.
     #[pyo3(signature = (seed=None))]
     fn reset_batched<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
-        let mut s = self.state();
+        let mut s = self.reset_all(py, seed)?;
         let vec = &mut s.vec;
-        if let Some(seed) = seed {
-            vec.reseed(seed);
-        }
-        py.detach(|| vec.reset()).map_err(env_error)?;
         let resets = vec.reset_infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
         let d = vec.obs_dim();
         Ok((take_rows(py, &mut vec.obs, d)?, batched_info(py, &resets)?))
