@@ -17,7 +17,15 @@ OUT_DIR receives, each written to a temporary name and renamed into place:
   metrics.json           test-split P, R, mAP50, mAP50-95 overall and per class, with
                          the images and instances per class, the training time and the
                          versions used
---resume continues OUT_DIR/ultralytics/weights/last.pt (Ultralytics' resume).
+--resume continues the run in OUT_DIR from its last whole checkpoint.
+
+Killed at any moment (kill -9 included), a run leaves OUT_DIR resumable:
+Ultralytics writes last.pt and best.pt in place, so after each of its saves
+the callback below copies them to last.safe.pt and best.safe.pt by a rename;
+--resume puts those back, cuts results.csv back to their epoch, and goes on
+(straight to the test-split metrics and the export if training had ended).
+A run killed before its first checkpoint is started over, by --resume or by
+a fresh run.
 
 The last line printed is metrics.json as one JSON line. Exit status 0 on
 success, 2 on bad input (missing dataset, unknown task), 1 on a failure inside
@@ -76,6 +84,36 @@ def count_test_split(data_yaml: Path, names: dict, task: str) -> dict:
     return {"images": n_images, "instances": total, "per_class_images": images, "per_class_instances": instances}
 
 
+def restore_checkpoint(weights: Path, safe: dict, results_csv: Path) -> bool:
+    """Puts the whole copies back as last.pt and best.pt and cuts results.csv
+    back to their epoch; True when that checkpoint ended the training."""
+    import torch
+
+    for name, path in safe.items():
+        if path.is_file():
+            tmp = weights / f"{name}.pt.tmp-{os.getpid()}"
+            shutil.copyfile(path, tmp)
+            os.replace(tmp, weights / f"{name}.pt")
+    ckpt = torch.load(safe["last"], map_location="cpu", weights_only=False)
+    epoch = int(ckpt["epoch"]) + 1  # the epochs done, as results.csv numbers them
+    epochs = int(ckpt["train_args"]["epochs"])
+    if results_csv.is_file():
+        lines = results_csv.read_text().splitlines()
+        header, rows = lines[:1], lines[1:]
+        width = len(header[0].split(",")) if header else 0
+        keep = []
+        for row in rows:
+            cells = row.split(",")
+            try:
+                whole = len(cells) == width and int(float(cells[0])) <= epoch
+            except ValueError:
+                whole = False
+            if whole:
+                keep.append(row)
+        write_atomic(results_csv, "\n".join(header + keep) + "\n")
+    return ckpt["epoch"] == -1 or epoch >= epochs
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", required=True, type=Path)
@@ -104,18 +142,39 @@ def main():
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
     run_dir = args.out / "ultralytics"
-    last = run_dir / "weights" / "last.pt"
+    weights = run_dir / "weights"
+    safe = {name: weights / f"{name}.safe.pt" for name in ("last", "best")}
+    for stale in [*args.out.glob("*.tmp-*"), *weights.glob("*.tmp-*")]:
+        stale.unlink()  # a killed run's half-written copies
+    if run_dir.exists() and not safe["last"].is_file():
+        print(f"train_detector: {run_dir} has no whole checkpoint (killed before its first epoch ended): starting over", file=sys.stderr)
+        shutil.rmtree(run_dir)
+    elif run_dir.exists() and not args.resume:
+        fail(f"{run_dir}: exists; pass --resume to continue it or choose another --out")
+    elif args.resume and not run_dir.exists():
+        fail(f"{run_dir}: no run to resume")
+
+    def keep_whole_copies(trainer):
+        for name, path in safe.items():
+            src = weights / f"{name}.pt"
+            if src.is_file():
+                tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
+                shutil.copyfile(src, tmp)
+                os.replace(tmp, path)
 
     t0 = time.time()
     try:
-        if args.resume:
-            if not last.is_file():
-                fail(f"{last}: no checkpoint to resume")
-            YOLO(str(last)).train(resume=True)
+        finished = False
+        if run_dir.exists():
+            finished = restore_checkpoint(weights, safe, run_dir / "results.csv")
+            model = YOLO(str(weights / "last.pt"))
         else:
-            if run_dir.exists():
-                fail(f"{run_dir}: exists; pass --resume to continue it or choose another --out")
-            YOLO(MODEL_YAML[args.task]).train(
+            model = YOLO(MODEL_YAML[args.task])
+        model.add_callback("on_model_save", keep_whole_copies)
+        if run_dir.exists() and not finished:
+            model.train(resume=True)
+        elif not run_dir.exists():
+            model.train(
                 data=str(data_yaml.resolve()),
                 imgsz=args.imgsz,
                 epochs=args.epochs,

@@ -5,6 +5,7 @@ use std::process::Command as Process;
 
 use anyhow::{bail, Context};
 
+use crate::dataset::{read_tree, LabelFormat, Split, TreeCounts};
 use crate::perception::Detector;
 use crate::scene::DETECTOR_LABELS;
 
@@ -78,6 +79,27 @@ pub struct TrainDetectorOptions {
     pub seed: u64,
 }
 
+/// Reads the tree back before Ultralytics does (which would skip what is
+/// damaged and train on the rest): every label parsed, every image with its
+/// label file, and images in each split (the last is what metrics.json is on).
+pub fn check_dataset(yaml: &Path, task: DetectorTask) -> anyhow::Result<TreeCounts> {
+    let format = match task {
+        DetectorTask::Obb => LabelFormat::Obb,
+        DetectorTask::Detect => LabelFormat::Detect,
+    };
+    let counts = read_tree(yaml, format, DETECTOR_LABELS.len())?;
+    for split in Split::ALL {
+        if counts.images.get(split) == 0 {
+            bail!(
+                "{}: the {} split has no images (Ultralytics trains on train, validates on val, and metrics.json is on test)",
+                yaml.display(),
+                split.dir_name()
+            );
+        }
+    }
+    Ok(counts)
+}
+
 /// Trains the detector with Ultralytics and exports TorchScript into `out`.
 pub fn train_detector(a: &TrainDetectorOptions) -> anyhow::Result<()> {
     let yaml = match a.task {
@@ -87,6 +109,7 @@ pub fn train_detector(a: &TrainDetectorOptions) -> anyhow::Result<()> {
     if !yaml.is_file() {
         bail!("{}: no such file (--dataset must be a gen-dataset output)", yaml.display());
     }
+    check_dataset(&yaml, a.task)?;
     let script = tool("train_detector.py");
     let mut cmd = Process::new(python());
     cmd.arg(&script)
@@ -96,6 +119,7 @@ pub fn train_detector(a: &TrainDetectorOptions) -> anyhow::Result<()> {
     if a.resume {
         cmd.arg("--resume");
     }
+    crate::util::die_with_this_process(&mut cmd);
     let status = cmd.status().with_context(|| format!("running {} {}", python(), script.display()))?;
     if !status.success() {
         bail!("{} failed ({status})", script.display());

@@ -300,7 +300,9 @@ fn encode_gif(frames: &[Vec<u8>], w: u32, h: u32, fps: f64) -> anyhow::Result<Ve
 /// H.264 in MP4 through ffmpeg (raw RGB frames on its stdin).
 fn encode_mp4(exe: &Path, frames: &[Vec<u8>], w: u32, h: u32, fps: f64) -> anyhow::Result<Vec<u8>> {
     let tmp = std::env::temp_dir().join(format!("beltgrasp-record-{}-{}.mp4", std::process::id(), frames.len()));
-    let mut child = std::process::Command::new(exe)
+    let mut cmd = std::process::Command::new(exe);
+    crate::util::die_with_this_process(&mut cmd);
+    let mut child = cmd
         .args(["-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", &format!("{w}x{h}"), "-r", &format!("{fps}")])
         .args(["-i", "-", "-c:v", "libx264", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-movflags", "+faststart"])
         .arg(&tmp)

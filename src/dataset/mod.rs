@@ -15,6 +15,7 @@ mod geometry;
 mod labels;
 mod pipeline;
 mod preview;
+mod read;
 mod source;
 mod split;
 
@@ -33,5 +34,6 @@ pub use labels::{
 };
 pub use pipeline::{build_dataset, BuildOptions};
 pub use preview::{draw_labels, draw_polygon, draw_segment, CLASS_COLORS};
+pub use read::{parse_labels, read_tree, DatasetReadError, LabelFormat, LabelLine, LineProblem, TreeCounts};
 pub use source::{Instance, SourceError, SourceImage};
 pub use split::{assign_splits, split_counts, Split};

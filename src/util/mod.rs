@@ -5,9 +5,13 @@
 mod field;
 mod fs;
 mod plot;
+// The one `pre_exec` (a child's death signal) is unsafe by the standard library's contract.
+#[allow(unsafe_code)]
+mod process;
 mod stats;
 
 pub use field::{FieldError, Validate};
 pub use fs::{write_file, Commit, StagedDir, WriteError};
 pub use plot::ensure_font;
+pub use process::die_with_this_process;
 pub use stats::median;

@@ -11,6 +11,7 @@ use beltgrasp::dataset::{
     augment, build_dataset, label_image, split_counts, BuildOptions, DatasetConfig, DatasetError, Instance, SourceImage, Split,
 };
 use beltgrasp::dataset::{clip_to_box, convex_hull, min_area_rect, OrientedRect, PixelAffine, PixelPoint};
+use beltgrasp::dataset::{read_tree, LabelFormat};
 use beltgrasp::scene::ObjectKind;
 use beltgrasp::scene::DETECTOR_LABELS;
 use image::{Rgb, RgbImage};
@@ -130,6 +131,13 @@ fn synthetic_sources(n: usize, seed: u64) -> Vec<Synthetic> {
     (0..n).map(|i| synthetic_source(i, &mut rng)).collect()
 }
 
+/// A dataset of `n_sources` synthetic sources built at `out` (the fuzzed
+/// label reader's seed tree).
+pub(crate) fn synthetic_dataset(n_sources: usize, seed: u64, out: &Path) -> beltgrasp::dataset::DatasetReport {
+    let sources = synthetic_sources(n_sources, seed).into_iter().map(|s| s.source);
+    build_dataset(sources, &DatasetConfig::default(), &BuildOptions::default(), &mut ChaCha8Rng::seed_from_u64(seed), out).unwrap()
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("dataset-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -224,6 +232,12 @@ fn synthetic_export_has_the_ultralytics_tree_valid_labels_and_a_leak_free_split(
         assert_eq!(splits.len(), 1, "{source} is in {splits:?}: the split leaks");
     }
     assert_eq!(total_lines, report.instances.total());
+    // Both trees read back (what train-detector checks before Ultralytics) with the report's counts.
+    for (yaml, format) in [("data.yaml", LabelFormat::Obb), ("detect/data.yaml", LabelFormat::Detect)] {
+        let back = read_tree(&out.join(yaml), format, DETECTOR_LABELS.len()).unwrap();
+        assert_eq!((back.images, back.instances, back.background_images), (report.images, report.instances, report.background_images));
+        assert_eq!(back.per_class, class_counts.to_vec(), "{yaml}");
+    }
     for (k, class) in report.classes.iter().enumerate() {
         assert_eq!(class.label, DETECTOR_LABELS[k]);
         assert_eq!(class.instances.total(), class_counts[k]);

@@ -236,6 +236,8 @@ fn fuzzed_configs_load_or_name_the_file() {
     // Every section, resolved; and a run's config with the fitted noise model in [env.perception].
     seeds.push(toml::to_string(&beltgrasp::config::Config::default()).unwrap());
     seeds.push(std::fs::read_to_string("models/stage2-camera/config.toml").unwrap());
+    // calibrate's noise_model.toml, an [env.perception] section given to --config.
+    seeds.push(std::fs::read_to_string("models/calibration-d435i/noise_model.toml").unwrap());
     let file = dir.join("bad.toml");
     fuzz(
         "config",
@@ -394,6 +396,66 @@ fn fuzzed_torchscript_detectors_load_or_name_the_file() {
         "detector.torchscript",
         |case, m| write(&file, &if case % 2 == 0 { m.bytes(&seed) } else { mutate_member(&seed, m) }),
         || beltgrasp::perception::Detector::load(&file, &beltgrasp::scene::DETECTOR_LABELS).map(drop).map_err(|e| e.to_string()),
+    );
+}
+
+#[test]
+fn fuzzed_dataset_trees_read_back_or_name_the_file() {
+    use beltgrasp::dataset::{read_tree, LabelFormat};
+    let dir = temp_dir("dataset");
+    let root = dir.join("ds");
+    crate::dataset::synthetic_dataset(4, 3, &root);
+    // Every label file, data.yaml and one image of each tree, as written.
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    for tree in ["", "detect/"] {
+        files.push((root.join(format!("{tree}data.yaml")), Vec::new()));
+        for split in ["train", "val", "test"] {
+            for e in std::fs::read_dir(root.join(format!("{tree}labels/{split}"))).unwrap() {
+                files.push((e.unwrap().path(), Vec::new()));
+            }
+        }
+        let first_image = std::fs::read_dir(root.join(format!("{tree}images/train"))).unwrap().next().unwrap().unwrap().path();
+        files.push((first_image, Vec::new()));
+    }
+    for (path, bytes) in &mut files {
+        *bytes = std::fs::read(path).unwrap();
+    }
+    let touched = std::cell::Cell::new(None::<usize>);
+    let stray = std::cell::RefCell::new(None::<PathBuf>);
+    let tree = std::cell::Cell::new(0usize);
+    fuzz(
+        "dataset",
+        root.to_str().unwrap(),
+        |case, m| {
+            if let Some(i) = touched.take() {
+                write(&files[i].0, &files[i].1);
+            }
+            let i = m.rng.random_range(0..files.len());
+            let (path, seed) = &files[i];
+            tree.set(path.strip_prefix(&root).unwrap().starts_with("detect") as usize);
+            match case % 10 {
+                // A label file or data.yaml: wrong contents or broken bytes; the image: broken bytes.
+                0..=6 if path.extension().is_some_and(|e| e == "png") => write(path, &m.bytes(seed)),
+                0..=6 => write(path, &m.any(seed)),
+                7 => write(path, b""),
+                8 => std::fs::remove_file(path).unwrap(),
+                // A label file of the other tree's format, or a stray label file.
+                _ => {
+                    let other = &files[m.rng.random_range(0..files.len())];
+                    write(&path.with_file_name("stray.txt"), &other.1);
+                    *stray.borrow_mut() = Some(path.with_file_name("stray.txt"));
+                }
+            }
+            touched.set(Some(i));
+        },
+        || {
+            let (yaml, format) = if tree.get() == 1 { ("detect/data.yaml", LabelFormat::Detect) } else { ("data.yaml", LabelFormat::Obb) };
+            let result = read_tree(&root.join(yaml), format, 5).map(drop).map_err(|e| e.to_string());
+            if let Some(path) = stray.borrow_mut().take() {
+                std::fs::remove_file(path).unwrap();
+            }
+            result
+        },
     );
 }
 

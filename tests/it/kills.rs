@@ -140,3 +140,81 @@ fn record_killed_at_random_moments_leaves_nothing_half_written() {
         strings(&["record", "--checkpoint", "models/stage1", "--width", "160", "--height", "120", "--fps", "10", "--out"], out)
     });
 }
+
+/// The processes whose command line mentions `path` (a killed command's
+/// children, if they outlived it).
+fn processes_on(path: &Path) -> Vec<String> {
+    let needle = path.to_str().unwrap();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| std::fs::read(e.ok()?.path().join("cmdline")).ok())
+        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
+        .filter(|c| c.contains(needle))
+        .collect()
+}
+
+/// The epochs of Ultralytics' results.csv, in file order.
+fn epochs(results: &Path) -> Vec<u32> {
+    let text = std::fs::read_to_string(results).unwrap_or_default();
+    text.lines().skip(1).map(|l| l.split(',').next().unwrap().trim().parse::<f64>().unwrap() as u32).collect()
+}
+
+#[test]
+fn train_detector_killed_at_random_moments_resumes_into_one_whole_run() {
+    use beltgrasp::perception::Detector;
+    use beltgrasp::scene::DETECTOR_LABELS;
+    let dir = scratch("train-detector");
+    let dataset = dir.join("ds");
+    run(&strings(&["--seed", "6", "gen-dataset", "--sources", "6", "--out"], &dataset));
+    let args = |out: &Path| {
+        let flags = ["--seed", "1", "train-detector", "--epochs", "3", "--imgsz", "64", "--batch", "8", "--threads", "1", "--dataset"];
+        let mut v = strings(&flags, &dataset);
+        v.extend(["--out".into(), out.to_str().unwrap().into()]);
+        if out.join("ultralytics").exists() {
+            v.push("--resume".into());
+        }
+        v
+    };
+    let length = run(&args(&dir.join("reference")));
+    let out = dir.join("work");
+    let results = out.join("ultralytics/results.csv");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let mut killed = 0;
+    while killed < KILLS {
+        let mut child =
+            Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args(&out)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let at = length.mul_f64(rng.random_range(0.1..0.9));
+        std::thread::sleep(at);
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap();
+            killed += 1;
+        }
+        child.wait().unwrap();
+        // Ultralytics died with it (its death signal), so nothing writes on beside the next run.
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while !processes_on(&out).is_empty() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        assert_eq!(processes_on(&out), Vec::<String>::new(), "killed after {at:?}: its children live on");
+        // The final files are absent or whole; the epochs so far are each listed once.
+        if out.join("detector.torchscript").exists() {
+            Detector::load(&out.join("detector.torchscript"), &DETECTOR_LABELS).unwrap();
+        }
+        if out.join("metrics.json").exists() {
+            serde_json::from_slice::<serde_json::Value>(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+        }
+        let e = epochs(&results);
+        assert!(e.windows(2).all(|w| w[0] < w[1]) || e.is_empty(), "killed after {at:?}: results.csv epochs {e:?}");
+        if out.join("detector.torchscript").exists() {
+            std::fs::remove_dir_all(&out).unwrap();
+        }
+    }
+    run(&args(&out));
+    assert_eq!(epochs(&results), vec![1, 2, 3], "the run after the kills");
+    Detector::load(&out.join("detector.torchscript"), &DETECTOR_LABELS).unwrap();
+    let metrics: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(metrics["epochs"], 3);
+    let stale: Vec<_> = tree(&out).into_iter().filter(|p| p.to_string_lossy().contains(".tmp-")).collect();
+    assert!(stale.is_empty(), "stale temporary files: {stale:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -414,3 +414,19 @@ fn missing_perception_files_are_named_in_the_error() {
     assert_ne!(code, 0);
     assert!(err.contains("--fit"), "{err}");
 }
+
+#[test]
+fn train_detector_names_a_damaged_label_before_ultralytics_reads_it() {
+    let dir = scratch("damaged-dataset");
+    let ds = dir.join("ds");
+    let (code, _, err) = beltgrasp(&["--seed", "6", "gen-dataset", "--sources", "3", "--out", ds.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let label = std::fs::read_dir(ds.join("labels/train")).unwrap().next().unwrap().unwrap().path();
+    std::fs::write(&label, "0 0.1 0.1 0.3 0.1 0.3 0.2 0.1\n").unwrap();
+    let out = dir.join("det");
+    let (code, _, err) = beltgrasp(&["train-detector", "--dataset", ds.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains(label.to_str().unwrap()) && err.contains("line 1: 8 fields, expected 9"), "{err}");
+    assert!(!out.exists(), "nothing started");
+    std::fs::remove_dir_all(&dir).ok();
+}
