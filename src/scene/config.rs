@@ -144,6 +144,17 @@ impl RandomVibration {
     }
 }
 
+/// A speed range drawn instead of `speed_mps` in a share of the episodes:
+/// the emphasis a curriculum puts on the speeds a policy does worst at.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedBand {
+    pub min: f64,
+    pub max: f64,
+    /// Chance that an episode's speed comes from this band.
+    pub probability: f64,
+}
+
 /// Randomization of the conveyor cell. Defaults: PAPER.md Stage 1 (can,
 /// 0.05 m/s), spawned 0.30 m upstream of the robot's y, on the belt centre.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,6 +162,9 @@ impl RandomVibration {
 pub struct SceneConfig {
     /// Belt speed in m/s (default fixed 0.05; PAPER.md range 0.03-0.22).
     pub speed_mps: Range,
+    /// Bands drawn instead of `speed_mps`, each with its probability (their
+    /// sum at most 1; default none).
+    pub speed_mix: Vec<SpeedBand>,
     /// Object kinds drawn uniformly (default ["can"]).
     pub objects: Vec<ObjectKind>,
     /// Spawn position along the belt, m in the belt frame (default -0.30: upstream).
@@ -177,6 +191,7 @@ impl Default for SceneConfig {
     fn default() -> Self {
         SceneConfig {
             speed_mps: Range::fixed(0.05),
+            speed_mix: Vec::new(),
             objects: vec![ObjectKind::Can],
             spawn_along_m: Range::fixed(-0.30),
             spawn_lateral_m: Range::fixed(0.0),
@@ -201,6 +216,16 @@ impl Validate for SceneConfig {
     /// Checks every field; the error names the field.
     fn validate(&self) -> Result<(), FieldError> {
         self.speed_mps.check("speed_mps", 0.0, MAX_SPEED_MPS)?;
+        for (i, b) in self.speed_mix.iter().enumerate() {
+            Range::new(b.min, b.max).check(&format!("speed_mix[{i}]"), 0.0, MAX_SPEED_MPS)?;
+            if !(0.0..=1.0).contains(&b.probability) {
+                return Err(SceneConfig::invalid(&format!("speed_mix[{i}].probability"), format!("{} is outside [0, 1]", b.probability)));
+            }
+        }
+        let total: f64 = self.speed_mix.iter().map(|b| b.probability).sum();
+        if total > 1.0 + 1e-9 {
+            return Err(SceneConfig::invalid("speed_mix", format!("the probabilities add up to {total}, more than 1")));
+        }
         if self.objects.is_empty() {
             return Err(SceneConfig::invalid("objects", "needs at least one object kind"));
         }
@@ -247,11 +272,27 @@ impl SceneConfig {
         SceneConfig { vibration: None, vibration_random: None, ..self.clone() }
     }
 
+    /// One episode's belt speed: from `speed_mps`, or from a band of
+    /// `speed_mix` (one more draw, made only when there are bands).
+    fn sample_speed(&self, rng: &mut ChaCha8Rng) -> f64 {
+        if self.speed_mix.is_empty() {
+            return self.speed_mps.sample(rng);
+        }
+        let mut u = rng.random::<f64>();
+        for b in &self.speed_mix {
+            if u < b.probability {
+                return Range::new(b.min, b.max).sample(rng);
+            }
+            u -= b.probability;
+        }
+        self.speed_mps.sample(rng)
+    }
+
     /// Samples one episode. The draw order is fixed (speed, kind, pose,
     /// sizes, colours, vibration phase, then the random vibration's draws if
     /// configured) so a seed always gives the same episode.
     pub fn sample(&self, rng: &mut ChaCha8Rng) -> EpisodeSpec {
-        let speed_mps = self.speed_mps.sample(rng);
+        let speed_mps = self.sample_speed(rng);
         let kind = self.objects[rng.random_range(0..self.objects.len())];
         let along_m = self.spawn_along_m.sample(rng);
         let lateral_m = self.spawn_lateral_m.sample(rng);
@@ -334,6 +375,27 @@ mod tests {
         let vib = Vibration { axis: Axis::Z, amplitude_m: -1.0, frequency_hz: 2.0, mode: VibrationMode::Body };
         assert_eq!(bad(SceneConfig { vibration: Some(vib), ..Default::default() }), "vibration.amplitude_m");
         assert!(SceneConfig::default().validate().is_ok());
+        let band = |min, max, probability| SpeedBand { min, max, probability };
+        assert_eq!(bad(SceneConfig { speed_mix: vec![band(0.1, 0.05, 0.5)], ..Default::default() }), "speed_mix[0]");
+        assert_eq!(bad(SceneConfig { speed_mix: vec![band(0.03, 0.05, f64::NAN)], ..Default::default() }), "speed_mix[0].probability");
+        assert_eq!(bad(SceneConfig { speed_mix: vec![band(0.03, 0.05, 0.6), band(0.1, 0.2, 0.6)], ..Default::default() }), "speed_mix");
+    }
+
+    #[test]
+    fn speed_bands_take_their_share_and_leave_the_draws_alone_when_absent() {
+        let plain = SceneConfig { speed_mps: Range::new(0.03, 0.22), ..SceneConfig::default() };
+        let mixed = SceneConfig { speed_mix: vec![SpeedBand { min: 0.03, max: 0.05, probability: 0.5 }], ..plain.clone() };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n = 4000;
+        let slow = (0..n).filter(|_| mixed.sample(&mut rng).speed_mps <= 0.05).count() as f64 / n as f64;
+        // 0.5 from the band, and 0.5 x 2/19 of the rest from the uniform range.
+        let expected = 0.5 + 0.5 * 0.02 / 0.19;
+        assert!((slow - expected).abs() < 0.03, "{slow} against {expected}");
+        let empty = SceneConfig { speed_mix: Vec::new(), ..plain.clone() };
+        let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
+        assert_eq!(plain.sample(&mut a), empty.sample(&mut b));
+        let parsed: SceneConfig = toml::from_str("speed_mix = [{ min = 0.03, max = 0.07, probability = 0.4 }]").unwrap();
+        assert_eq!(parsed.speed_mix, vec![SpeedBand { min: 0.03, max: 0.07, probability: 0.4 }]);
     }
 
     #[test]

@@ -11,7 +11,7 @@ mod objects;
 mod reference;
 
 pub use cell::{add_object_body, Cell, CellObject, ObjectState, SpawnVelocity};
-pub use config::{Axis, EpisodeSpec, RandomVibration, Range, SceneConfig, Vibration, VibrationMode, MAX_SPEED_MPS};
+pub use config::{Axis, EpisodeSpec, RandomVibration, Range, SceneConfig, SpeedBand, Vibration, VibrationMode, MAX_SPEED_MPS};
 pub use objects::{apple_hull, detector_class, prism_hull, ObjectKind, ObjectShape, ObjectSpec, Texture, DETECTOR_LABELS};
 pub use reference::{ReferenceScene, CAN_HEIGHT_M, CAN_RADIUS_M};
 
