@@ -41,6 +41,12 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("YOLO_OFFLINE", "1")
+# Off a terminal (a log file), Ultralytics' bars are redrawn lines full of
+# escapes: they are switched off and a plain `[progress]` line is printed every
+# BELTGRASP_PROGRESS_S seconds (10) instead, as the Rust commands do.
+PLAIN = not sys.stderr.isatty()
+if PLAIN:
+    os.environ.setdefault("YOLO_VERBOSE", "False")
 os.environ.setdefault("YOLO_AUTOINSTALL", "false")
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
@@ -82,6 +88,45 @@ def count_test_split(data_yaml: Path, names: dict, task: str) -> dict:
         for c in seen:
             images[c] += 1
     return {"images": n_images, "instances": total, "per_class_images": images, "per_class_instances": instances}
+
+
+class PlainProgress:
+    """Ultralytics callbacks printing `[progress] batches/total (pct) epoch e/E
+    ... elapsed, eta` on stderr every `every` seconds and at each epoch's end."""
+
+    def __init__(self, every: float):
+        self.every, self.start, self.last, self.batch, self.first = every, time.time(), 0.0, 0, None
+
+    def line(self, trainer, what: str = ""):
+        nb = max(len(trainer.train_loader), 1)
+        done = trainer.epoch * nb + self.batch
+        total = trainer.epochs * nb
+        if self.first is None:
+            self.first = done
+        elapsed = time.time() - self.start
+        rate = (done - self.first) / elapsed if elapsed > 0 else 0.0
+        eta = f"{(total - done) / rate:.0f} s" if rate > 0 else "?"
+        print(f"[progress] {done}/{total} ({100.0 * done / total:.1f} %)  epoch {trainer.epoch + 1}/{trainer.epochs}{what}"
+              f"  elapsed {elapsed:.0f} s  eta {eta}", file=sys.stderr, flush=True)
+        self.last = time.time()
+
+    def on_train_epoch_start(self, trainer):
+        self.batch = 0
+
+    def on_train_batch_end(self, trainer):
+        self.batch += 1
+        if time.time() - self.last >= self.every:
+            self.line(trainer)
+
+    def on_fit_epoch_end(self, trainer):
+        if trainer.epoch >= trainer.epochs:
+            return  # the final evaluation's call, after the last epoch's
+        m = trainer.metrics or {}
+        self.line(trainer, f"  mAP50 {m.get('metrics/mAP50(B)', float('nan')):.3f}")
+
+    def attach(self, model):
+        for event in ("on_train_epoch_start", "on_train_batch_end", "on_fit_epoch_end"):
+            model.add_callback(event, getattr(self, event))
 
 
 def restore_checkpoint(weights: Path, safe: dict, results_csv: Path) -> bool:
@@ -167,10 +212,14 @@ def main():
         finished = False
         if run_dir.exists():
             finished = restore_checkpoint(weights, safe, run_dir / "results.csv")
+            if finished:
+                print(f"train_detector: {run_dir} had trained all its epochs; testing and exporting", file=sys.stderr)
             model = YOLO(str(weights / "last.pt"))
         else:
             model = YOLO(MODEL_YAML[args.task])
         model.add_callback("on_model_save", keep_whole_copies)
+        if PLAIN:
+            PlainProgress(float(os.environ.get("BELTGRASP_PROGRESS_S", "10"))).attach(model)
         if run_dir.exists() and not finished:
             model.train(resume=True)
         elif not run_dir.exists():

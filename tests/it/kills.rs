@@ -209,7 +209,13 @@ fn train_detector_killed_at_random_moments_resumes_into_one_whole_run() {
             std::fs::remove_dir_all(&out).unwrap();
         }
     }
-    run(&args(&out));
+    let last = Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args(&out)).output().unwrap();
+    let log = String::from_utf8_lossy(&last.stderr);
+    assert!(last.status.success(), "{log}");
+    // Off a terminal, progress is plain lines (here at least each epoch's end),
+    // unless the kill came after the last epoch.
+    let plain = log.lines().any(|l| l.starts_with("[progress] ") && l.contains("epoch 3/3") && l.contains("mAP50"));
+    assert!(plain || log.contains("had trained all its epochs"), "{log}");
     assert_eq!(epochs(&results), vec![1, 2, 3], "the run after the kills");
     Detector::load(&out.join("detector.torchscript"), &DETECTOR_LABELS).unwrap();
     let metrics: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
