@@ -19,9 +19,12 @@ mod logger;
 #[cfg(feature = "torch")]
 mod loss;
 mod normalize;
+#[cfg(feature = "torch")]
+pub mod offpolicy;
 mod policy;
 #[cfg(feature = "torch")]
 mod ppo;
+mod replay;
 #[cfg(feature = "torch")]
 mod rollout;
 #[cfg(feature = "torch")]
@@ -37,3 +40,4 @@ pub use normalize::RunningMeanStd;
 pub use policy::{AgentShape, Policy, PolicySnapshot, SavedPolicy};
 #[cfg(feature = "torch")]
 pub use ppo::{load_policy, train, TrainError, TrainSetup, TrainSummary, UpdateStats};
+pub use replay::{Batch, ReplayBuffer};

@@ -219,7 +219,7 @@ impl Validate for SceneConfig {
         for (i, b) in self.speed_mix.iter().enumerate() {
             Range::new(b.min, b.max).check(&format!("speed_mix[{i}]"), 0.0, MAX_SPEED_MPS)?;
             if !(0.0..=1.0).contains(&b.probability) {
-                return Err(SceneConfig::invalid(&format!("speed_mix[{i}].probability"), format!("{} is outside [0, 1]", b.probability)));
+                return Err(SceneConfig::invalid(format!("speed_mix[{i}].probability"), format!("{} is outside [0, 1]", b.probability)));
             }
         }
         let total: f64 = self.speed_mix.iter().map(|b| b.probability).sum();
