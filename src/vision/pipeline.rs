@@ -80,6 +80,11 @@ pub struct CameraPipeline {
     /// frames since the detector last ran.
     last_box: Option<(Detection, ObjectKind, Point3<f64>, f64)>,
     since_detector: usize,
+    /// The detector's confidences summed per class over the episode: one
+    /// object rides the belt at a time, so its class is the vote's winner,
+    /// not each frame's (a frame's apple seen as a can is localized, and
+    /// told the policy, as an apple).
+    class_votes: [f32; DETECTOR_LABELS.len()],
     /// Observations with a detection behind them (the error statistics' count).
     observed: usize,
     located_error_sum: f64,
@@ -129,6 +134,15 @@ pub struct PipelineOptions {
 fn kind_of_label(class: usize) -> Option<ObjectKind> {
     let label = DETECTOR_LABELS.get(class)?;
     ObjectKind::ALL.into_iter().find(|k| k.label() == *label)
+}
+
+/// The class with the most summed confidence; `current` (this frame's) on a
+/// tie, and when it is no class the detector knows.
+fn voted_class(votes: &[f32], current: usize) -> usize {
+    if current >= votes.len() {
+        return current;
+    }
+    (0..votes.len()).fold(current, |a, c| if votes[c] > votes[a] { c } else { a })
 }
 
 /// The grasp point of an object of `kind` (nominal shape) whose footprint
@@ -204,6 +218,7 @@ impl CameraPipeline {
             detect_every,
             last_box: None,
             since_detector: 0,
+            class_votes: [0.0; DETECTOR_LABELS.len()],
             observed: 0,
             located_error_sum: 0.0,
             speed_error_sum: 0.0,
@@ -298,6 +313,7 @@ impl CameraPipeline {
             self.clock.reset();
             self.held = None;
             self.last_box = None;
+            self.class_votes = [0.0; DETECTOR_LABELS.len()];
             self.pending.clear();
             self.speed.reset();
             if let Some(track) = &mut self.track {
@@ -439,7 +455,13 @@ impl CameraPipeline {
             self.stats.detector_frames += 1;
             self.since_detector = 0;
             found = match dets.first() {
-                Some(det) => kind_of_label(det.class).and_then(|kind| self.locate(det, kind, hand.as_ref(), &mut render_ms)),
+                Some(det) => {
+                    if let Some(v) = self.class_votes.get_mut(det.class) {
+                        *v += det.confidence;
+                    }
+                    let class = voted_class(&self.class_votes, det.class);
+                    kind_of_label(class).and_then(|kind| self.locate(det, kind, hand.as_ref(), &mut render_ms))
+                }
                 None => None,
             };
         }
@@ -507,6 +529,14 @@ impl Perception for CameraPipeline {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_episode_class_is_the_vote_winner_and_a_tie_keeps_the_frame_class() {
+        assert_eq!(voted_class(&[0.9, 0.0, 0.0, 0.4, 0.0], 3), 0);
+        assert_eq!(voted_class(&[0.5, 0.0, 0.0, 0.5, 0.0], 3), 3);
+        assert_eq!(voted_class(&[0.5, 0.0, 0.0, 0.5, 0.0], 0), 0);
+        assert_eq!(voted_class(&[0.0; 5], 9), 9, "an unknown class stays itself (and is refused by kind_of_label)");
+    }
 
     #[test]
     fn labels_map_to_kinds_and_the_grasp_point_sits_below_the_top() {
