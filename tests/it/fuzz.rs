@@ -227,12 +227,10 @@ fn write(path: &Path, bytes: &[u8]) {
 #[test]
 fn fuzzed_configs_load_or_name_the_file() {
     let dir = temp_dir("config");
-    let mut seeds: Vec<String> = std::fs::read_dir("configs")
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .map(|p| std::fs::read_to_string(p).unwrap())
-        .collect();
+    let mut paths: Vec<PathBuf> = std::fs::read_dir("configs").unwrap().map(|e| e.unwrap().path()).collect();
+    paths.sort(); // the cases replay by number whatever order the folder lists
+    let mut seeds: Vec<String> =
+        paths.iter().filter(|p| p.extension().is_some_and(|e| e == "toml")).map(|p| std::fs::read_to_string(p).unwrap()).collect();
     // Every section, resolved; and a run's config with the fitted noise model in [env.perception].
     seeds.push(toml::to_string(&beltgrasp::config::Config::default()).unwrap());
     seeds.push(std::fs::read_to_string("models/stage2-camera/config.toml").unwrap());
@@ -405,17 +403,19 @@ fn fuzzed_dataset_trees_read_back_or_name_the_file() {
     let dir = temp_dir("dataset");
     let root = dir.join("ds");
     crate::dataset::synthetic_dataset(4, 3, &root);
-    // Every label file, data.yaml and one image of each tree, as written.
+    // Every label file, data.yaml and one image of each tree, as written, in name order.
+    let listed = |dir: PathBuf| {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).collect();
+        v.sort();
+        v
+    };
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     for tree in ["", "detect/"] {
         files.push((root.join(format!("{tree}data.yaml")), Vec::new()));
         for split in ["train", "val", "test"] {
-            for e in std::fs::read_dir(root.join(format!("{tree}labels/{split}"))).unwrap() {
-                files.push((e.unwrap().path(), Vec::new()));
-            }
+            files.extend(listed(root.join(format!("{tree}labels/{split}"))).into_iter().map(|p| (p, Vec::new())));
         }
-        let first_image = std::fs::read_dir(root.join(format!("{tree}images/train"))).unwrap().next().unwrap().unwrap().path();
-        files.push((first_image, Vec::new()));
+        files.push((listed(root.join(format!("{tree}images/train"))).remove(0), Vec::new()));
     }
     for (path, bytes) in &mut files {
         *bytes = std::fs::read(path).unwrap();
