@@ -282,9 +282,8 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         Localizer { intrinsics: camera.intrinsics, robot_from_camera, belt_z_m: crate::scene::BELT_TOP_Z_M, method: opts.method };
     let paper_localizer = Localizer { method: Method::BoxMedian, ..localizer };
 
-    let mut scene = config.scene.clone();
+    let mut scene = config.scene.at_speed(Range::new(0.03, 0.22));
     scene.objects = vec![ObjectKind::Cylinder];
-    scene.speed_mps = Range::new(0.03, 0.22);
     scene.spawn_along_m = Range::new(-0.60, 0.30);
     scene.spawn_lateral_m = Range::new(-0.12, 0.12);
     scene = scene.still();
@@ -465,9 +464,8 @@ impl StudyContext<'_> {
 }
 
 fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) -> anyhow::Result<YawReport> {
-    let mut scene = c.config.scene.clone();
+    let mut scene = c.config.scene.at_speed(Range::new(0.03, 0.22));
     scene.objects = vec![ObjectKind::Carton];
-    scene.speed_mps = Range::new(0.03, 0.22);
     scene.spawn_along_m = Range::new(-0.60, 0.30);
     scene.spawn_lateral_m = Range::new(-0.12, 0.12);
     scene.yaw_deg = Range::new(0.0, 360.0);

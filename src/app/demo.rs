@@ -21,7 +21,7 @@ pub fn demo(
         scene.objects = vec![kind];
     }
     if let Some(speed) = speed_mps {
-        scene.speed_mps = speed;
+        scene = scene.at_speed(speed);
     }
     scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
     let panda = super::load_panda(config)?;

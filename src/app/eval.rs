@@ -173,7 +173,7 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
         Config::parse(&dir.join("state.json"), &state.config_toml).with_context(|| format!("the config saved in {}", dir.display()))?;
     let mut scene = run_config.scene.clone();
     if let Some(speed) = opts.speed_mps {
-        scene.speed_mps = speed;
+        scene = scene.at_speed(speed);
     }
     if let Some(o) = opts.object {
         scene.objects = vec![o];

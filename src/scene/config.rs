@@ -272,6 +272,12 @@ impl SceneConfig {
         SceneConfig { vibration: None, vibration_random: None, ..self.clone() }
     }
 
+    /// The same randomization at belt speeds drawn from `speed` alone (its
+    /// `speed_mix` bands dropped): what an evaluation at a chosen speed runs.
+    pub fn at_speed(&self, speed: Range) -> SceneConfig {
+        SceneConfig { speed_mps: speed, speed_mix: Vec::new(), ..self.clone() }
+    }
+
     /// One episode's belt speed: from `speed_mps`, or from a band of
     /// `speed_mix` (one more draw, made only when there are bands).
     fn sample_speed(&self, rng: &mut ChaCha8Rng) -> f64 {
@@ -394,6 +400,7 @@ mod tests {
         let empty = SceneConfig { speed_mix: Vec::new(), ..plain.clone() };
         let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
         assert_eq!(plain.sample(&mut a), empty.sample(&mut b));
+        assert!(mixed.at_speed(Range::fixed(0.2)).speed_mix.is_empty(), "a chosen speed drops the bands");
         let parsed: SceneConfig = toml::from_str("speed_mix = [{ min = 0.03, max = 0.07, probability = 0.4 }]").unwrap();
         assert_eq!(parsed.speed_mix, vec![SpeedBand { min: 0.03, max: 0.07, probability: 0.4 }]);
     }

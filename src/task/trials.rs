@@ -79,9 +79,8 @@ pub fn trial_seed(seed: u64, object: usize, bin: usize, trial: usize) -> u64 {
 
 /// Scene config of one table cell.
 pub fn cell_config(plan: &TrialPlan, kind: ObjectKind, bin: (f64, f64)) -> SceneConfig {
-    let mut cfg = plan.scene.clone();
+    let mut cfg = plan.scene.at_speed(Range::new(bin.0, bin.1));
     cfg.objects = vec![kind];
-    cfg.speed_mps = Range::new(bin.0, bin.1);
     if kind == ObjectKind::Carton {
         cfg.yaw_deg = plan.carton_yaw_deg;
     }
