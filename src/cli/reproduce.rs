@@ -22,13 +22,18 @@ pub enum ReproduceCommand {
     Table5(Table5Args),
 }
 
+/// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track.
+const TABLE4_POLICY: &str = "models/stage2-camera";
+/// Table 5's: the same trained on four objects and random vibrations (its rows' objects and shakes).
+const TABLE5_POLICY: &str = "models/stage2-robust";
+
 /// What both tables take.
 #[derive(Debug, Args)]
 pub struct CommonArgs {
-    /// The policy: a checkpoint folder, a run folder or its checkpoints/ folder (default: the
-    /// Stage 2 policy trained on the camera's errors, latency and track).
-    #[arg(long, default_value = "models/stage2-camera")]
-    checkpoint: PathBuf,
+    /// The policy: a checkpoint folder, a run folder or its checkpoints/ folder (default: each
+    /// table's best committed policy, `TABLE4_POLICY` / `TABLE5_POLICY`; their cards say why).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
     /// How the policy sees the object: the full camera pipeline (default), the noise model
     /// fitted by `calibrate`, or the oracle.
     #[arg(long, value_enum, default_value_t = PerceptionArg::Full)]
@@ -155,8 +160,9 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         #[cfg(feature = "torch")]
         tch::set_num_threads(1);
     }
+    let default_policy = if table == "table4" { TABLE4_POLICY } else { TABLE5_POLICY };
     let opts = ReproduceOptions {
-        checkpoint: a.checkpoint.clone(),
+        checkpoint: a.checkpoint.clone().unwrap_or_else(|| PathBuf::from(default_policy)),
         perception,
         episodes: a.episodes,
         seed: cx.seed,

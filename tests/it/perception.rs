@@ -373,6 +373,18 @@ fn reproduce_writes_its_tables_and_refuses_bad_rows() {
     let row = &r["rows"][0];
     assert_eq!(row["occlusion"], 0.5, "{row}");
     assert!(row["oracle_success_pct"].is_number() && row["pipeline"]["frames"].as_u64().unwrap() > 10, "{row}");
+    // Each table's default policy is its own.
+    let quick = ["--episodes", "1", "--perception", "oracle", "--no-oracle", "--json", "--out"];
+    for (rows, policy) in [
+        (["table4", "--objects", "can", "--speeds", "0.05-0.07"].as_slice(), "models/stage2-camera"),
+        (["table5", "--rows", "base"].as_slice(), "models/stage2-robust"),
+    ] {
+        let out = dir.join(format!("default-{}", rows[0]));
+        let (code, stdout, err) = beltgrasp(&[&["reproduce"], rows, &quick, &[out.to_str().unwrap()]].concat());
+        assert_eq!(code, 0, "{err}");
+        let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+        assert_eq!(r["checkpoint"], policy, "{rows:?}");
+    }
     // Bad input: one clear error each, nothing run.
     for (args, needle) in [
         (vec!["reproduce", "table5", "--rows", "wobble"], "unknown row \"wobble\""),
