@@ -22,8 +22,8 @@ pub enum ReproduceCommand {
     Table5(Table5Args),
 }
 
-/// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track.
-const TABLE4_POLICY: &str = "models/stage2-camera";
+/// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track, weighted to the carton's slow speeds.
+const TABLE4_POLICY: &str = "models/stage2-camera-slow";
 /// Table 5's: the same trained on four objects and random vibrations (its rows' objects and shakes).
 const TABLE5_POLICY: &str = "models/stage2-robust";
 

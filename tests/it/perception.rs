@@ -376,7 +376,7 @@ fn reproduce_writes_its_tables_and_refuses_bad_rows() {
     // Each table's default policy is its own.
     let quick = ["--episodes", "1", "--perception", "oracle", "--no-oracle", "--json", "--out"];
     for (rows, policy) in [
-        (["table4", "--objects", "can", "--speeds", "0.05-0.07"].as_slice(), "models/stage2-camera"),
+        (["table4", "--objects", "can", "--speeds", "0.05-0.07"].as_slice(), "models/stage2-camera-slow"),
         (["table5", "--rows", "base"].as_slice(), "models/stage2-robust"),
     ] {
         let out = dir.join(format!("default-{}", rows[0]));
