@@ -64,6 +64,13 @@ def write_atomic(path: Path, text: str):
     os.replace(tmp, path)
 
 
+def copy_atomic(src: Path, dst: Path):
+    """`src` copied to `dst` through a temporary name: `dst` is old or whole."""
+    tmp = dst.with_name(dst.name + f".tmp-{os.getpid()}")
+    shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
+
+
 def count_test_split(data_yaml: Path, names: dict, task: str) -> dict:
     """Images and instances per class in the test split, from the label files."""
     import yaml
@@ -136,9 +143,7 @@ def restore_checkpoint(weights: Path, safe: dict, results_csv: Path) -> bool:
 
     for name, path in safe.items():
         if path.is_file():
-            tmp = weights / f"{name}.pt.tmp-{os.getpid()}"
-            shutil.copyfile(path, tmp)
-            os.replace(tmp, weights / f"{name}.pt")
+            copy_atomic(path, weights / f"{name}.pt")
     ckpt = torch.load(safe["last"], map_location="cpu", weights_only=False)
     epoch = int(ckpt["epoch"]) + 1  # the epochs done, as results.csv numbers them
     epochs = int(ckpt["train_args"]["epochs"])
@@ -203,9 +208,7 @@ def main():
         for name, path in safe.items():
             src = weights / f"{name}.pt"
             if src.is_file():
-                tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
-                shutil.copyfile(src, tmp)
-                os.replace(tmp, path)
+                copy_atomic(src, path)
 
     t0 = time.time()
     try:
@@ -265,10 +268,7 @@ def main():
         })
 
     exported = Path(model.export(format="torchscript", imgsz=args.imgsz, device="cpu"))
-    ts = args.out / "detector.torchscript"
-    tmp = ts.with_name(ts.name + f".tmp-{os.getpid()}")
-    shutil.copyfile(exported, tmp)
-    os.replace(tmp, ts)
+    copy_atomic(exported, args.out / "detector.torchscript")
 
     summary = {
         "task": args.task, "model": MODEL_YAML[args.task], "data": str(data_yaml), "imgsz": args.imgsz,

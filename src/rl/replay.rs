@@ -155,18 +155,19 @@ impl ReplayBuffer {
             return Err(bad(format!("capacity {capacity}, pos {pos}, len {len} do not make a ring")));
         }
         let mut buffer = ReplayBuffer::new(capacity, obs_dim, act_dim);
-        for (name, width) in [("obs", obs_dim), ("actions", act_dim), ("rewards", 1), ("next_obs", obs_dim), ("dones", 1)] {
+        let b = &mut buffer;
+        let fields = [
+            ("obs", obs_dim, &mut b.obs),
+            ("actions", act_dim, &mut b.actions),
+            ("rewards", 1, &mut b.rewards),
+            ("next_obs", obs_dim, &mut b.next_obs),
+            ("dones", 1, &mut b.dones),
+        ];
+        for (name, width, dst) in fields {
             let t = file.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;
             if t.dtype() != Dtype::F32 || t.shape() != [len, width] {
                 return Err(bad(format!("{name} is {:?} {:?}, expected F32 [{len}, {width}]", t.dtype(), t.shape())));
             }
-            let dst = match name {
-                "obs" => &mut buffer.obs,
-                "actions" => &mut buffer.actions,
-                "rewards" => &mut buffer.rewards,
-                "next_obs" => &mut buffer.next_obs,
-                _ => &mut buffer.dones,
-            };
             for (d, c) in dst.iter_mut().zip(t.data().chunks_exact(4)) {
                 *d = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
             }

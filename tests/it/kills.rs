@@ -46,6 +46,19 @@ fn run(args: &[String]) -> Duration {
     t.elapsed()
 }
 
+/// Runs `args` and SIGKILLs it after `at` unless it ended first (then it
+/// counts as no kill); returns whether it was killed.
+fn run_and_kill_after(args: &[String], at: Duration) -> bool {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    std::thread::sleep(at);
+    let killed = child.try_wait().unwrap().is_none();
+    if killed {
+        child.kill().unwrap();
+    }
+    child.wait().unwrap();
+    killed
+}
+
 /// Runs `args` (which write `out`) once whole for reference, then `KILLS`
 /// times killed at a random moment of that run's length, then once more whole.
 fn killed_at_random(name: &str, out_name: &str, args: impl Fn(&Path) -> Vec<String>) {
@@ -61,15 +74,8 @@ fn killed_at_random(name: &str, out_name: &str, args: impl Fn(&Path) -> Vec<Stri
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(name.len() as u64 * 31);
     let mut killed = 0;
     while killed < KILLS {
-        let mut child =
-            Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args(&out)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
         let at = length.mul_f64(rng.random_range(0.05..0.95));
-        std::thread::sleep(at);
-        if child.try_wait().unwrap().is_none() {
-            child.kill().unwrap();
-            killed += 1;
-        }
-        child.wait().unwrap();
+        killed += run_and_kill_after(&args(&out), at) as usize;
         if out.exists() {
             // The rename landed before the kill: the output is whole.
             assert_eq!(tree(&out), whole, "{name}: killed after {at:?}, {} is not whole", out.display());
@@ -181,15 +187,8 @@ fn train_detector_killed_at_random_moments_resumes_into_one_whole_run() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
     let mut killed = 0;
     while killed < KILLS {
-        let mut child =
-            Command::new(env!("CARGO_BIN_EXE_beltgrasp")).args(args(&out)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
         let at = length.mul_f64(rng.random_range(0.1..0.9));
-        std::thread::sleep(at);
-        if child.try_wait().unwrap().is_none() {
-            child.kill().unwrap();
-            killed += 1;
-        }
-        child.wait().unwrap();
+        killed += run_and_kill_after(&args(&out), at) as usize;
         // Ultralytics died with it (its death signal), so nothing writes on beside the next run.
         let deadline = Instant::now() + Duration::from_secs(5);
         while !processes_on(&out).is_empty() && Instant::now() < deadline {
