@@ -56,6 +56,8 @@ impl AssetsConfig {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Config {
+    /// The learner `train` runs (`train --algo`).
+    pub algo: crate::rl::Algo,
     /// Engine settings (PyBullet 3.2.7's by default).
     pub physics: WorldParams,
     pub assets: AssetsConfig,
@@ -67,6 +69,8 @@ pub struct Config {
     pub env: EnvConfig,
     /// PPO.
     pub ppo: PpoConfig,
+    /// SAC, TD3 and DDPG.
+    pub offpolicy: crate::rl::OffPolicyConfig,
     /// The camera and the renderer.
     pub render: RenderConfig,
     /// The detector's dataset (labels, augmentation, split, export).
@@ -103,6 +107,7 @@ impl Config {
         check(path, &config.scene)?;
         check(path, &config.env)?;
         check(path, &config.ppo)?;
+        check(path, &config.offpolicy)?;
         check(path, &config.pick_place)?;
         check(path, &config.dataset)?;
         check(path, &config.render)?;
@@ -112,6 +117,15 @@ impl Config {
     /// The four sections an environment is made of.
     pub fn env_spec(&self) -> crate::env::EnvSpec {
         crate::env::EnvSpec { physics: self.physics.clone(), scene: self.scene.clone(), env: self.env.clone(), pick: self.pick_place }
+    }
+
+    /// Where the learner clips its normalized observations: a policy acts on
+    /// them clipped so.
+    pub fn clip_obs(&self) -> f64 {
+        match self.algo {
+            crate::rl::Algo::Ppo => self.ppo.clip_obs,
+            _ => self.offpolicy.clip_obs,
+        }
     }
 
     /// The resolved configuration as TOML, to be saved next to outputs.

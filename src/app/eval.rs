@@ -85,6 +85,11 @@ pub struct Failure {
     /// after it, `truncated` (time limit or the object left the belt) or `blowup`.
     pub what: String,
     pub time_s: f64,
+    /// The robot link of a collision (`panda_hand`, `panda_leftfinger`, ...).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<String>,
+    /// The gripper's distance to the grasp point at the end (m).
+    pub distance_m: f64,
     /// |what the policy was told - the true grasp point| at the end (m), for
     /// a failure before the zone (after it the grasp cycle has moved the object).
     pub perception_error_m: Option<f64>,
@@ -226,7 +231,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     if opts.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let EvalSetup { policy, dir, run_config, mut env, layout, scene, .. } = eval_setup(config, opts, true)?;
+    let EvalSetup { policy, dir, run_config, mut env, layout, scene, panda } = eval_setup(config, opts, true)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let wall = Instant::now();
     let (mut reached, mut succeeded, mut placed, mut collided, mut truncated, mut blowups) =
@@ -235,14 +240,19 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let mut grasp_misses = BTreeMap::new();
     let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
     let mut failures = Vec::new();
+    let noise = match (&policy.std, opts.stochastic) {
+        (Some(std), true) => Some(std.clone()),
+        (None, true) => bail!("--stochastic: {} is a SAC policy, whose noise depends on the state; evaluate its mean", dir.display()),
+        (_, false) => None,
+    };
     for ep in opts.first_episode..opts.first_episode + opts.episodes as u64 {
         let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep))?;
         loop {
-            let mut act = policy.act(&obs.to_vec(layout), run_config.ppo.clip_obs);
-            if opts.stochastic {
-                for (k, v) in act.iter_mut().enumerate() {
+            let mut act = policy.act(&obs.to_vec(layout), run_config.clip_obs());
+            if let Some(std) = &noise {
+                for (v, sd) in act.iter_mut().zip(std) {
                     let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
-                    *v += policy.std[k] * z as f32;
+                    *v += sd * z as f32;
                 }
             }
             let act: [f32; ACT_DIM] = act.map(|v| v.clamp(-1.0, 1.0));
@@ -289,7 +299,9 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
                     let told = nalgebra::Point3::from(obs.object_m.map(f64::from));
                     let before_zone = !s.info.success;
                     let perception_error_m = env.true_grasp_point()?.filter(|_| before_zone).map(|t| (told - t).norm());
-                    failures.push(Failure { episode: ep, what, time_s: s.info.time_s, perception_error_m });
+                    let link = s.info.collision.map(|c| panda.link_name(c.link).to_string());
+                    let distance_m = s.info.distance_m;
+                    failures.push(Failure { episode: ep, what, time_s: s.info.time_s, link, distance_m, perception_error_m });
                 }
                 break;
             }

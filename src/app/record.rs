@@ -219,7 +219,7 @@ pub fn record(config: &Config, opts: &RecordOptions) -> anyhow::Result<RecordRep
             let caption = format!("{label}  t {:.2} s  approach (policy)", env.cell().time_s());
             rec.capture(env.cell_mut(), &Overlay { caption, obs: Some(&obs), truth, detection })?;
         }
-        let act: [f32; ACT_DIM] = policy.act(&obs.to_vec(layout), run_config.ppo.clip_obs).map(|v| v.clamp(-1.0, 1.0));
+        let act: [f32; ACT_DIM] = policy.act(&obs.to_vec(layout), run_config.clip_obs()).map(|v| v.clamp(-1.0, 1.0));
         let s = env.step(&act)?;
         obs = s.obs;
         step += 1;

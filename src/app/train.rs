@@ -1,4 +1,4 @@
-//! `train`: a PPO run in its run folder. Picks the folder (a new name never
+//! `train`: a PPO, SAC, TD3 or DDPG run in its run folder. Picks the folder (a new name never
 //! collides with an old run), writes the resolved config and the command,
 //! trains (resuming from the latest checkpoint, or starting from another
 //! run's weights), then draws the learning curve.
@@ -26,7 +26,9 @@ pub struct TrainOptions {
     pub resume: bool,
     /// Start from another run's checkpoint (curriculum transfer).
     pub init: Option<PathBuf>,
-    /// Override `ppo.total_steps`.
+    /// The learner, in place of the config's `algo`.
+    pub algo: Option<rl::Algo>,
+    /// Override the learner's `total_steps` (`ppo` or `offpolicy`).
     pub total_steps: Option<u64>,
     /// Set `[env.perception]` to the error model this calibration fitted,
     /// each axis's noise at least `noise_floor_m`.
@@ -55,12 +57,21 @@ pub struct TrainReport {
     pub final_success_rate: Option<f64>,
 }
 
-/// The config as saved with checkpoints: `ppo.total_steps` does not take part
+/// The config as saved with checkpoints: `total_steps` does not take part
 /// (a run may be extended on resume).
 fn identity_toml(config: &Config) -> String {
     let mut c = config.clone();
     c.ppo.total_steps = 0;
+    c.offpolicy.total_steps = 0;
     c.to_toml()
+}
+
+/// The env steps a config's learner trains for.
+pub fn total_steps(config: &Config) -> u64 {
+    match config.algo {
+        rl::Algo::Ppo => config.ppo.total_steps,
+        _ => config.offpolicy.total_steps,
+    }
 }
 
 /// The training setup of a config: everything but where it runs and how it starts.
@@ -112,8 +123,12 @@ fn run_name(opts: &TrainOptions) -> anyhow::Result<String> {
 /// Trains `config`'s stage; `on_update` sees every update's figures.
 pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&UpdateStats)) -> anyhow::Result<TrainReport> {
     let mut config = config.clone();
+    if let Some(algo) = opts.algo {
+        config.algo = algo;
+    }
     if let Some(t) = opts.total_steps {
         config.ppo.total_steps = t;
+        config.offpolicy.total_steps = t;
     }
     if let Some(cal) = &opts.noise_model {
         // Training sees the errors the real pipeline makes (`calibrate`'s fit).
@@ -143,12 +158,16 @@ pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&Up
     }
     let panda = Arc::new(super::load_panda(&config)?);
     let started = Instant::now();
-    let summary = rl::train(setup(&config, panda, opts.seed, run_dir.clone(), opts.resume, opts.init.clone(), on_update))?;
+    let setup = setup(&config, panda, opts.seed, run_dir.clone(), opts.resume, opts.init.clone(), on_update);
+    let summary = match config.algo {
+        rl::Algo::Ppo => rl::train(setup)?,
+        algo => rl::train_offpolicy(setup, algo, &config.offpolicy)?,
+    };
     let curve = rl::read_curve(&run_dir.join("metrics.csv"), "charts/success_rate").context("reading metrics.csv")?;
     let smoothed = smooth(&curve, 10);
     let png = run_dir.join("learning_curve.png");
-    rl::plot_curve(&smoothed, &format!("{name}: success rate (10-update mean)"), &png)
-        .map_err(|e| anyhow::anyhow!("plotting {}: {e}", png.display()))?;
+    let title = format!("{name} ({}): success rate (10-row mean)", config.algo.name());
+    rl::plot_curve(&smoothed, &title, &png).map_err(|e| anyhow::anyhow!("plotting {}: {e}", png.display()))?;
     Ok(TrainReport {
         run: run_dir,
         updates: summary.updates,

@@ -1,4 +1,4 @@
-//! `beltgrasp train`: PPO on the config's stage, with a progress bar.
+//! `beltgrasp train`: PPO (or SAC, TD3, DDPG) on the config's stage, with a progress bar.
 use std::path::PathBuf;
 
 use clap::Args;
@@ -25,7 +25,10 @@ pub struct TrainArgs {
     /// Start from another run's checkpoint (curriculum transfer).
     #[arg(long)]
     init: Option<PathBuf>,
-    /// Override ppo.total_steps.
+    /// The learner, in place of the config's `algo`: ppo ([ppo]), or sac, td3, ddpg ([offpolicy]).
+    #[arg(long, value_enum)]
+    algo: Option<beltgrasp::rl::Algo>,
+    /// Override the learner's total_steps (ppo.total_steps or offpolicy.total_steps).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     total_steps: Option<u64>,
     /// Set [env.perception] to the error model a calibration fitted
@@ -55,6 +58,7 @@ pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
         runs_dir: a.runs_dir.clone(),
         resume: a.resume,
         init: a.init.clone(),
+        algo: a.algo,
         total_steps: a.total_steps,
         noise_model: a.noise_model.clone(),
         noise_floor_m: a.noise_floor_m,
@@ -64,7 +68,9 @@ pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
         seed: cx.seed,
     };
-    let total = a.total_steps.unwrap_or(cx.config.ppo.total_steps);
+    let mut config = cx.config.clone();
+    config.algo = a.algo.unwrap_or(config.algo);
+    let total = a.total_steps.unwrap_or(beltgrasp::app::train::total_steps(&config));
     let bar = progress_bar(total, "{bar:32} {pos:>9}/{len} steps  {msg}  {elapsed} (eta {eta})", false);
     let mut smoothed: Option<f64> = None;
     let mut on_update = |s: &UpdateStats| {

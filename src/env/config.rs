@@ -24,6 +24,40 @@ pub struct RewardConfig {
     /// -`collision_penalty` on any collision, which ends the episode (100).
     pub collision: bool,
     pub collision_penalty: f64,
+    /// Not in Eq. 14, off by default: -`tilt_penalty_per_deg` * the gripper's
+    /// tilt from pointing straight down, in degrees, every step the gripper is
+    /// within `tilt_radius_m` of the grasp point (0.5 per degree, 0.10 m), so
+    /// that a policy learns to enter the zone ready to grasp.
+    pub tilt: bool,
+    pub tilt_penalty_per_deg: f64,
+    pub tilt_radius_m: f64,
+}
+
+impl RewardConfig {
+    /// The reward of one step's gripper tilt (<= 0).
+    pub fn tilt_reward(&self, tilt_deg: f64, distance_m: f64) -> f64 {
+        if self.tilt && distance_m < self.tilt_radius_m {
+            -self.tilt_penalty_per_deg * tilt_deg
+        } else {
+            0.0
+        }
+    }
+
+    fn validate(&self) -> Result<(), (&'static str, String)> {
+        let scales = [
+            ("success_bonus", self.success_bonus),
+            ("distance_scale", self.distance_scale),
+            ("time_bonus_per_step", self.time_bonus_per_step),
+            ("align_penalty_per_deg", self.align_penalty_per_deg),
+            ("collision_penalty", self.collision_penalty),
+            ("tilt_penalty_per_deg", self.tilt_penalty_per_deg),
+            ("tilt_radius_m", self.tilt_radius_m),
+        ];
+        match scales.into_iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            Some((field, v)) => Err((field, format!("{v} is not a finite number >= 0"))),
+            None => Ok(()),
+        }
+    }
 }
 
 impl Default for RewardConfig {
@@ -39,6 +73,9 @@ impl Default for RewardConfig {
             align_penalty_per_deg: 0.01,
             collision: true,
             collision_penalty: 100.0,
+            tilt: false,
+            tilt_penalty_per_deg: 0.5,
+            tilt_radius_m: 0.10,
         }
     }
 }
@@ -178,6 +215,9 @@ impl Validate for EnvConfig {
         if !(0.0..=0.5).contains(&self.actuation_delay_s) {
             return bad("actuation_delay_s", format!("{} is not in [0, 0.5] s", self.actuation_delay_s));
         }
+        if let Err((field, reason)) = self.reward.validate() {
+            return bad(&format!("reward.{field}"), reason);
+        }
         let p = &self.perception;
         if !(p.rate_hz > 0.0 && p.rate_hz <= 1000.0) {
             return bad("perception.rate_hz", format!("{} is not in (0, 1000]", p.rate_hz));
@@ -202,5 +242,35 @@ impl EnvConfig {
     /// Control period (s).
     pub fn control_dt_s(&self, physics_dt_s: f64) -> f64 {
         self.substeps as f64 * physics_dt_s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tilt_term_is_off_by_default_and_counts_only_near_the_grasp_point() {
+        let off = RewardConfig::default();
+        assert_eq!(off.tilt_reward(30.0, 0.05), 0.0);
+        let on = RewardConfig { tilt: true, ..off };
+        assert_eq!(on.tilt_reward(30.0, 0.05), -15.0);
+        assert_eq!(on.tilt_reward(30.0, 0.10), 0.0, "the radius is exclusive");
+        assert_eq!(on.tilt_reward(0.0, 0.01), 0.0);
+    }
+
+    #[test]
+    fn a_reward_scale_that_is_not_a_finite_non_negative_number_is_refused_by_name() {
+        for (field, set) in [
+            ("reward.tilt_penalty_per_deg", (|r: &mut RewardConfig| r.tilt_penalty_per_deg = f64::NAN) as fn(&mut RewardConfig)),
+            ("reward.tilt_radius_m", |r| r.tilt_radius_m = -0.1),
+            ("reward.success_bonus", |r| r.success_bonus = f64::INFINITY),
+        ] {
+            let mut cfg = EnvConfig::default();
+            set(&mut cfg.reward);
+            let err = cfg.validate().expect_err(field).to_string();
+            assert!(err.contains(field), "{err}");
+        }
+        EnvConfig::default().validate().unwrap();
     }
 }

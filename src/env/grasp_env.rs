@@ -387,6 +387,7 @@ impl GraspEnv {
         if collision.is_some() && r.collision {
             reward -= r.collision_penalty;
         }
+        reward += r.tilt_reward(gripper.tilt_deg, distance_m);
         self.last_distance_m = distance_m;
 
         let mut info = StepInfo {

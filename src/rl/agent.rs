@@ -96,6 +96,26 @@ pub struct Agent {
     pub flat: Tensor,
 }
 
+/// Copies `params` into one flat tensor and makes each parameter's data a
+/// view of its slice (PyTorch's `param.data = flat[a:b].view(...)`), so that
+/// an optimizer step is one operation on the flat tensor.
+pub(crate) fn alias_flat(params: &[(String, Tensor)]) -> Tensor {
+    let n: i64 = params.iter().map(|(_, p)| p.numel() as i64).sum();
+    let flat = Tensor::zeros([n], (Kind::Float, tch::Device::Cpu));
+    let mut offset = 0i64;
+    tch::no_grad(|| {
+        for (_, p) in params {
+            let mut p = p.shallow_clone();
+            let k = p.numel() as i64;
+            let mut slice = flat.narrow(0, offset, k).view(p.size().as_slice());
+            slice.copy_(&p);
+            p.set_data(&slice);
+            offset += k;
+        }
+    });
+    flat
+}
+
 fn linear(p: nn::Path, i: i64, o: i64, gain: f64) -> nn::Linear {
     let cfg = nn::LinearConfig { ws_init: nn::Init::Orthogonal { gain }, bs_init: Some(nn::Init::Const(0.0)), bias: true };
     nn::linear(p, i, o, cfg)
@@ -153,23 +173,8 @@ impl Agent {
         })
     }
 
-    /// Copies the parameters into one flat tensor and makes each parameter's
-    /// data a view of its slice (PyTorch's `param.data = flat[a:b].view(...)`).
     fn alias_parameters(&self) -> Tensor {
-        let params = self.parameters();
-        let n: i64 = params.iter().map(|(_, p)| p.numel() as i64).sum();
-        let flat = Tensor::zeros([n], (Kind::Float, tch::Device::Cpu));
-        let mut offset = 0i64;
-        tch::no_grad(|| {
-            for (_, mut p) in params {
-                let k = p.numel() as i64;
-                let mut slice = flat.narrow(0, offset, k).view(p.size().as_slice());
-                slice.copy_(&p);
-                p.set_data(&slice);
-                offset += k;
-            }
-        });
-        flat
+        alias_flat(&self.parameters())
     }
 
     /// The networks' weights as they are now, for `PolicySnapshot`'s forward.
@@ -306,7 +311,7 @@ mod tests {
         let policy = crate::rl::Policy::load(&dir).unwrap().policy;
         assert_eq!(policy.obs_rms, rms);
         let std = Vec::<f32>::try_from(agent.log_std.exp()).unwrap();
-        assert_eq!(policy.std, std);
+        assert_eq!(policy.std, Some(std));
         let rms = rms.unwrap();
         for k in 0..20 {
             // Around the statistics' mean, within a few sigmas.

@@ -68,6 +68,26 @@ pub struct TrainState {
     pub wall_s: f64,
     /// The resolved config of the run, as TOML.
     pub config_toml: String,
+    /// The learner (checkpoints before there was a choice are PPO's).
+    #[serde(default)]
+    pub algo: super::Algo,
+    /// The off-policy learners' counters beyond PPO's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offpolicy: Option<OffPolicyState>,
+}
+
+/// What an off-policy checkpoint holds beside `TrainState`'s common fields
+/// (`update` counts metrics rows, `adam_step` is the critics' optimizer's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OffPolicyState {
+    /// Gradient steps of the critics taken, and the fraction of one owed.
+    pub critic_updates: u64,
+    pub owed_updates: f64,
+    /// Adam's step counts of the actor and the temperature.
+    pub actor_adam_step: i64,
+    pub alpha_adam_step: i64,
+    /// The replay buffer is in the checkpoint (`replay.safetensors`).
+    pub has_replay: bool,
 }
 
 /// The files of a checkpoint folder: the networks, Adam's moments, the rest.

@@ -133,3 +133,197 @@ impl PpoConfig {
         self.total_steps.div_ceil(self.steps_per_update as u64)
     }
 }
+
+/// Which learner `train` runs (`algo` in TOML, `train --algo`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// PPO (`[ppo]`), the paper's learner.
+    #[default]
+    Ppo,
+    /// Soft actor-critic with automatic entropy tuning (`[offpolicy]`, `[offpolicy.sac]`).
+    Sac,
+    /// TD3: clipped double Q, delayed policy updates, target policy smoothing (`[offpolicy.td3]`).
+    Td3,
+    /// DDPG: one critic, a deterministic actor, Gaussian exploration (`[offpolicy.ddpg]`).
+    Ddpg,
+}
+
+impl Algo {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Ppo => "ppo",
+            Algo::Sac => "sac",
+            Algo::Td3 => "td3",
+            Algo::Ddpg => "ddpg",
+        }
+    }
+}
+
+/// SAC's own settings (cleanrl sac_continuous_action.py unless said).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Uniform random actions for this many env steps before learning (5,000).
+    pub learning_starts: u64,
+    /// The entropy temperature, its start when `autotune` (0.2).
+    pub alpha: f64,
+    pub autotune: bool,
+    /// The entropy `autotune` holds the policy to (-7: minus the action's dimensions).
+    pub target_entropy: f64,
+    /// The critics' targets move every this many gradient steps (1).
+    pub target_network_frequency: u64,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        SacConfig { learning_starts: 5_000, alpha: 0.2, autotune: true, target_entropy: -7.0, target_network_frequency: 1 }
+    }
+}
+
+/// TD3's and DDPG's exploration (cleanrl td3_ / ddpg_continuous_action.py).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeterministicConfig {
+    /// Uniform random actions for this many env steps before learning (25,000).
+    pub learning_starts: u64,
+    /// Standard deviation of the Gaussian noise on the actor's action while collecting (0.1).
+    pub exploration_noise: f64,
+    /// TD3's target policy smoothing: noise standard deviation (0.2) and clip (0.5); DDPG has none.
+    pub policy_noise: f64,
+    pub noise_clip: f64,
+}
+
+impl Default for DeterministicConfig {
+    fn default() -> Self {
+        DeterministicConfig { learning_starts: 25_000, exploration_noise: 0.1, policy_noise: 0.2, noise_clip: 0.5 }
+    }
+}
+
+/// The off-policy learners' settings (`[offpolicy]` in TOML): the paper's
+/// (learning rate 3e-4, batch 256, gamma 0.99, a buffer of 1e6), cleanrl's
+/// for the rest, and ours where the task asks (stated at each field).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OffPolicyConfig {
+    /// Environment steps to train for (1,000,000).
+    pub total_steps: u64,
+    /// Parallel environments and their worker threads (cleanrl: 1 and 1).
+    pub num_envs: usize,
+    pub threads: usize,
+    /// Replay buffer rows (PAPER.md: 1e6), minibatch rows (PAPER.md: 256).
+    pub buffer_size: usize,
+    pub batch_size: usize,
+    /// Adam's step for the actor and the critics (PAPER.md: 3e-4; cleanrl's SAC takes 1e-3 for the critics).
+    pub learning_rate: f64,
+    pub gamma: f64,
+    /// Polyak step of the target networks (cleanrl, SB3: 0.005).
+    pub tau: f64,
+    /// Hidden width of the actor's and the critics' two layers (cleanrl: 256).
+    pub hidden: i64,
+    /// Gradient steps per env step (cleanrl, SB3: 1 with one env).
+    pub replay_ratio: f64,
+    /// The actor (and TD3's and DDPG's targets) move every this many critic steps (cleanrl: 2).
+    pub policy_frequency: u64,
+    /// Observation normalization (ours: SB3 VecNormalize's running statistics, the raw
+    /// observations in the buffer normalized when sampled), clip 10.
+    pub norm_obs: bool,
+    pub clip_obs: f64,
+    /// Rewards times this into the buffer (ours: Eq. 14's success bonus of 3000 becomes 30).
+    pub reward_scale: f64,
+    /// A checkpoint every this many env steps (and at the end), with the
+    /// replay buffer when `save_replay` (without it `--resume` starts with an empty buffer).
+    pub checkpoint_every: u64,
+    pub save_replay: bool,
+    /// Env steps per row of metrics.csv.
+    pub log_every: u64,
+    pub sac: SacConfig,
+    pub td3: DeterministicConfig,
+    pub ddpg: DeterministicConfig,
+}
+
+impl Default for OffPolicyConfig {
+    fn default() -> Self {
+        OffPolicyConfig {
+            total_steps: 1_000_000,
+            num_envs: 1,
+            threads: 1,
+            buffer_size: 1_000_000,
+            batch_size: 256,
+            learning_rate: 3e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            hidden: 256,
+            replay_ratio: 1.0,
+            policy_frequency: 2,
+            norm_obs: true,
+            clip_obs: 10.0,
+            reward_scale: 0.01,
+            checkpoint_every: 50_000,
+            save_replay: true,
+            log_every: 2_048,
+            sac: SacConfig::default(),
+            td3: DeterministicConfig::default(),
+            ddpg: DeterministicConfig::default(),
+        }
+    }
+}
+
+impl Validate for OffPolicyConfig {
+    const SECTION: &'static str = "offpolicy";
+
+    fn validate(&self) -> Result<(), FieldError> {
+        let bad = |f: &str, r: String| Err(OffPolicyConfig::invalid(f, r));
+        let counts = [
+            ("num_envs", self.num_envs as u64, 1024),
+            ("threads", self.threads as u64, 256),
+            ("buffer_size", self.buffer_size as u64, 100_000_000),
+            ("batch_size", self.batch_size as u64, 1 << 20),
+            ("hidden", self.hidden.max(0) as u64, 1 << 16),
+            ("policy_frequency", self.policy_frequency, 1_000_000),
+            ("checkpoint_every", self.checkpoint_every, u64::MAX),
+            ("log_every", self.log_every, u64::MAX),
+            ("sac.target_network_frequency", self.sac.target_network_frequency, 1_000_000),
+        ];
+        if let Some((f, v, max)) = counts.into_iter().find(|(_, v, max)| *v == 0 || v > max) {
+            return bad(f, format!("{v} is not in 1..={max}"));
+        }
+        let unit = [("gamma", self.gamma), ("tau", self.tau)];
+        if let Some((f, v)) = unit.into_iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {
+            return bad(f, format!("{v} is not in [0, 1]"));
+        }
+        if !(self.learning_rate > 0.0 && self.learning_rate < 1.0) {
+            return bad("learning_rate", format!("{} is not in (0, 1)", self.learning_rate));
+        }
+        let positive = [
+            ("replay_ratio", self.replay_ratio),
+            ("clip_obs", self.clip_obs),
+            ("reward_scale", self.reward_scale),
+            ("sac.alpha", self.sac.alpha),
+        ];
+        if let Some((f, v)) = positive.into_iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            return bad(f, format!("{v} is not a finite number > 0"));
+        }
+        if !self.sac.target_entropy.is_finite() {
+            return bad("sac.target_entropy", "must be finite".into());
+        }
+        for (name, d) in [("td3", &self.td3), ("ddpg", &self.ddpg)] {
+            let noise = [("exploration_noise", d.exploration_noise), ("policy_noise", d.policy_noise), ("noise_clip", d.noise_clip)];
+            if let Some((f, v)) = noise.into_iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+                return bad(&format!("{name}.{f}"), format!("{v} is not a finite number >= 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl OffPolicyConfig {
+    /// The learning start and the exploration of `algo` (SAC explores by its own sampling).
+    pub fn learning_starts(&self, algo: Algo) -> u64 {
+        match algo {
+            Algo::Sac => self.sac.learning_starts,
+            Algo::Td3 => self.td3.learning_starts,
+            Algo::Ddpg | Algo::Ppo => self.ddpg.learning_starts,
+        }
+    }
+}

@@ -100,7 +100,7 @@ pub type Column = (&'static str, fn(&UpdateStats) -> f64);
 
 /// The CSV's columns and the TensorBoard tags (cleanrl's keys), in order,
 /// each with the figure of an update it holds.
-pub const COLUMNS: [Column; 15] = [
+pub const COLUMNS: [Column; 18] = [
     ("global_step", |s| s.global_step as f64),
     ("update", |s| s.update as f64),
     ("charts/success_rate", |s| s.success_rate),
@@ -116,6 +116,9 @@ pub const COLUMNS: [Column; 15] = [
     ("losses/clipfrac", |s| s.clipfrac),
     ("losses/explained_variance", |s| s.explained_variance),
     ("charts/physics_blowups", |s| s.physics_blowups as f64),
+    ("losses/qf1_values", |s| s.qf1_value),
+    ("losses/alpha", |s| s.alpha),
+    ("losses/alpha_loss", |s| s.alpha_loss),
 ];
 
 /// CSV + TensorBoard for one run directory.
@@ -372,7 +375,8 @@ mod tests {
         std::fs::write(dir.join("metrics.csv"), format!("{old}\n{}\n", ["1"; 14].join(","))).unwrap();
         drop(RunLogger::open(&dir, 1.0).unwrap());
         let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-        assert_eq!(text, format!("{}\n{},NaN\n", keys.join(","), ["1"; 14].join(",")));
+        let pad = ",NaN".repeat(keys.len() - 14);
+        assert_eq!(text, format!("{}\n{}{pad}\n", keys.join(","), ["1"; 14].join(",")));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -21,6 +21,10 @@ mod loss;
 mod normalize;
 #[cfg(feature = "torch")]
 pub mod offpolicy;
+#[cfg(feature = "torch")]
+mod offpolicy_nets;
+#[cfg(feature = "torch")]
+mod offpolicy_train;
 mod policy;
 #[cfg(feature = "torch")]
 mod ppo;
@@ -32,11 +36,13 @@ mod update;
 #[cfg(feature = "torch")]
 mod weights;
 
-pub use checkpoint::{CheckpointError, TrainState};
-pub use config::{Gradients, PpoConfig};
+pub use checkpoint::{CheckpointError, OffPolicyState, TrainState};
+pub use config::{Algo, DeterministicConfig, Gradients, OffPolicyConfig, PpoConfig, SacConfig};
 #[cfg(feature = "torch")]
 pub use logger::{plot_curve, read_curve, read_scalars};
 pub use normalize::RunningMeanStd;
+#[cfg(feature = "torch")]
+pub use offpolicy_train::train as train_offpolicy;
 pub use policy::{AgentShape, Policy, PolicySnapshot, SavedPolicy};
 #[cfg(feature = "torch")]
 pub use ppo::{load_policy, train, TrainError, TrainSetup, TrainSummary, UpdateStats};

@@ -65,7 +65,7 @@ pub struct PolicySnapshot {
 
 impl PolicySnapshot {
     /// Runs an MLP on `rows` rows of `obs` into `out` (rows x outputs).
-    fn mlp(layers: &[Dense; 3], tanh_out: bool, obs: &[f32], out: &mut [f32]) {
+    pub(crate) fn mlp(layers: &[Dense; 3], tanh_out: bool, obs: &[f32], out: &mut [f32]) {
         let [l0, l1, l2] = layers;
         let rows = obs.len() / l0.inputs;
         assert_eq!(out.len(), rows * l2.outputs, "output buffer of {rows} rows");
@@ -98,9 +98,13 @@ impl PolicySnapshot {
 /// A checkpoint's policy: the networks, the action noise's standard
 /// deviation and the observation statistics it was trained with.
 pub struct Policy {
-    pub snapshot: PolicySnapshot,
-    /// exp(log_std), one per action dimension.
-    pub std: Vec<f32>,
+    /// The actor's three layers (tanh on the last): PPO's mean, SAC's
+    /// squashed mean, TD3's and DDPG's deterministic action.
+    pub(crate) actor: [Dense; 3],
+    /// The action noise's standard deviation, one per action dimension:
+    /// PPO's exp(log_std), TD3's and DDPG's exploration noise; None for SAC,
+    /// whose noise depends on the state.
+    pub std: Option<Vec<f32>>,
     pub obs_rms: Option<RunningMeanStd>,
 }
 
@@ -139,15 +143,18 @@ impl Policy {
         let net = |root: &str, head: &str, outputs: usize| -> Result<[Dense; 3], CheckpointError> {
             Ok([dense(format!("{root}.l0"), o, h)?, dense(format!("{root}.l1"), h, h)?, dense(format!("{root}.{head}"), h, outputs)?])
         };
-        let snapshot = PolicySnapshot { actor: net("actor", "mean", a)?, critic: net("critic", "value", 1)? };
-        let std = read("log_std", &[a])?.into_iter().map(f32::exp).collect();
-        let policy = Policy { snapshot, std, obs_rms: state.obs_rms.clone() };
+        let actor = net("actor", "mean", a)?;
+        let std = match state.algo {
+            super::Algo::Sac => None,
+            _ => Some(read("log_std", &[a])?.into_iter().map(f32::exp).collect()),
+        };
+        let policy = Policy { actor, std, obs_rms: state.obs_rms.clone() };
         Ok(SavedPolicy { policy, state, dir })
     }
 
     /// Floats per observation the policy takes.
     pub fn obs_dim(&self) -> usize {
-        self.snapshot.actor[0].inputs
+        self.actor[0].inputs
     }
 
     /// The deterministic action (the actor's tanh-bounded mean) for one
@@ -159,8 +166,9 @@ impl Policy {
         if let Some(rms) = &self.obs_rms {
             rms.normalize(&mut o, clip_obs);
         }
-        let mean = self.snapshot.mean(&o);
-        std::array::from_fn(|k| mean[k])
+        let mut mean = [0.0; ACT_DIM];
+        PolicySnapshot::mlp(&self.actor, true, &o, &mut mean);
+        mean
     }
 }
 
@@ -198,8 +206,9 @@ mod tests {
     fn the_committed_policy_loads_and_acts_in_bounds() {
         let saved = Policy::load(&stage1()).unwrap();
         assert_eq!(saved.dir, stage1());
-        assert_eq!(saved.policy.std.len(), ACT_DIM);
-        assert!(saved.policy.std.iter().all(|s| s.is_finite() && *s > 0.0));
+        let std = saved.policy.std.as_ref().expect("a PPO policy's noise");
+        assert_eq!(std.len(), ACT_DIM);
+        assert!(std.iter().all(|s| s.is_finite() && *s > 0.0));
         assert!(saved.policy.obs_rms.is_some());
         // At the statistics' mean the normalized observation is zero.
         let rms = saved.policy.obs_rms.as_ref().unwrap();

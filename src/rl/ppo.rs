@@ -86,6 +86,11 @@ pub struct UpdateStats {
     /// Seconds of the rollout's policy forward passes (actions, values, bootstrap values).
     pub forward_s: f64,
     pub update_s: f64,
+    /// The off-policy learners' mean Q1 of the sampled batches, SAC's
+    /// temperature and its loss (NaN for PPO).
+    pub qf1_value: f64,
+    pub alpha: f64,
+    pub alpha_loss: f64,
 }
 
 /// The result of a run.
@@ -297,6 +302,9 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             physics_s: collected.env_step_s,
             forward_s: collected.forward_s,
             update_s,
+            qf1_value: f64::NAN,
+            alpha: f64::NAN,
+            alpha_loss: f64::NAN,
         };
         logger
             .log(&stats, unix_time())
@@ -318,6 +326,8 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 episode_counts: vec.episode_counts().to_vec(),
                 wall_s: elapsed,
                 config_toml: config_toml.clone(),
+                algo: super::Algo::Ppo,
+                offpolicy: None,
             };
             last_checkpoint = weights::save(&ckpt_dir, &format!("update-{:06}", update + 1), &agent, &adam, &state)?;
         }
@@ -331,6 +341,6 @@ fn variance(v: &[f32]) -> f64 {
     v.iter().map(|x| (f64::from(*x) - mean).powi(2)).sum::<f64>() / n
 }
 
-fn unix_time() -> f64 {
+pub(crate) fn unix_time() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
 }

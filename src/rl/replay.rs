@@ -69,6 +69,10 @@ impl ReplayBuffer {
         self.len == 0
     }
 
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
     pub fn capacity(&self) -> usize {
         self.capacity
     }

@@ -64,6 +64,11 @@ impl Panda {
         Panda::load(default_urdf())
     }
 
+    /// The name of a Bullet link index (-1 = the base, `panda_link0`).
+    pub fn link_name(&self, bullet_link: i32) -> &str {
+        usize::try_from(bullet_link + 1).ok().and_then(|i| self.model.links.get(i)).map_or("unknown", |l| l.name.as_str())
+    }
+
     pub fn from_model(model: RobotModel) -> Result<Panda, RobotError> {
         let mut arm = [0; 7];
         for (slot, name) in arm.iter_mut().zip(ARM_JOINTS) {

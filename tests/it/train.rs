@@ -433,3 +433,108 @@ fn a_full_disk_stops_the_run_with_a_clear_error_and_keeps_the_last_checkpoint() 
     assert!(stale.is_empty(), "{stale:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A small off-policy config: 2 envs, learning from step 64, a checkpoint every 128 steps.
+const TINY_OFFPOLICY: &str = "[env]\nmax_steps = 40\n\n[offpolicy]\ntotal_steps = 256\nnum_envs = 2\nthreads = 1\nbuffer_size = 300\nbatch_size = 32\nhidden = 32\nlog_every = 64\ncheckpoint_every = 128\n\n[offpolicy.sac]\nlearning_starts = 64\n\n[offpolicy.td3]\nlearning_starts = 64\n\n[offpolicy.ddpg]\nlearning_starts = 64\n";
+
+/// metrics.csv without the columns that hold times.
+fn learning_columns(run: &Path) -> Vec<Vec<(String, f64)>> {
+    let timed = ["charts/SPS"];
+    csv_rows(run).into_iter().map(|r| r.into_iter().filter(|(k, _)| !timed.contains(&k.as_str())).collect()).collect()
+}
+
+fn same_rows(a: &[Vec<(String, f64)>], b: &[Vec<(String, f64)>]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(x, y)| x.iter().zip(y).all(|((k1, v1), (k2, v2))| k1 == k2 && (v1 == v2 || (v1.is_nan() && v2.is_nan()))))
+}
+
+#[test]
+fn sac_td3_and_ddpg_train_checkpoint_with_their_buffer_resume_exactly_and_evaluate() {
+    let dir = scratch("offpolicy");
+    let cfg = dir.join("off.toml");
+    std::fs::write(&cfg, TINY_OFFPOLICY).unwrap();
+    let runs = dir.join("runs");
+    let train = |algo: &str, name: &str, extra: &[&str]| {
+        let mut args = vec![
+            "--config",
+            cfg.to_str().unwrap(),
+            "--seed",
+            "5",
+            "train",
+            "--algo",
+            algo,
+            "--name",
+            name,
+            "--runs-dir",
+            runs.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let (code, out, err) = beltgrasp(&args);
+        assert_eq!(code, 0, "{algo} {extra:?}: {err}");
+        out
+    };
+    for algo in ["sac", "td3", "ddpg"] {
+        // Straight through to 384 steps, and to 256 then resumed to 384.
+        train(algo, &format!("{algo}-straight"), &["--total-steps", "384"]);
+        let out = train(algo, algo, &[]);
+        let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+        assert_eq!(summary["global_step"], 256, "{algo}");
+        let run = runs.join(algo);
+        // Checkpoints at 128 and 256 steps; the buffer only in the latest.
+        for f in [
+            "config.toml",
+            "learning_curve.png",
+            "checkpoints/step-0000000128/model.safetensors",
+            "checkpoints/step-0000000256/replay.safetensors",
+        ] {
+            assert!(run.join(f).exists(), "{algo}: {f} missing");
+        }
+        assert!(!run.join("checkpoints/step-0000000128/replay.safetensors").exists(), "{algo}: an older buffer stayed");
+        let state: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("checkpoints/step-0000000256/state.json")).unwrap()).unwrap();
+        assert_eq!(state["algo"], algo);
+        // 192 steps after learning starts, one gradient step each.
+        assert_eq!(state["offpolicy"]["critic_updates"], 192, "{algo}");
+        assert_eq!(column(&run, "update"), vec![1.0, 2.0, 3.0, 4.0]);
+        let q = column(&run, "losses/qf1_values");
+        assert!(q[0].is_nan() && q[1..].iter().all(|v| v.is_finite()), "{algo}: Q logged once learning starts: {q:?}");
+        let alpha = column(&run, "losses/alpha");
+        assert_eq!(alpha.iter().all(|a| a.is_finite()), algo == "sac", "{algo}: {alpha:?}");
+
+        train(algo, algo, &["--resume", "--total-steps", "384"]);
+        assert!(
+            same_rows(&learning_columns(&run), &learning_columns(&runs.join(format!("{algo}-straight")))),
+            "{algo}: the resumed run's metrics differ from the straight run's"
+        );
+
+        // eval acts through the actor of the checkpoint.
+        let (code, out, err) =
+            beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "2", "--perception", "oracle", "--json"]);
+        assert_eq!(code, 0, "{algo}: {err}");
+        let report: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+        assert_eq!(report["episodes"], 2);
+        let (code, _, err) = beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "1", "--stochastic"]);
+        if algo == "sac" {
+            assert_ne!(code, 0);
+            assert!(err.contains("--stochastic") && err.contains("SAC"), "{err}");
+        } else {
+            assert_eq!(code, 0, "{algo}: {err}");
+        }
+    }
+    // A run resumed under another learner is refused by name.
+    let (code, _, err) = beltgrasp(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "train",
+        "--algo",
+        "td3",
+        "--name",
+        "sac",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("config differs") || err.contains("not a td3 checkpoint"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

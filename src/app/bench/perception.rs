@@ -110,7 +110,7 @@ pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBench
     let mut det = Detector::load(&a.detector, &DETECTOR_LABELS)?;
     let crate::rl::SavedPolicy { policy: agent, state, .. } = crate::rl::Policy::load(&a.checkpoint)?;
     let run_config = crate::config::Config::parse(&a.checkpoint, &state.config_toml)?;
-    let (clip_obs, layout) = (run_config.ppo.clip_obs, run_config.env.observation);
+    let (clip_obs, layout) = (run_config.clip_obs(), run_config.env.observation);
     let localizer = cal.localizer();
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
     let mut renderer = Renderer::configured(&config.render)?;

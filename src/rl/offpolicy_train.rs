@@ -1,0 +1,463 @@
+//! SAC, TD3 and DDPG in tch, one loop read top to bottom like cleanrl's
+//! sac_continuous_action.py / td3_continuous_action.py /
+//! ddpg_continuous_action.py: COLLECT (random actions until
+//! `learning_starts`, then the actor's with exploration), STORE (the replay
+//! buffer, raw observations), UPDATE (critics every gradient step; the actor,
+//! the temperature and the targets as each algorithm says), LOG, CHECKPOINT.
+//! The env, the vector env, the observation statistics, the metrics files,
+//! the checkpoint layout and the progress callback are PPO's.
+//!
+//! Every random draw of the learner (random actions, exploration noise,
+//! SAC's sampling noise, TD3's smoothing noise, the buffer's sampling) comes
+//! from one ChaCha8Rng saved in checkpoints; torch's generator only
+//! initialises the weights, seeded.
+use std::path::Path;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use tch::{Kind, Tensor};
+
+use super::agent::{self, AgentShape};
+use super::checkpoint::{self, CheckpointError, OffPolicyState, RngState, TrainState, FORMAT_VERSION, MODEL, OPTIM, STATE};
+use super::config::{Algo, OffPolicyConfig};
+use super::logger::RunLogger;
+use super::normalize::RunningMeanStd;
+use super::offpolicy::{clipped_double_q, policy_update_due, smoothed_target_action, td_target, temperature_loss};
+use super::offpolicy_nets::Nets;
+use super::ppo::{unix_time, TrainError, TrainSetup, TrainSummary, UpdateStats};
+use super::replay::{Batch, ReplayBuffer};
+use crate::env::{VecEnv, ACT_DIM};
+use crate::util::{write_file, Commit, StagedDir};
+
+const REPLAY: &str = "replay.safetensors";
+
+/// What the gradient steps of one metrics row added up to.
+#[derive(Default)]
+struct Losses {
+    steps: u64,
+    qf_loss: f64,
+    qf1_value: f64,
+    actor_steps: u64,
+    actor_loss: f64,
+    entropy: f64,
+    alpha_loss: f64,
+}
+
+/// The learner's state outside the networks.
+struct Counters {
+    global_step: u64,
+    row: u64,
+    critic_updates: u64,
+    owed_updates: f64,
+}
+
+/// Trains `algo` for `offpolicy.total_steps` env steps.
+pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result<TrainSummary, TrainError> {
+    let TrainSetup { panda, spec, seed, run_dir, config_toml, resume, init, on_update, .. } = setup;
+    if init.is_some() {
+        return Err(TrainError::Run {
+            path: run_dir,
+            reason: "--init (a PPO curriculum transfer) is not available for SAC, TD3 or DDPG".into(),
+        });
+    }
+    tch::set_num_threads(1);
+    let n = cfg.num_envs;
+    let obs_dim = spec.env.observation.dim();
+    let od = obs_dim as i64;
+    let shape = AgentShape { obs_dim: od, act_dim: ACT_DIM as i64, hidden: cfg.hidden };
+    let exploration = match algo {
+        Algo::Td3 => cfg.td3.exploration_noise,
+        _ => cfg.ddpg.exploration_noise,
+    };
+    let mut nets = {
+        let _rng = agent::torch_rng();
+        tch::manual_seed(seed as i64);
+        Nets::new(algo, od, ACT_DIM as i64, cfg.hidden, cfg.learning_rate, exploration, cfg.sac.alpha)
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0FF9_011C);
+    let mut rms = cfg.norm_obs.then(|| RunningMeanStd::new(obs_dim));
+    let mut buffer = ReplayBuffer::new(cfg.buffer_size, obs_dim, ACT_DIM);
+    let mut vec = VecEnv::new(panda, &spec, n, cfg.threads, seed)?;
+    let ckpt_dir = run_dir.join("checkpoints");
+    let (mut c, start_wall) = if resume {
+        restore(&ckpt_dir, &config_toml, algo, &mut nets, &mut rng, &mut rms, &mut buffer, &mut vec)?
+    } else {
+        (Counters { global_step: 0, row: 0, critic_updates: 0, owed_updates: 0.0 }, 0.0)
+    };
+    super::logger::truncate_to(&run_dir, c.row, c.global_step)
+        .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot cut the logs back to the checkpoint: {e}") })?;
+    std::fs::create_dir_all(&run_dir).map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot create it: {e}") })?;
+    let mut logger = RunLogger::open(&run_dir, unix_time())
+        .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot open metrics: {e}") })?;
+    let wall = Instant::now();
+    let learning_starts = cfg.learning_starts(algo);
+    let num_rows = cfg.total_steps.div_ceil(cfg.log_every);
+    let mut last_checkpoint = ckpt_dir.clone();
+    let mut last_saved_step = c.global_step;
+    vec.reset()?;
+
+    let (mut obs, mut actions, mut next_obs) = (vec![0.0f32; n * obs_dim], vec![0.0f32; n * ACT_DIM], vec![0.0f32; n * obs_dim]);
+    let mut episodes = Episodes::default();
+    let mut losses = Losses::default();
+    let (mut row_env_s, mut row_physics_s, mut row_update_s, mut row_steps) = (0.0, 0.0, 0.0, 0u64);
+    while c.global_step < cfg.total_steps {
+        // COLLECT
+        let t_env = Instant::now();
+        obs.copy_from_slice(&vec.obs);
+        if let Some(r) = &mut rms {
+            r.update(&obs.iter().map(|v| f64::from(*v)).collect::<Vec<_>>());
+        }
+        if c.global_step < learning_starts {
+            actions.iter_mut().for_each(|a| *a = rng.random_range(-1.0..=1.0));
+        } else {
+            let mut o = obs.clone();
+            normalize(&rms, &mut o, cfg.clip_obs);
+            let acted = match algo {
+                Algo::Sac => nets.sample(&o, &normals(&mut rng, n * ACT_DIM, 1.0), od),
+                _ => {
+                    let noise = normals(&mut rng, n * ACT_DIM, exploration);
+                    nets.act(&o, od).iter().zip(&noise).map(|(a, z)| (a + z).clamp(-1.0, 1.0)).collect()
+                }
+            };
+            actions.copy_from_slice(&acted);
+        }
+        let t_step = Instant::now();
+        vec.step(&actions)?;
+        row_physics_s += t_step.elapsed().as_secs_f64();
+
+        // STORE: the next observation of an ended episode is its last one, not the reset's.
+        for e in 0..n {
+            let ended = vec.terminated[e] || vec.truncated[e];
+            let src = if ended { &vec.final_obs } else { &vec.obs };
+            next_obs[e * obs_dim..(e + 1) * obs_dim].copy_from_slice(&src[e * obs_dim..(e + 1) * obs_dim]);
+        }
+        let rewards: Vec<f32> = vec.rewards.iter().map(|r| r * cfg.reward_scale as f32).collect();
+        buffer.add(&obs, &actions, &rewards, &next_obs, &vec.terminated);
+        episodes.add(&vec);
+        c.global_step += n as u64;
+        row_steps += n as u64;
+        row_env_s += t_env.elapsed().as_secs_f64();
+
+        // UPDATE
+        if c.global_step > learning_starts {
+            let t_update = Instant::now();
+            c.owed_updates += n as f64 * cfg.replay_ratio;
+            while c.owed_updates >= 1.0 {
+                c.owed_updates -= 1.0;
+                c.critic_updates += 1;
+                let batch = buffer.sample(cfg.batch_size, &mut rng);
+                let b = tensors(&batch, &rms, cfg.clip_obs, od);
+                match algo {
+                    Algo::Sac => sac_update(&mut nets, &b, cfg, c.critic_updates, &mut rng, &mut losses),
+                    _ => deterministic_update(&mut nets, &b, cfg, c.critic_updates, &mut rng, &mut losses),
+                }
+            }
+            row_update_s += t_update.elapsed().as_secs_f64();
+        }
+
+        // LOG
+        let done = c.global_step >= cfg.total_steps;
+        if row_steps >= cfg.log_every || done {
+            c.row += 1;
+            let per = |x: f64, k: u64| if k > 0 { x / k as f64 } else { f64::NAN };
+            let stats = UpdateStats {
+                update: c.row,
+                num_updates: num_rows,
+                global_step: c.global_step,
+                sps: row_steps as f64 / (row_env_s + row_update_s),
+                success_rate: per(episodes.successes as f64, episodes.count as u64),
+                collision_rate: per(episodes.collisions as f64, episodes.count as u64),
+                episodic_return: per(episodes.return_sum, episodes.count as u64),
+                episodic_length: per(episodes.length_sum, episodes.count as u64),
+                episodes: episodes.count,
+                physics_blowups: episodes.blowups,
+                value_loss: per(losses.qf_loss, losses.steps),
+                policy_loss: per(losses.actor_loss, losses.actor_steps),
+                entropy: per(losses.entropy, losses.actor_steps),
+                approx_kl: f64::NAN,
+                clipfrac: f64::NAN,
+                explained_variance: f64::NAN,
+                env_s: row_env_s,
+                physics_s: row_physics_s,
+                forward_s: f64::NAN,
+                update_s: row_update_s,
+                qf1_value: per(losses.qf1_value, losses.steps),
+                alpha: if algo == Algo::Sac { nets.alpha() } else { f64::NAN },
+                alpha_loss: if algo == Algo::Sac { per(losses.alpha_loss, losses.actor_steps) } else { f64::NAN },
+            };
+            logger
+                .log(&stats, unix_time())
+                .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot write metrics: {e}") })?;
+            on_update(&stats);
+            (episodes, losses) = (Episodes::default(), Losses::default());
+            (row_env_s, row_physics_s, row_update_s, row_steps) = (0.0, 0.0, 0.0, 0);
+
+            // CHECKPOINT (at a metrics row, so that a resumed run's logs line up)
+            if c.global_step - last_saved_step >= cfg.checkpoint_every || done {
+                let state = TrainState {
+                    format_version: FORMAT_VERSION,
+                    shape,
+                    update: c.row,
+                    global_step: c.global_step,
+                    adam_step: nets.critic_group.adam.step,
+                    obs_rms: rms.clone(),
+                    reward_scaler: None,
+                    rng: RngState::of(&rng),
+                    episode_counts: vec.episode_counts().to_vec(),
+                    wall_s: start_wall + wall.elapsed().as_secs_f64(),
+                    config_toml: config_toml.clone(),
+                    algo,
+                    offpolicy: Some(OffPolicyState {
+                        critic_updates: c.critic_updates,
+                        owed_updates: c.owed_updates,
+                        actor_adam_step: nets.actor_group.adam.step,
+                        alpha_adam_step: nets.alpha_group.as_ref().map_or(0, |g| g.adam.step),
+                        has_replay: cfg.save_replay,
+                    }),
+                };
+                let replay = cfg.save_replay.then_some(&buffer);
+                last_checkpoint = save(&ckpt_dir, &format!("step-{:010}", c.global_step), &nets, replay, &state)?;
+                last_saved_step = c.global_step;
+                // The episodes in flight end here, as a resumed run's start
+                // (which cannot restore them) ends them: so a run resumed from
+                // this checkpoint continues exactly as this one does.
+                if !done {
+                    vec.reset()?;
+                }
+            }
+        }
+    }
+    Ok(TrainSummary { updates: c.row, global_step: c.global_step, wall_s: start_wall + wall.elapsed().as_secs_f64(), last_checkpoint })
+}
+
+/// A minibatch as tensors, its observations normalized with the current statistics.
+struct BatchTensors {
+    obs: Tensor,
+    actions: Tensor,
+    rewards: Tensor,
+    next_obs: Tensor,
+    dones: Tensor,
+}
+
+fn tensors(b: &Batch, rms: &Option<RunningMeanStd>, clip: f64, obs_dim: i64) -> BatchTensors {
+    let rows = b.rewards.len() as i64;
+    let (mut o, mut no) = (b.obs.clone(), b.next_obs.clone());
+    normalize(rms, &mut o, clip);
+    normalize(rms, &mut no, clip);
+    BatchTensors {
+        obs: Tensor::from_slice(&o).view([rows, obs_dim]),
+        actions: Tensor::from_slice(&b.actions).view([rows, ACT_DIM as i64]),
+        rewards: Tensor::from_slice(&b.rewards).view([rows, 1]),
+        next_obs: Tensor::from_slice(&no).view([rows, obs_dim]),
+        dones: Tensor::from_slice(&b.dones).view([rows, 1]),
+    }
+}
+
+fn normalize(rms: &Option<RunningMeanStd>, x: &mut [f32], clip: f64) {
+    if let Some(r) = rms {
+        r.normalize(x, clip);
+    }
+}
+
+/// `count` draws of N(0, std) from the learner's RNG.
+fn normals(rng: &mut ChaCha8Rng, count: usize, std: f64) -> Vec<f32> {
+    (0..count)
+        .map(|_| {
+            let z: f64 = StandardNormal.sample(rng);
+            (z * std) as f32
+        })
+        .collect()
+}
+
+fn normal_tensor(rng: &mut ChaCha8Rng, like: &Tensor, std: f64) -> Tensor {
+    Tensor::from_slice(&normals(rng, like.numel(), std)).view(like.size().as_slice())
+}
+
+/// SAC: the critics towards r + gamma (min Q'(s', a') - alpha log pi(a'|s')),
+/// a' ~ pi(s'); every `policy_frequency`-th step, that many actor steps on
+/// alpha log pi(a|s) - min Q(s, a), a ~ pi(s) (cleanrl's compensation for
+/// the delay), each followed by a temperature step; the target critics move
+/// by tau every `target_network_frequency` steps.
+fn sac_update(nets: &mut Nets, b: &BatchTensors, cfg: &OffPolicyConfig, step: u64, rng: &mut ChaCha8Rng, l: &mut Losses) {
+    let q2 = nets.q2.as_ref().expect("SAC has two critics");
+    let tq2 = nets.target_q2.as_ref().expect("SAC has two target critics");
+    let alpha = nets.alpha();
+    let target = tch::no_grad(|| {
+        let (next_a, next_logp) = nets.actor.sample(&b.next_obs, &normal_tensor(rng, &b.actions, 1.0));
+        let q_next = clipped_double_q(&nets.target_q1.q(&b.next_obs, &next_a), &tq2.q(&b.next_obs, &next_a)) - alpha * next_logp;
+        td_target(&b.rewards, &b.dones, &q_next, cfg.gamma)
+    });
+    let q1 = nets.q1.q(&b.obs, &b.actions);
+    let qf_loss = q1.mse_loss(&target, tch::Reduction::Mean) + q2.q(&b.obs, &b.actions).mse_loss(&target, tch::Reduction::Mean);
+    nets.critic_group.minimize(&qf_loss);
+    l.steps += 1;
+    l.qf_loss += qf_loss.double_value(&[]);
+    l.qf1_value += q1.mean(Kind::Float).double_value(&[]);
+
+    if policy_update_due(step, cfg.policy_frequency) {
+        for _ in 0..cfg.policy_frequency {
+            let q2 = nets.q2.as_ref().expect("SAC has two critics");
+            let (pi, logp) = nets.actor.sample(&b.obs, &normal_tensor(rng, &b.actions, 1.0));
+            let min_q = clipped_double_q(&nets.q1.q(&b.obs, &pi), &q2.q(&b.obs, &pi));
+            let actor_loss = (nets.alpha() * &logp - min_q).mean(Kind::Float);
+            nets.actor_group.minimize(&actor_loss);
+            l.actor_steps += 1;
+            l.actor_loss += actor_loss.double_value(&[]);
+            l.entropy -= logp.mean(Kind::Float).double_value(&[]);
+            if cfg.sac.autotune {
+                let logp = tch::no_grad(|| nets.actor.sample(&b.obs, &normal_tensor(rng, &b.actions, 1.0)).1);
+                let log_alpha = nets.log_alpha.as_ref().expect("SAC's temperature");
+                let alpha_loss = temperature_loss(log_alpha, &logp, cfg.sac.target_entropy);
+                nets.alpha_group.as_mut().expect("SAC's temperature optimizer").minimize(&alpha_loss);
+                l.alpha_loss += alpha_loss.double_value(&[]);
+            }
+        }
+    }
+    if step % cfg.sac.target_network_frequency == 0 {
+        nets.soft_update_critics(cfg.tau);
+    }
+}
+
+/// TD3 and DDPG: the critics towards r + gamma Q'(s', a'), with TD3's
+/// a' = clip(mu'(s') + clip(N(0, policy_noise), +-noise_clip)) and the
+/// smaller of its two target critics, DDPG's a' = mu'(s') and its one; every
+/// `policy_frequency`-th step one actor step on -Q1(s, mu(s)) and a tau step
+/// of every target.
+fn deterministic_update(nets: &mut Nets, b: &BatchTensors, cfg: &OffPolicyConfig, step: u64, rng: &mut ChaCha8Rng, l: &mut Losses) {
+    let target_actor = nets.target_actor.as_ref().expect("TD3 and DDPG have a target actor");
+    let target = tch::no_grad(|| {
+        let mu_next = target_actor.action(&b.next_obs);
+        let q_next = match (&nets.q2, &nets.target_q2) {
+            (Some(_), Some(tq2)) => {
+                let next_a = smoothed_target_action(&mu_next, &normal_tensor(rng, &mu_next, cfg.td3.policy_noise), cfg.td3.noise_clip);
+                clipped_double_q(&nets.target_q1.q(&b.next_obs, &next_a), &tq2.q(&b.next_obs, &next_a))
+            }
+            _ => nets.target_q1.q(&b.next_obs, &mu_next),
+        };
+        td_target(&b.rewards, &b.dones, &q_next, cfg.gamma)
+    });
+    let q1 = nets.q1.q(&b.obs, &b.actions);
+    let q1_loss = q1.mse_loss(&target, tch::Reduction::Mean);
+    let qf_loss = match &nets.q2 {
+        Some(q2) => q1_loss + q2.q(&b.obs, &b.actions).mse_loss(&target, tch::Reduction::Mean),
+        None => q1_loss,
+    };
+    nets.critic_group.minimize(&qf_loss);
+    l.steps += 1;
+    l.qf_loss += qf_loss.double_value(&[]);
+    l.qf1_value += q1.mean(Kind::Float).double_value(&[]);
+
+    if policy_update_due(step, cfg.policy_frequency) {
+        let actor_loss = -nets.q1.q(&b.obs, &nets.actor.action(&b.obs)).mean(Kind::Float);
+        nets.actor_group.minimize(&actor_loss);
+        l.actor_steps += 1;
+        l.actor_loss += actor_loss.double_value(&[]);
+        l.entropy = f64::NAN;
+        nets.soft_update_actor(cfg.tau);
+        nets.soft_update_critics(cfg.tau);
+    }
+}
+
+/// The episodes that ended within one metrics row.
+#[derive(Default)]
+struct Episodes {
+    count: usize,
+    successes: usize,
+    collisions: usize,
+    blowups: usize,
+    return_sum: f64,
+    length_sum: f64,
+}
+
+impl Episodes {
+    fn add(&mut self, vec: &VecEnv) {
+        for ep in &vec.finished {
+            self.count += 1;
+            self.successes += ep.info.success as usize;
+            self.collisions += ep.info.collision.is_some() as usize;
+            self.blowups += ep.info.blowup.is_some() as usize;
+            self.return_sum += ep.return_;
+            self.length_sum += f64::from(ep.length);
+        }
+    }
+}
+
+/// Writes a checkpoint into `dir/<name>` (staged and renamed into place),
+/// points `dir/latest` at it, then removes the replay buffer of the
+/// checkpoint before (one buffer on disk: it is the size of the run's memory).
+fn save(
+    dir: &Path,
+    name: &str,
+    nets: &Nets,
+    replay: Option<&ReplayBuffer>,
+    state: &TrainState,
+) -> Result<std::path::PathBuf, CheckpointError> {
+    let previous = checkpoint::resolve(dir).ok();
+    let fin = dir.join(name);
+    let staged = StagedDir::new(&fin)?;
+    let tmp = staged.path();
+    let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
+    nets.vs.save(tmp.join(MODEL)).map_err(torch)?;
+    let moments = nets.moments();
+    let named: Vec<(String, &Tensor)> = moments.iter().map(|(n, t)| (n.clone(), t)).collect();
+    Tensor::write_safetensors(&named, tmp.join(OPTIM)).map_err(torch)?;
+    if let Some(b) = replay {
+        let p = tmp.join(REPLAY);
+        std::fs::write(&p, b.to_bytes()).map_err(|error| CheckpointError::Io { path: p, what: "write", error })?;
+    }
+    let json = serde_json::to_string_pretty(state).expect("state serializes");
+    std::fs::write(tmp.join(STATE), json).map_err(|error| CheckpointError::Io { path: tmp.join(STATE), what: "write", error })?;
+    let fin = staged.commit(Commit::Replace)?;
+    write_file(&dir.join("latest"), name)?;
+    if let Some(prev) = previous.filter(|p| *p != fin) {
+        let _ = std::fs::remove_file(prev.join(REPLAY));
+    }
+    Ok(fin)
+}
+
+/// Restores everything of the run's latest checkpoint in place.
+#[allow(clippy::too_many_arguments)]
+fn restore(
+    ckpt_dir: &Path,
+    config_toml: &str,
+    algo: Algo,
+    nets: &mut Nets,
+    rng: &mut ChaCha8Rng,
+    rms: &mut Option<RunningMeanStd>,
+    buffer: &mut ReplayBuffer,
+    vec: &mut VecEnv,
+) -> Result<(Counters, f64), TrainError> {
+    let dir = checkpoint::resolve(ckpt_dir)?;
+    let state = checkpoint::read_state(&dir)?;
+    let run = |reason: String| TrainError::Run { path: dir.clone(), reason };
+    if state.config_toml != config_toml {
+        return Err(run("the run's saved config differs from this one; resume with the run's own config (its config.toml)".into()));
+    }
+    let off = state.offpolicy.clone().filter(|_| state.algo == algo).ok_or_else(|| run(format!("not a {} checkpoint", algo.name())))?;
+    let invalid = |path: &Path, reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason };
+    let model = dir.join(MODEL);
+    nets.vs.load(&model).map_err(|error| CheckpointError::Torch { path: model.clone(), error })?;
+    let optim = dir.join(OPTIM);
+    let moments = Tensor::read_safetensors(&optim).map_err(|error| CheckpointError::Torch { path: optim.clone(), error })?;
+    nets.actor_group.set_moments("actor", &moments, off.actor_adam_step).map_err(|r| invalid(&optim, r))?;
+    nets.critic_group.set_moments("critic", &moments, state.adam_step).map_err(|r| invalid(&optim, r))?;
+    if let Some(g) = &mut nets.alpha_group {
+        g.set_moments("alpha", &moments, off.alpha_adam_step).map_err(|r| invalid(&optim, r))?;
+    }
+    if off.has_replay {
+        let p = dir.join(REPLAY);
+        let bytes = std::fs::read(&p).map_err(|error| CheckpointError::Io { path: p.clone(), what: "read", error })?;
+        *buffer = ReplayBuffer::from_bytes(&bytes, buffer.obs_dim(), ACT_DIM, &p)?;
+    }
+    if vec.num_envs() != state.episode_counts.len() {
+        return Err(run(format!("saved with {} envs, this run has {}", state.episode_counts.len(), vec.num_envs())));
+    }
+    vec.set_episode_counts(&state.episode_counts);
+    *rms = state.obs_rms.clone();
+    *rng = state.rng.restore();
+    let c =
+        Counters { global_step: state.global_step, row: state.update, critic_updates: off.critic_updates, owed_updates: off.owed_updates };
+    Ok((c, state.wall_s))
+}
