@@ -14,6 +14,8 @@ pub mod demo;
 pub mod detector;
 pub mod eval;
 pub mod gen_dataset;
+#[cfg(feature = "torch")]
+pub mod learning;
 pub mod record;
 pub mod render;
 pub mod reproduce;

@@ -180,7 +180,7 @@ pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&Up
 }
 
 /// The trailing mean over `window` points.
-fn smooth(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
+pub(crate) fn smooth(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
     (0..points.len())
         .map(|i| {
             let lo = i.saturating_sub(window - 1);

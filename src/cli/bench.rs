@@ -18,6 +18,8 @@ pub enum BenchCommand {
     Env(EnvBenchArgs),
     /// Training throughput: env steps per second including PPO updates.
     Ppo(PpoBenchArgs),
+    /// SAC's, TD3's and DDPG's training throughput once they learn (env and gradient steps per second)
+    Offpolicy(OffPolicyBenchArgs),
     /// Milliseconds per camera frame of the reference scene (RGB + depth +
     /// segmentation read back).
     Render(RenderBenchArgs),
@@ -140,6 +142,29 @@ pub struct PpoBenchArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct OffPolicyBenchArgs {
+    #[arg(long)]
+    json: bool,
+    /// The learners, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "sac,td3,ddpg")]
+    algos: Vec<beltgrasp::rl::Algo>,
+    /// Env steps timed once learning runs.
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    steps: u64,
+    /// Random env steps before learning starts (untimed).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    warmup: u64,
+    #[arg(long, default_value_t = 1, value_parser = count(1..=1024))]
+    envs: usize,
+    /// Env worker threads and torch's intra-op threads.
+    #[arg(long, default_value_t = 1, value_parser = count(1..=256))]
+    threads: usize,
+    /// Gradient steps per env step (default: the config's offpolicy.replay_ratio).
+    #[arg(long)]
+    replay_ratio: Option<f64>,
+}
+
+#[derive(Debug, Args)]
 pub struct RenderBenchArgs {
     /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
@@ -199,7 +224,7 @@ impl BenchCommand {
     /// The learner's and the camera loop's benches need libtorch.
     #[cfg_attr(feature = "torch", allow(dead_code))]
     pub fn needs_torch(&self) -> bool {
-        matches!(self, BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Perception(_))
+        matches!(self, BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Offpolicy(_) | BenchCommand::Perception(_))
     }
 }
 
@@ -223,7 +248,9 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
             print_json(&bench::memory(&panda, &config.physics, a.worlds, a.steps)?, a.json)
         }
         #[cfg(not(feature = "torch"))]
-        BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Perception(_) => unreachable!("handed to the torch build"),
+        BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Offpolicy(_) | BenchCommand::Perception(_) => {
+            unreachable!("handed to the torch build")
+        }
         #[cfg(feature = "torch")]
         BenchCommand::Env(a) => {
             let opts = bench::EnvBenchOptions { envs: a.vec.envs, threads: a.vec.threads, steps: a.steps, substeps: a.vec.substeps };
@@ -233,6 +260,18 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Ppo(a) => {
             let opts = bench::PpoBenchOptions { envs: a.vec.envs, threads: a.vec.threads, updates: a.updates, substeps: a.vec.substeps };
             print_json(&bench::ppo(config, seed, &opts)?, a.json)
+        }
+        #[cfg(feature = "torch")]
+        BenchCommand::Offpolicy(a) => {
+            let opts = bench::OffPolicyBenchOptions {
+                algos: a.algos,
+                steps: a.steps,
+                warmup: a.warmup,
+                envs: a.envs,
+                threads: a.threads,
+                replay_ratio: a.replay_ratio,
+            };
+            print_json(&bench::offpolicy(config, seed, &opts)?, a.json)
         }
         BenchCommand::Render(a) => {
             set_lp_threads(a.lp_threads);

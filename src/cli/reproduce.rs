@@ -1,5 +1,6 @@
-//! `beltgrasp reproduce table4|table5`: PAPER.md's evaluation tables, each
-//! row an evaluation through the camera pipeline by default, printed beside
+//! `beltgrasp reproduce table4|table5|fig14`: PAPER.md's evaluation tables,
+//! each row an evaluation through the camera pipeline by default, and its
+//! learning experiments, each arm trained over several seeds; printed beside
 //! the paper's figures and written to --out.
 use std::path::PathBuf;
 
@@ -20,6 +21,28 @@ pub enum ReproduceCommand {
     /// PAPER.md Table 5: the robustness rows (vibration, occlusion, compensation removed,
     /// other objects), soda can at 0.05-0.07 m/s unless the row says otherwise.
     Table5(Table5Args),
+    /// PAPER.md Fig. 14 and Table A1: PPO, SAC, TD3 and DDPG on Stage 1 over several seeds,
+    /// success against env steps and wall-clock (mean, 95 % bootstrap CI), their times beside the paper's.
+    Fig14(Fig14Args),
+}
+
+#[derive(Debug, Args)]
+pub struct Fig14Args {
+    /// Seeds per learner (1, 2, ...).
+    #[arg(long, default_value_t = 3, value_parser = count(1..=100))]
+    seeds: usize,
+    /// Env steps per run.
+    #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    steps: u64,
+    /// The learners, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "ppo,sac,td3,ddpg")]
+    algos: Vec<beltgrasp::rl::Algo>,
+    /// Output folder: runs/ (one resumable run per learner and seed), fig14.csv, .json, .md, .png.
+    #[arg(long, default_value = "results/fig14")]
+    out: PathBuf,
+    /// Print one JSON line instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track, weighted to the carton's slow speeds.
@@ -109,22 +132,65 @@ pub struct Table5Args {
 }
 
 impl ReproduceCommand {
-    fn common(&self) -> &CommonArgs {
+    fn common(&self) -> Option<&CommonArgs> {
         match self {
-            ReproduceCommand::Table4(a) => &a.common,
-            ReproduceCommand::Table5(a) => &a.common,
+            ReproduceCommand::Table4(a) => Some(&a.common),
+            ReproduceCommand::Table5(a) => Some(&a.common),
+            ReproduceCommand::Fig14(_) => None,
         }
     }
 
-    /// Through the camera pipeline (the detector), a table needs libtorch.
+    /// Through the camera pipeline (the detector), a table needs libtorch; training does.
     #[cfg_attr(feature = "torch", allow(dead_code))]
     pub fn needs_torch(&self) -> bool {
-        self.common().perception == PerceptionArg::Full
+        self.common().is_none_or(|c| c.perception == PerceptionArg::Full)
     }
+}
+
+/// `reproduce fig14`: one arm per learner on the config's stage (Stage 1 by default).
+#[cfg(feature = "torch")]
+fn fig14(cx: &Context, a: &Fig14Args) -> anyhow::Result<()> {
+    use beltgrasp::app::learning::{self, Arm, ExperimentOptions};
+    let arms = a
+        .algos
+        .iter()
+        .map(|&algo| {
+            let mut config = cx.config.clone();
+            config.algo = algo;
+            Arm { name: algo.name().to_string(), config }
+        })
+        .collect();
+    let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
+    let opts = ExperimentOptions { experiment: "fig14", arms, seeds, steps: a.steps, out: a.out.clone(), grid_points: 50 };
+    let runs = (a.algos.len() * a.seeds) as u64;
+    let bar = progress_bar(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
+    let mut finished = 0u64;
+    let mut current = String::new();
+    let report = learning::run(&opts, &mut |name, _, s| {
+        if name != current {
+            if !current.is_empty() {
+                finished += 1;
+            }
+            current = name.to_string();
+        }
+        bar.set_position(finished * a.steps + s.global_step.min(a.steps));
+        bar.set_message(format!("{name}: success {:.2}", s.success_rate));
+    })?;
+    bar.finish();
+    if a.json {
+        return print_json(&report, true);
+    }
+    print!("{}", learning::markdown(&report));
+    println!("Written: {}", report.out.display());
+    Ok(())
 }
 
 pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
     let (table, rows): (&'static str, Vec<Row>) = match &command {
+        #[cfg(feature = "torch")]
+        ReproduceCommand::Fig14(a) => return fig14(cx, a),
+        #[cfg(not(feature = "torch"))]
+        ReproduceCommand::Fig14(_) => unreachable!("handed to the torch build"),
         ReproduceCommand::Table4(a) => ("table4", table4_rows(&a.objects, &a.speeds.0)),
         ReproduceCommand::Table5(a) => {
             let reading = match a.vibration {
@@ -149,7 +215,7 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
             ("table5", rows)
         }
     };
-    let a = command.common();
+    let a = command.common().expect("a table's flags");
     let threads = a.threads.unwrap_or_else(beltgrasp::app::available_threads);
     let perception: PerceptionMode = a.perception.into();
     if perception == PerceptionMode::Full && threads > 1 {

@@ -132,6 +132,11 @@ pub fn read_state(dir: &Path) -> Result<TrainState, CheckpointError> {
     Ok(state)
 }
 
+/// The state of the checkpoint `path` resolves to (as `resolve`).
+pub fn latest_state(path: &Path) -> Result<TrainState, CheckpointError> {
+    read_state(&resolve(path)?)
+}
+
 /// Refuses a checkpoint whose observation or action sizes no layout of this build has.
 pub fn check_sizes(dir: &Path, state: &TrainState) -> Result<(), CheckpointError> {
     let obs_ok = usize::try_from(state.shape.obs_dim).ok().and_then(ObsLayout::of_dim).is_some();

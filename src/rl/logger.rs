@@ -100,7 +100,7 @@ pub type Column = (&'static str, fn(&UpdateStats) -> f64);
 
 /// The CSV's columns and the TensorBoard tags (cleanrl's keys), in order,
 /// each with the figure of an update it holds.
-pub const COLUMNS: [Column; 18] = [
+pub const COLUMNS: [Column; 19] = [
     ("global_step", |s| s.global_step as f64),
     ("update", |s| s.update as f64),
     ("charts/success_rate", |s| s.success_rate),
@@ -119,6 +119,7 @@ pub const COLUMNS: [Column; 18] = [
     ("losses/qf1_values", |s| s.qf1_value),
     ("losses/alpha", |s| s.alpha),
     ("losses/alpha_loss", |s| s.alpha_loss),
+    ("time/wall_s", |s| s.wall_s),
 ];
 
 /// CSV + TensorBoard for one run directory.

@@ -62,7 +62,8 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
             reason: "--init (a PPO curriculum transfer) is not available for SAC, TD3 or DDPG".into(),
         });
     }
-    tch::set_num_threads(1);
+    // Torch's intra-op threads: the gradient steps' matrix products are most of the time.
+    tch::set_num_threads(cfg.threads as i32);
     let n = cfg.num_envs;
     let obs_dim = spec.env.observation.dim();
     let od = obs_dim as i64;
@@ -186,6 +187,7 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
                 qf1_value: per(losses.qf1_value, losses.steps),
                 alpha: if algo == Algo::Sac { nets.alpha() } else { f64::NAN },
                 alpha_loss: if algo == Algo::Sac { per(losses.alpha_loss, losses.actor_steps) } else { f64::NAN },
+                wall_s: start_wall + wall.elapsed().as_secs_f64(),
             };
             logger
                 .log(&stats, unix_time())

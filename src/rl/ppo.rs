@@ -91,6 +91,8 @@ pub struct UpdateStats {
     pub qf1_value: f64,
     pub alpha: f64,
     pub alpha_loss: f64,
+    /// Seconds of training up to this update, over every session of the run.
+    pub wall_s: f64,
 }
 
 /// The result of a run.
@@ -305,6 +307,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
             qf1_value: f64::NAN,
             alpha: f64::NAN,
             alpha_loss: f64::NAN,
+            wall_s: elapsed,
         };
         logger
             .log(&stats, unix_time())

@@ -439,7 +439,7 @@ const TINY_OFFPOLICY: &str = "[env]\nmax_steps = 40\n\n[offpolicy]\ntotal_steps 
 
 /// metrics.csv without the columns that hold times.
 fn learning_columns(run: &Path) -> Vec<Vec<(String, f64)>> {
-    let timed = ["charts/SPS"];
+    let timed = ["charts/SPS", "time/wall_s"];
     csv_rows(run).into_iter().map(|r| r.into_iter().filter(|(k, _)| !timed.contains(&k.as_str())).collect()).collect()
 }
 

@@ -1,5 +1,6 @@
 //! The learning benches: `bench env` (the vectorized env with random
-//! actions) and `bench ppo` (training throughput with its breakdown).
+//! actions), `bench ppo` (training throughput with its breakdown) and
+//! `bench offpolicy` (SAC's, TD3's and DDPG's, once they learn).
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -151,6 +152,107 @@ pub fn ppo(config: &Config, seed: u64, a: &PpoBenchOptions) -> anyhow::Result<Pp
         threads: a.threads,
         substeps: config.env.substeps,
         control_hz: 1.0 / config.env.control_dt_s(config.physics.dt_s),
+        wall_s: wall.elapsed().as_secs_f64(),
+        git_rev: env!("BELTGRASP_GIT_REV"),
+    })
+}
+
+/// `bench offpolicy`'s settings.
+#[derive(Debug, Clone)]
+pub struct OffPolicyBenchOptions {
+    pub algos: Vec<rl::Algo>,
+    /// Env steps timed after the warm-up (learning starts after `warmup`
+    /// random steps; the first metrics row of learning is untimed too).
+    pub steps: u64,
+    pub warmup: u64,
+    pub envs: usize,
+    pub threads: usize,
+    /// Gradient steps per env step (default: the config's).
+    pub replay_ratio: Option<f64>,
+}
+
+/// One learner's throughput.
+#[derive(Debug, Clone, Serialize)]
+pub struct OffPolicyBenchRow {
+    pub algo: &'static str,
+    /// Env steps per second with the learning: what a training run makes.
+    pub env_steps_per_s: f64,
+    pub gradient_steps_per_s: f64,
+    pub ms_per_gradient_step: f64,
+    /// Share of the time in the gradient steps.
+    pub update_share: f64,
+    pub env_steps_timed: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct OffPolicyBenchReport {
+    pub bench: &'static str,
+    pub rows: Vec<OffPolicyBenchRow>,
+    pub envs: usize,
+    pub threads: usize,
+    pub replay_ratio: f64,
+    pub batch_size: usize,
+    pub hidden: i64,
+    pub wall_s: f64,
+    pub git_rev: &'static str,
+}
+
+/// `bench offpolicy`: each learner's training throughput once it learns.
+pub fn offpolicy(config: &Config, seed: u64, a: &OffPolicyBenchOptions) -> anyhow::Result<OffPolicyBenchReport> {
+    let mut config = config.clone();
+    let o = &mut config.offpolicy;
+    o.num_envs = a.envs;
+    o.threads = a.threads;
+    o.replay_ratio = a.replay_ratio.unwrap_or(o.replay_ratio);
+    o.log_every = (a.steps / 10).max(a.envs as u64);
+    o.total_steps = a.warmup + o.log_every + a.steps;
+    o.checkpoint_every = u64::MAX / 2;
+    o.save_replay = false;
+    (o.sac.learning_starts, o.td3.learning_starts, o.ddpg.learning_starts) = (a.warmup, a.warmup, a.warmup);
+    config.offpolicy.validate().map_err(|e| anyhow::anyhow!("--envs/--threads/--replay-ratio: {e}"))?;
+    let panda = Arc::new(super::super::load_panda(&config)?);
+    let wall = Instant::now();
+    let mut rows = Vec::new();
+    for &algo in &a.algos {
+        if algo == rl::Algo::Ppo {
+            bail!("--algos: ppo has `bench ppo`");
+        }
+        config.algo = algo;
+        let dir = std::env::temp_dir().join(format!("beltgrasp-bench-offpolicy-{}-{}", algo.name(), std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let untimed = a.warmup + config.offpolicy.log_every;
+        let (mut env_s, mut update_s, mut steps) = (0.0, 0.0, 0u64);
+        let mut last_step = 0;
+        let mut on_update = |s: &UpdateStats| {
+            if last_step >= untimed {
+                env_s += s.env_s;
+                update_s += s.update_s;
+                steps += s.global_step - last_step;
+            }
+            last_step = s.global_step;
+        };
+        let setup = crate::app::train::setup(&config, panda.clone(), seed, dir.clone(), false, None, &mut on_update);
+        rl::train_offpolicy(setup, algo, &config.offpolicy)?;
+        let _ = std::fs::remove_dir_all(&dir);
+        let gradient_steps = steps as f64 * config.offpolicy.replay_ratio;
+        rows.push(OffPolicyBenchRow {
+            algo: algo.name(),
+            env_steps_per_s: steps as f64 / (env_s + update_s),
+            gradient_steps_per_s: gradient_steps / (env_s + update_s),
+            ms_per_gradient_step: update_s * 1e3 / gradient_steps,
+            update_share: update_s / (env_s + update_s),
+            env_steps_timed: steps,
+        });
+    }
+    let o = &config.offpolicy;
+    Ok(OffPolicyBenchReport {
+        bench: "offpolicy",
+        rows,
+        envs: o.num_envs,
+        threads: o.threads,
+        replay_ratio: o.replay_ratio,
+        batch_size: o.batch_size,
+        hidden: o.hidden,
         wall_s: wall.elapsed().as_secs_f64(),
         git_rev: env!("BELTGRASP_GIT_REV"),
     })

@@ -12,7 +12,10 @@ mod startup;
 
 pub use dataset::{dataset, DatasetBenchReport};
 #[cfg(feature = "torch")]
-pub use learn::{env, ppo, EnvBenchOptions, EnvBenchReport, PpoBenchOptions, PpoBenchReport};
+pub use learn::{
+    env, offpolicy, ppo, EnvBenchOptions, EnvBenchReport, OffPolicyBenchOptions, OffPolicyBenchReport, OffPolicyBenchRow, PpoBenchOptions,
+    PpoBenchReport,
+};
 #[cfg(feature = "torch")]
 pub use perception::{perception, PerceptionBenchOptions};
 pub use sim::{

@@ -1,0 +1,355 @@
+//! `reproduce fig14`: PAPER.md's learning experiments as arms (a learner on
+//! a config) trained over several seeds each, every run resumable in its own
+//! folder under `--out/runs/`, then one figure of the success rate against
+//! env steps and against wall-clock time (each arm's mean over seeds with a
+//! 95 % bootstrap confidence interval), the CSV behind it and a table of
+//! each arm's wall-clock and env steps per second beside the paper's
+//! (Table A1). The aggregation is pure and tested on its own.
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::config::Config;
+use crate::rl::{self, Algo};
+use crate::util::{write_file, Commit, StagedDir};
+
+/// PAPER.md Table A1: each learner's training time on the paper's CPU for
+/// ~24M env steps (s), and Fig. 14's reading (PPO passed 80 % after ~6M
+/// steps; the baselines peaked below 40 %).
+pub const PAPER_TABLE_A1: [(Algo, f64); 4] = [(Algo::Ppo, 13_140.0), (Algo::Ddpg, 33_300.0), (Algo::Td3, 31_860.0), (Algo::Sac, 33_660.0)];
+pub const PAPER_STEPS: f64 = 24e6;
+
+/// One arm: a name, and the config its runs train.
+#[derive(Debug, Clone)]
+pub struct Arm {
+    pub name: String,
+    pub config: Config,
+}
+
+/// What an experiment runs and where.
+#[derive(Debug, Clone)]
+pub struct ExperimentOptions {
+    pub experiment: &'static str,
+    pub arms: Vec<Arm>,
+    pub seeds: Vec<u64>,
+    /// Env steps of every run.
+    pub steps: u64,
+    pub out: PathBuf,
+    /// Points of the curves' common grid.
+    pub grid_points: usize,
+}
+
+/// One run's curve: (env steps, wall-clock s, success rate smoothed over 10 rows).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunCurve {
+    pub arm: String,
+    pub seed: u64,
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// A curve's mean over seeds and its 95 % bootstrap interval at each grid point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Band {
+    pub x: Vec<f64>,
+    pub mean: Vec<f64>,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+/// One arm's results.
+#[derive(Debug, Clone, Serialize)]
+pub struct ArmReport {
+    pub arm: String,
+    pub algo: &'static str,
+    pub seeds: Vec<u64>,
+    pub by_steps: Band,
+    pub by_wall_s: Band,
+    /// The last point of each seed's smoothed curve, their mean and interval.
+    pub final_success: Vec<f64>,
+    pub final_mean: f64,
+    pub final_ci: (f64, f64),
+    /// Env steps at which each seed's smoothed curve first reached 0.8 (None: never).
+    pub steps_to_80: Vec<Option<f64>>,
+    /// Mean wall-clock of a run (s) and its env steps per second.
+    pub wall_s: f64,
+    pub env_steps_per_s: f64,
+    /// The paper's Table A1 figure for the learner, and its env steps per second.
+    pub paper_wall_s: Option<f64>,
+    pub paper_env_steps_per_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ExperimentReport {
+    pub experiment: &'static str,
+    pub steps: u64,
+    pub arms: Vec<ArmReport>,
+    pub out: PathBuf,
+}
+
+/// Runs (or resumes, or skips when finished) every arm's seeds, then
+/// aggregates and writes `<experiment>.csv`, `.png`, `.json` and `.md`.
+pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::UpdateStats)) -> anyhow::Result<ExperimentReport> {
+    if opts.seeds.is_empty() || opts.arms.is_empty() {
+        anyhow::bail!("{}: no seeds or no arms to run", opts.experiment);
+    }
+    let runs_dir = opts.out.join("runs");
+    let mut curves = Vec::new();
+    for arm in &opts.arms {
+        for &seed in &opts.seeds {
+            let name = format!("{}-seed{seed}", arm.name);
+            let run = runs_dir.join(&name);
+            let done = rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
+            if !done {
+                let resume = run.join("checkpoints/latest").exists();
+                let train = super::train::TrainOptions {
+                    name: Some(name.clone()),
+                    runs_dir: runs_dir.clone(),
+                    resume,
+                    init: None,
+                    algo: None,
+                    total_steps: Some(opts.steps),
+                    noise_model: None,
+                    noise_floor_m: 0.0,
+                    latency_s: 0.0,
+                    track: false,
+                    config_path: None,
+                    command_line: format!("reproduce {} (arm {}, seed {seed})", opts.experiment, arm.name),
+                    seed,
+                };
+                super::train::train(&arm.config, &train, &mut |s| on_run(&name, seed, s)).with_context(|| format!("run {name}"))?;
+            }
+            curves.push(read_run(&run, &arm.name, seed)?);
+        }
+    }
+    let arms = opts.arms.iter().map(|arm| arm_report(arm, &curves, opts)).collect::<Vec<_>>();
+    let report = ExperimentReport { experiment: opts.experiment, steps: opts.steps, arms, out: opts.out.clone() };
+    write_outputs(&report, &curves, &opts.out)?;
+    Ok(report)
+}
+
+/// A run's smoothed success curve with its wall-clock, from metrics.csv.
+fn read_run(run: &Path, arm: &str, seed: u64) -> anyhow::Result<RunCurve> {
+    let csv = run.join("metrics.csv");
+    let success = rl::read_curve(&csv, "charts/success_rate").with_context(|| format!("reading {}", csv.display()))?;
+    let wall = rl::read_curve(&csv, "time/wall_s").with_context(|| format!("reading {}", csv.display()))?;
+    let smoothed = super::train::smooth(&success, 10);
+    let points = smoothed.iter().map(|&(step, v)| (step, interpolate(&wall, step).unwrap_or(f64::NAN), v)).collect();
+    Ok(RunCurve { arm: arm.to_string(), seed, points })
+}
+
+fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmReport {
+    let mine: Vec<&RunCurve> = curves.iter().filter(|c| c.arm == arm.name).collect();
+    let steps: Vec<Vec<(f64, f64)>> = mine.iter().map(|c| c.points.iter().map(|p| (p.0, p.2)).collect()).collect();
+    let walls: Vec<Vec<(f64, f64)>> =
+        mine.iter().map(|c| c.points.iter().filter(|p| p.1.is_finite()).map(|p| (p.1, p.2)).collect()).collect();
+    let seed = opts.seeds.iter().fold(0xF16_u64, |a, s| a.wrapping_mul(31).wrapping_add(*s));
+    let final_success: Vec<f64> = mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.2)).collect();
+    let final_ci = bootstrap_ci(&final_success, 2_000, seed);
+    let wall_s = mean(&mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.1)).collect::<Vec<_>>());
+    let algo = arm.config.algo;
+    let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo).map(|p| p.1);
+    ArmReport {
+        arm: arm.name.clone(),
+        algo: algo.name(),
+        seeds: opts.seeds.clone(),
+        by_steps: band(&steps, opts.grid_points, seed),
+        by_wall_s: band(&walls, opts.grid_points, seed),
+        final_mean: mean(&final_success),
+        final_success,
+        final_ci,
+        steps_to_80: mine.iter().map(|c| c.points.iter().find(|p| p.2 >= 0.8).map(|p| p.0)).collect(),
+        wall_s,
+        env_steps_per_s: opts.steps as f64 / wall_s,
+        paper_wall_s,
+        paper_env_steps_per_s: paper_wall_s.map(|w| PAPER_STEPS / w),
+    }
+}
+
+/// The piecewise-linear value of `points` (sorted by x) at `x`; None
+/// outside their range.
+pub fn interpolate(points: &[(f64, f64)], x: f64) -> Option<f64> {
+    let k = points.iter().position(|p| p.0 >= x)?;
+    if points[k].0 == x {
+        return Some(points[k].1);
+    }
+    let (a, b) = (points.get(k.checked_sub(1)?)?, points[k]);
+    Some(a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0))
+}
+
+/// The 95 % percentile bootstrap interval of the mean of `v` (`resamples`
+/// draws with replacement, seeded); (v, v) for one value, NaN for none.
+pub fn bootstrap_ci(v: &[f64], resamples: usize, seed: u64) -> (f64, f64) {
+    match v.len() {
+        0 => (f64::NAN, f64::NAN),
+        1 => (v[0], v[0]),
+        n => {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut means: Vec<f64> = (0..resamples).map(|_| (0..n).map(|_| v[rng.random_range(0..n)]).sum::<f64>() / n as f64).collect();
+            means.sort_by(f64::total_cmp);
+            let at = |q: f64| means[((q * (resamples - 1) as f64).round() as usize).min(resamples - 1)];
+            (at(0.025), at(0.975))
+        }
+    }
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// Curves of several seeds on a common grid of `points` x values from 0 to
+/// the shortest curve's end: their mean and bootstrap interval at each.
+pub fn band(curves: &[Vec<(f64, f64)>], points: usize, seed: u64) -> Band {
+    let end = curves.iter().map(|c| c.last().map_or(0.0, |p| p.0)).fold(f64::INFINITY, f64::min);
+    let start = curves.iter().map(|c| c.first().map_or(0.0, |p| p.0)).fold(0.0, f64::max);
+    let mut b = Band { x: Vec::new(), mean: Vec::new(), lo: Vec::new(), hi: Vec::new() };
+    if !(end.is_finite() && end > start) || points < 2 {
+        return b;
+    }
+    for k in 0..points {
+        let x = start + (end - start) * k as f64 / (points - 1) as f64;
+        let v: Vec<f64> = curves.iter().filter_map(|c| interpolate(c, x)).collect();
+        let (lo, hi) = bootstrap_ci(&v, 2_000, seed ^ k as u64);
+        b.x.push(x);
+        b.mean.push(mean(&v));
+        b.lo.push(lo);
+        b.hi.push(hi);
+    }
+    b
+}
+
+/// The CSV (every band point and every run's curve), the JSON report, the
+/// markdown table and the figure, staged and merged into `out` together.
+fn write_outputs(r: &ExperimentReport, curves: &[RunCurve], out: &Path) -> anyhow::Result<()> {
+    let staged = StagedDir::new(out)?;
+    let dir = staged.path();
+    let mut csv = String::from("kind,arm,seed,axis,x,mean,lo,hi\n");
+    for a in &r.arms {
+        for (axis, b) in [("env_steps", &a.by_steps), ("wall_s", &a.by_wall_s)] {
+            for k in 0..b.x.len() {
+                csv += &format!("band,{},,{axis},{},{},{},{}\n", a.arm, b.x[k], b.mean[k], b.lo[k], b.hi[k]);
+            }
+        }
+    }
+    for c in curves {
+        for p in &c.points {
+            csv += &format!("run,{},{},env_steps,{},{},,\n", c.arm, c.seed, p.0, p.2);
+        }
+    }
+    write_file(&dir.join(format!("{}.csv", r.experiment)), csv)?;
+    write_file(&dir.join(format!("{}.json", r.experiment)), serde_json::to_string_pretty(r)? + "\n")?;
+    write_file(&dir.join(format!("{}.md", r.experiment)), markdown(r))?;
+    plot(r, &dir.join(format!("{}.png", r.experiment))).map_err(|e| anyhow::anyhow!("{}.png: {e}", r.experiment))?;
+    staged.commit(Commit::Merge)?;
+    Ok(())
+}
+
+/// The results table: each arm's final success with its interval, the steps
+/// to 80 %, its wall-clock and throughput beside the paper's Table A1.
+pub fn markdown(r: &ExperimentReport) -> String {
+    let mut s = format!(
+        "# {}: {} env steps per run\n\n| arm | learner | seeds | final success (95 % CI) | steps to 80 % | wall-clock per run | env steps/s | paper: wall-clock for ~24M steps | paper env steps/s |\n|---|---|---|---|---|---|---|---|---|\n",
+        r.experiment, r.steps
+    );
+    for a in &r.arms {
+        let to80: Vec<String> = a.steps_to_80.iter().map(|s| s.map_or("never".into(), |v| format!("{:.0}k", v / 1e3))).collect();
+        let paper = a.paper_wall_s.map_or("-".into(), |w| format!("{:.1} h", w / 3600.0));
+        let paper_sps = a.paper_env_steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
+        s += &format!(
+            "| {} | {} | {} | {:.2} ({:.2}-{:.2}) | {} | {:.0} s | {:.0} | {paper} | {paper_sps} |\n",
+            a.arm,
+            a.algo,
+            a.seeds.len(),
+            a.final_mean,
+            a.final_ci.0,
+            a.final_ci.1,
+            to80.join(", "),
+            a.wall_s,
+            a.env_steps_per_s
+        );
+    }
+    s
+}
+
+fn plot(r: &ExperimentReport, path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    crate::util::ensure_font()?;
+    let root = BitMapBackend::new(path, (1300, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let panels = root.split_evenly((1, 2));
+    let colors = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+    for (panel, (axis, label)) in panels.iter().zip([("env_steps", "environment steps"), ("wall_s", "wall-clock (s)")]) {
+        let bands: Vec<&Band> = r.arms.iter().map(|a| if axis == "env_steps" { &a.by_steps } else { &a.by_wall_s }).collect();
+        let max_x = bands.iter().filter_map(|b| b.x.last().copied()).fold(1.0, f64::max);
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("{}: success rate against {label}", r.experiment), ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..max_x, 0.0..1.0)
+            .map_err(|e| e.to_string())?;
+        chart.configure_mesh().x_desc(label).y_desc("success rate (mean, 95 % CI)").draw().map_err(|e| e.to_string())?;
+        for (k, (a, b)) in r.arms.iter().zip(&bands).enumerate() {
+            let color = colors[k % colors.len()];
+            let upper = b.x.iter().zip(&b.hi).map(|(x, y)| (*x, *y));
+            let lower = b.x.iter().zip(&b.lo).rev().map(|(x, y)| (*x, *y));
+            chart
+                .draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), color.mix(0.15))))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(LineSeries::new(b.x.iter().zip(&b.mean).map(|(x, y)| (*x, *y)), color.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(format!("{} ({} seeds)", a.arm, a.seeds.len()))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_is_linear_inside_and_none_outside() {
+        let p = [(0.0, 0.0), (10.0, 1.0), (20.0, 0.5)];
+        assert_eq!(interpolate(&p, 5.0), Some(0.5));
+        assert_eq!(interpolate(&p, 10.0), Some(1.0));
+        assert_eq!(interpolate(&p, 15.0), Some(0.75));
+        assert_eq!(interpolate(&p, 0.0), Some(0.0));
+        assert_eq!(interpolate(&p, 25.0), None);
+        assert_eq!(interpolate(&p[1..], 5.0), None);
+    }
+
+    #[test]
+    fn the_bootstrap_interval_brackets_the_mean_and_shrinks_to_a_point_for_equal_values() {
+        let v = [0.2, 0.4, 0.9];
+        let (lo, hi) = bootstrap_ci(&v, 2_000, 1);
+        let m = mean(&v);
+        assert!(lo < m && m < hi && lo >= 0.2 && hi <= 0.9, "{lo} {m} {hi}");
+        assert_eq!(bootstrap_ci(&v, 2_000, 1), (lo, hi), "seeded");
+        assert_eq!(bootstrap_ci(&[0.5, 0.5, 0.5], 100, 2), (0.5, 0.5));
+        assert_eq!(bootstrap_ci(&[0.7], 100, 2), (0.7, 0.7));
+        assert!(bootstrap_ci(&[], 100, 2).0.is_nan());
+    }
+
+    #[test]
+    fn a_band_runs_over_the_shortest_curve_with_the_mean_of_the_seeds() {
+        let a = vec![(0.0, 0.0), (100.0, 1.0)];
+        let b = vec![(0.0, 0.0), (50.0, 0.0), (80.0, 0.6)];
+        let band = band(&[a, b], 5, 3);
+        assert_eq!(band.x, vec![0.0, 20.0, 40.0, 60.0, 80.0]);
+        // At 80: (0.8 + 0.6) / 2; at 60: (0.6 + 0.2) / 2.
+        assert!((band.mean[4] - 0.7).abs() < 1e-12 && (band.mean[3] - 0.4).abs() < 1e-12, "{:?}", band.mean);
+        assert!(band.lo.iter().zip(&band.mean).zip(&band.hi).all(|((l, m), h)| l <= m && m <= h));
+    }
+}
