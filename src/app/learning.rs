@@ -97,8 +97,9 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
     }
     let runs_dir = opts.out.join("runs");
     let mut curves = Vec::new();
-    for arm in &opts.arms {
-        for &seed in &opts.seeds {
+    // Seed by seed, so that every arm has a first run early.
+    for &seed in &opts.seeds {
+        for arm in &opts.arms {
             let name = format!("{}-seed{seed}", arm.name);
             let run = runs_dir.join(&name);
             let done = rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);

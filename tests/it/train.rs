@@ -538,3 +538,53 @@ fn sac_td3_and_ddpg_train_checkpoint_with_their_buffer_resume_exactly_and_evalua
     assert!(err.contains("config differs") || err.contains("not a td3 checkpoint"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands() {
+    let dir = scratch("fig14");
+    let cfg = dir.join("fig14.toml");
+    let toml = format!("{TINY}\n{}", TINY_OFFPOLICY.replace("[env]\nmax_steps = 40\n", "").replace("log_every = 64", "log_every = 128"));
+    std::fs::write(&cfg, toml).unwrap();
+    let out = dir.join("out");
+    let args = [
+        "--config",
+        cfg.to_str().unwrap(),
+        "reproduce",
+        "fig14",
+        "--seeds",
+        "2",
+        "--steps",
+        "512",
+        "--algos",
+        "ppo,ddpg",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ];
+    let (code, stdout, err) = beltgrasp(&args);
+    assert_eq!(code, 0, "{err}");
+    let report: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
+    let arms = report["arms"].as_array().unwrap();
+    assert_eq!(arms.iter().map(|a| a["arm"].as_str().unwrap()).collect::<Vec<_>>(), ["ppo", "ddpg"]);
+    for a in arms {
+        assert_eq!(a["seeds"], serde_json::json!([0, 1]));
+        assert!(a["wall_s"].as_f64().unwrap() > 0.0 && a["paper_wall_s"].as_f64().unwrap() > 3600.0, "{a}");
+        let band = &a["by_steps"];
+        let (lo, mean, hi) = (band["lo"].as_array().unwrap(), band["mean"].as_array().unwrap(), band["hi"].as_array().unwrap());
+        assert!(!mean.is_empty(), "{a}");
+        for k in 0..mean.len() {
+            assert!(lo[k].as_f64() <= mean[k].as_f64() && mean[k].as_f64() <= hi[k].as_f64(), "{a}");
+        }
+    }
+    for f in ["fig14.csv", "fig14.json", "fig14.md", "fig14.png", "runs/ppo-seed0/metrics.csv", "runs/ddpg-seed1/checkpoints/latest"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    // Again: every run is finished, so nothing trains and the report is the same.
+    let before = std::fs::metadata(out.join("runs/ddpg-seed1/metrics.csv")).unwrap().modified().unwrap();
+    let (code, again, err) = beltgrasp(&args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(std::fs::metadata(out.join("runs/ddpg-seed1/metrics.csv")).unwrap().modified().unwrap(), before);
+    let again: serde_json::Value = serde_json::from_str(again.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(again["arms"][1]["final_success"], report["arms"][1]["final_success"]);
+    std::fs::remove_dir_all(&dir).ok();
+}
