@@ -1,10 +1,12 @@
-//! `reproduce fig14`: PAPER.md's learning experiments as arms (a learner on
-//! a config) trained over several seeds each, every run resumable in its own
-//! folder under `--out/runs/`, then one figure of the success rate against
-//! env steps and against wall-clock time (each arm's mean over seeds with a
-//! 95 % bootstrap confidence interval), the CSV behind it and a table of
-//! each arm's wall-clock and env steps per second beside the paper's
-//! (Table A1). The aggregation is pure and tested on its own.
+//! `reproduce fig14|fig15|fig16`: PAPER.md's learning experiments as arms (a
+//! learner on a config, optionally started from a checkpoint) trained over
+//! several seeds each, every run resumable in its own folder under
+//! `--out/runs/` and evaluated at its end over held-out episodes, then one
+//! figure of the success rate against env steps and against wall-clock time
+//! (each arm's mean over seeds with a 95 % bootstrap confidence interval),
+//! the CSV behind it and a table of each arm's final training and evaluation
+//! success, wall-clock and env steps per second beside the paper's (Table
+//! A1). The aggregation is pure and tested on its own.
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -14,6 +16,7 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::rl::{self, Algo};
+use crate::scene::{ObjectKind, Range};
 use crate::util::{write_file, Commit, StagedDir};
 
 /// PAPER.md Table A1: each learner's training time on the paper's CPU for
@@ -22,12 +25,89 @@ use crate::util::{write_file, Commit, StagedDir};
 pub const PAPER_TABLE_A1: [(Algo, f64); 4] = [(Algo::Ppo, 13_140.0), (Algo::Ddpg, 33_300.0), (Algo::Td3, 31_860.0), (Algo::Sac, 33_660.0)];
 pub const PAPER_STEPS: f64 = 24e6;
 
-/// One arm: a name, and the config its runs train.
+/// One arm: a name, the config its runs train, and the checkpoint they start from.
 #[derive(Debug, Clone)]
 pub struct Arm {
     pub name: String,
     pub config: Config,
+    pub init: Option<PathBuf>,
+    /// What PAPER.md reports for it, in words.
+    pub paper: String,
 }
+
+/// Fig. 14: one arm per learner on `base`'s stage.
+pub fn fig14_arms(base: &Config, algos: &[Algo]) -> Vec<Arm> {
+    algos
+        .iter()
+        .map(|&algo| {
+            let mut config = base.clone();
+            config.algo = algo;
+            let paper = if algo == Algo::Ppo { "passed 80 % after ~6M steps" } else { "peaked below 40 %" };
+            Arm { name: algo.name().to_string(), config, init: None, paper: paper.into() }
+        })
+        .collect()
+}
+
+/// Fig. 15: Stage 2 (the can or the carton, 0.03-0.22 m/s, the carton's yaw
+/// and size drawn) from the Stage 1 checkpoint `init`, and from scratch.
+pub fn fig15_arms(base: &Config, init: &Path) -> Vec<Arm> {
+    let mut config = base.clone();
+    config.scene.objects = vec![ObjectKind::Can, ObjectKind::Carton];
+    config.scene.speed_mps = Range::new(0.03, 0.22);
+    let paper = "Stage 2 after the transfer plateaued at about 50 %";
+    vec![
+        Arm { name: "from-stage1".into(), config: config.clone(), init: Some(init.to_path_buf()), paper: paper.into() },
+        Arm { name: "from-scratch".into(), config, init: None, paper: "-".into() },
+    ]
+}
+
+/// Fig. 16's arms, the paper's five and the tilt term beside them.
+pub const FIG16_ARMS: [&str; 6] = ["base", "dist", "align", "t_left", "curriculum", "tilt"];
+
+/// Fig. 16: the reward terms added one by one on the carton at 0.05-0.07 m/s
+/// (yaw and size drawn as Stage 2 draws them): `base` (success and collision
+/// only), `dist` (+ R_dist), `align` (+ R_align), `t_left` (+ R_t_left: all of
+/// Eq. 14), `curriculum` (Eq. 14 from the Stage 1 checkpoint `init`), and
+/// `tilt` (Eq. 14 + the tilt term, from scratch, to hold against `t_left`).
+pub fn fig16_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Result<Vec<Arm>> {
+    let mut config = base.clone();
+    config.scene.objects = vec![ObjectKind::Carton];
+    config.scene.speed_mps = Range::new(0.05, 0.07);
+    let r = &mut config.env.reward;
+    (r.distance, r.align, r.time_bonus, r.tilt) = (false, false, false, false);
+    let mut arms = Vec::new();
+    for name in names {
+        let mut c = config.clone();
+        let r = &mut c.env.reward;
+        let (paper, init) = match name.as_str() {
+            "base" => ("does not learn", None),
+            "dist" => {
+                r.distance = true;
+                ("learns", None)
+            }
+            "align" => {
+                (r.distance, r.align) = (true, true);
+                ("improves on + R_dist", None)
+            }
+            "t_left" | "curriculum" | "tilt" => {
+                (r.distance, r.align, r.time_bonus) = (true, true, true);
+                r.tilt = name == "tilt";
+                match name.as_str() {
+                    "t_left" => ("improves on + R_align", None),
+                    "curriculum" => ("best, at about 90 %", Some(init.to_path_buf())),
+                    _ => ("- (not in the paper)", None),
+                }
+            }
+            other => anyhow::bail!("--arms: unknown arm {other:?}; the arms are: {}", FIG16_ARMS.join(", ")),
+        };
+        arms.push(Arm { name: name.clone(), config: c, init, paper: paper.into() });
+    }
+    Ok(arms)
+}
+
+/// Seed of the held-out evaluation episodes (no training run uses it: runs
+/// take the experiment's seeds, 0 and up by default).
+pub const EVAL_SEED: u64 = 1_000_003;
 
 /// What an experiment runs and where.
 #[derive(Debug, Clone)]
@@ -40,6 +120,8 @@ pub struct ExperimentOptions {
     pub out: PathBuf,
     /// Points of the curves' common grid.
     pub grid_points: usize,
+    /// Held-out episodes each finished run is evaluated on (0: none).
+    pub eval_episodes: usize,
 }
 
 /// One run's curve: (env steps, wall-clock s, success rate smoothed over 10 rows).
@@ -48,6 +130,8 @@ pub struct RunCurve {
     pub arm: String,
     pub seed: u64,
     pub points: Vec<(f64, f64, f64)>,
+    /// Its held-out evaluation's success rate.
+    pub eval_success: Option<f64>,
 }
 
 /// A curve's mean over seeds and its 95 % bootstrap interval at each grid point.
@@ -64,6 +148,7 @@ pub struct Band {
 pub struct ArmReport {
     pub arm: String,
     pub algo: &'static str,
+    pub paper: String,
     pub seeds: Vec<u64>,
     pub by_steps: Band,
     pub by_wall_s: Band,
@@ -71,6 +156,11 @@ pub struct ArmReport {
     pub final_success: Vec<f64>,
     pub final_mean: f64,
     pub final_ci: (f64, f64),
+    /// Each seed's evaluation success over the held-out episodes (`eval`,
+    /// deterministic, seed `EVAL_SEED`), their mean and interval.
+    pub eval_success: Vec<f64>,
+    pub eval_mean: f64,
+    pub eval_ci: (f64, f64),
     /// Env steps at which each seed's smoothed curve first reached 0.8 (None: never).
     pub steps_to_80: Vec<Option<f64>>,
     /// Mean wall-clock of a run (s) and its env steps per second.
@@ -85,6 +175,7 @@ pub struct ArmReport {
 pub struct ExperimentReport {
     pub experiment: &'static str,
     pub steps: u64,
+    pub eval_episodes: usize,
     pub arms: Vec<ArmReport>,
     pub out: PathBuf,
 }
@@ -109,7 +200,7 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
                     name: Some(name.clone()),
                     runs_dir: runs_dir.clone(),
                     resume,
-                    init: None,
+                    init: arm.init.clone(),
                     algo: None,
                     total_steps: Some(opts.steps),
                     noise_model: None,
@@ -122,13 +213,54 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
                 };
                 super::train::train(&arm.config, &train, &mut |s| on_run(&name, seed, s)).with_context(|| format!("run {name}"))?;
             }
-            curves.push(read_run(&run, &arm.name, seed)?);
+            let mut curve = read_run(&run, &arm.name, seed)?;
+            curve.eval_success = evaluate(&arm.config, &run, opts.eval_episodes).with_context(|| format!("evaluating {name}"))?;
+            curves.push(curve);
         }
     }
     let arms = opts.arms.iter().map(|arm| arm_report(arm, &curves, opts)).collect::<Vec<_>>();
-    let report = ExperimentReport { experiment: opts.experiment, steps: opts.steps, arms, out: opts.out.clone() };
+    let report =
+        ExperimentReport { experiment: opts.experiment, steps: opts.steps, eval_episodes: opts.eval_episodes, arms, out: opts.out.clone() };
     write_outputs(&report, &curves, &opts.out)?;
     Ok(report)
+}
+
+/// A finished run's success over `episodes` held-out episodes, perceived as
+/// its config says, kept in the run's folder so that a second call reads it
+/// back; None for no episodes.
+fn evaluate(config: &Config, run: &Path, episodes: usize) -> anyhow::Result<Option<f64>> {
+    if episodes == 0 {
+        return Ok(None);
+    }
+    let file = run.join(format!("eval-{episodes}-seed{EVAL_SEED}.json"));
+    if let Ok(text) = std::fs::read_to_string(&file) {
+        if let Some(v) = serde_json::from_str::<serde_json::Value>(&text).ok().and_then(|v| v["success_rate"].as_f64()) {
+            return Ok(Some(v));
+        }
+    }
+    let opts = super::eval::EvalOptions {
+        checkpoint: run.to_path_buf(),
+        episodes,
+        speed_mps: None,
+        object: None,
+        stochastic: false,
+        perception: super::eval::PerceptionMode::Config,
+        calibration: PathBuf::new(),
+        detector: PathBuf::new(),
+        occlusion: 0.0,
+        track: false,
+        latency_s: 0.0,
+        hidden_s: None,
+        detect_every: 1,
+        actuation_delay_s: None,
+        seed: EVAL_SEED,
+        vibration: None,
+        raw_localization: false,
+        first_episode: 0,
+    };
+    let report = super::eval::evaluate(config, &opts)?;
+    write_file(&file, serde_json::to_string_pretty(&report)? + "\n")?;
+    Ok(Some(report.success_rate))
 }
 
 /// A run's smoothed success curve with its wall-clock, from metrics.csv.
@@ -138,7 +270,7 @@ fn read_run(run: &Path, arm: &str, seed: u64) -> anyhow::Result<RunCurve> {
     let wall = rl::read_curve(&csv, "time/wall_s").with_context(|| format!("reading {}", csv.display()))?;
     let smoothed = super::train::smooth(&success, 10);
     let points = smoothed.iter().map(|&(step, v)| (step, interpolate(&wall, step).unwrap_or(f64::NAN), v)).collect();
-    Ok(RunCurve { arm: arm.to_string(), seed, points })
+    Ok(RunCurve { arm: arm.to_string(), seed, points, eval_success: None })
 }
 
 fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmReport {
@@ -149,18 +281,24 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
     let seed = opts.seeds.iter().fold(0xF16_u64, |a, s| a.wrapping_mul(31).wrapping_add(*s));
     let final_success: Vec<f64> = mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.2)).collect();
     let final_ci = bootstrap_ci(&final_success, 2_000, seed);
+    let eval_success: Vec<f64> = mine.iter().filter_map(|c| c.eval_success).collect();
+    let eval_ci = bootstrap_ci(&eval_success, 2_000, seed ^ 0xE7A1);
     let wall_s = mean(&mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.1)).collect::<Vec<_>>());
     let algo = arm.config.algo;
     let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo).map(|p| p.1);
     ArmReport {
         arm: arm.name.clone(),
         algo: algo.name(),
+        paper: arm.paper.clone(),
         seeds: opts.seeds.clone(),
         by_steps: band(&steps, opts.grid_points, seed),
         by_wall_s: band(&walls, opts.grid_points, seed),
         final_mean: mean(&final_success),
         final_success,
         final_ci,
+        eval_mean: mean(&eval_success),
+        eval_success,
+        eval_ci,
         steps_to_80: mine.iter().map(|c| c.points.iter().find(|p| p.2 >= 0.8).map(|p| p.0)).collect(),
         wall_s,
         env_steps_per_s: opts.steps as f64 / wall_s,
@@ -251,15 +389,17 @@ fn write_outputs(r: &ExperimentReport, curves: &[RunCurve], out: &Path) -> anyho
 /// to 80 %, its wall-clock and throughput beside the paper's Table A1.
 pub fn markdown(r: &ExperimentReport) -> String {
     let mut s = format!(
-        "# {}: {} env steps per run\n\n| arm | learner | seeds | final success (95 % CI) | steps to 80 % | wall-clock per run | env steps/s | paper: wall-clock for ~24M steps | paper env steps/s |\n|---|---|---|---|---|---|---|---|---|\n",
-        r.experiment, r.steps
+        "# {}: {} env steps per run, {} held-out evaluation episodes per run (seed {EVAL_SEED})\n\n| arm | learner | seeds | training success at the end (95 % CI) | evaluation success (95 % CI) | steps to 80 % | wall-clock per run | env steps/s | paper | paper: wall-clock for ~24M steps | paper env steps/s |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        r.experiment, r.steps, r.eval_episodes
     );
     for a in &r.arms {
         let to80: Vec<String> = a.steps_to_80.iter().map(|s| s.map_or("never".into(), |v| format!("{:.0}k", v / 1e3))).collect();
         let paper = a.paper_wall_s.map_or("-".into(), |w| format!("{:.1} h", w / 3600.0));
         let paper_sps = a.paper_env_steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
+        let eval =
+            if a.eval_success.is_empty() { "-".into() } else { format!("{:.2} ({:.2}-{:.2})", a.eval_mean, a.eval_ci.0, a.eval_ci.1) };
         s += &format!(
-            "| {} | {} | {} | {:.2} ({:.2}-{:.2}) | {} | {:.0} s | {:.0} | {paper} | {paper_sps} |\n",
+            "| {} | {} | {} | {:.2} ({:.2}-{:.2}) | {eval} | {} | {:.0} s | {:.0} | {} | {paper} | {paper_sps} |\n",
             a.arm,
             a.algo,
             a.seeds.len(),
@@ -268,7 +408,8 @@ pub fn markdown(r: &ExperimentReport) -> String {
             a.final_ci.1,
             to80.join(", "),
             a.wall_s,
-            a.env_steps_per_s
+            a.env_steps_per_s,
+            a.paper
         );
     }
     s

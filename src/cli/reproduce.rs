@@ -24,25 +24,62 @@ pub enum ReproduceCommand {
     /// PAPER.md Fig. 14 and Table A1: PPO, SAC, TD3 and DDPG on Stage 1 over several seeds,
     /// success against env steps and wall-clock (mean, 95 % bootstrap CI), their times beside the paper's.
     Fig14(Fig14Args),
+    /// PAPER.md Fig. 15: Stage 2 learning from the Stage 1 checkpoint against from scratch, over seeds.
+    Fig15(Fig15Args),
+    /// PAPER.md Fig. 16: the reward terms and the curriculum added one by one on the carton at
+    /// 0.05-0.07 m/s (and the tilt term beside them), over seeds, each run evaluated at its end.
+    Fig16(Fig16Args),
 }
 
+/// What the learning experiments take.
 #[derive(Debug, Args)]
-pub struct Fig14Args {
-    /// Seeds per learner (1, 2, ...).
+pub struct ExperimentArgs {
+    /// Seeds per arm (the global --seed and the ones after it).
     #[arg(long, default_value_t = 3, value_parser = count(1..=100))]
     seeds: usize,
     /// Env steps per run.
     #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     steps: u64,
-    /// The learners, comma-separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "ppo,sac,td3,ddpg")]
-    algos: Vec<beltgrasp::rl::Algo>,
-    /// Output folder: runs/ (one resumable run per learner and seed), fig14.csv, .json, .md, .png.
-    #[arg(long, default_value = "results/fig14")]
-    out: PathBuf,
+    /// Output folder: runs/ (one resumable run per arm and seed) and <figure>.csv, .json, .md,
+    /// .png (default results/<figure>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Held-out episodes each finished run is evaluated on (`eval`, seed 1000003; 0: none).
+    #[arg(long, default_value_t = 100, value_parser = count(0..=100_000))]
+    eval_episodes: usize,
     /// Print one JSON line instead of the table.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct Fig14Args {
+    #[command(flatten)]
+    common: ExperimentArgs,
+    /// The learners, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "ppo,sac,td3,ddpg")]
+    algos: Vec<beltgrasp::rl::Algo>,
+}
+
+#[derive(Debug, Args)]
+pub struct Fig15Args {
+    #[command(flatten)]
+    common: ExperimentArgs,
+    /// The Stage 1 checkpoint the transfer starts from.
+    #[arg(long, default_value = "models/stage1")]
+    init: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct Fig16Args {
+    #[command(flatten)]
+    common: ExperimentArgs,
+    /// The Stage 1 checkpoint of the curriculum arm.
+    #[arg(long, default_value = "models/stage1")]
+    init: PathBuf,
+    /// The arms, comma-separated: base, dist, align, t_left, curriculum, tilt.
+    #[arg(long, value_delimiter = ',', default_value = "base,dist,align,t_left,curriculum,tilt")]
+    arms: Vec<String>,
 }
 
 /// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track, weighted to the carton's slow speeds.
@@ -136,7 +173,7 @@ impl ReproduceCommand {
         match self {
             ReproduceCommand::Table4(a) => Some(&a.common),
             ReproduceCommand::Table5(a) => Some(&a.common),
-            ReproduceCommand::Fig14(_) => None,
+            ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) => None,
         }
     }
 
@@ -147,33 +184,27 @@ impl ReproduceCommand {
     }
 }
 
-/// `reproduce fig14`: one arm per learner on the config's stage (Stage 1 by default).
+/// `reproduce fig14|fig15|fig16`: the experiment's arms over the seeds.
 #[cfg(feature = "torch")]
-fn fig14(cx: &Context, a: &Fig14Args) -> anyhow::Result<()> {
-    use beltgrasp::app::learning::{self, Arm, ExperimentOptions};
-    let arms = a
-        .algos
-        .iter()
-        .map(|&algo| {
-            let mut config = cx.config.clone();
-            config.algo = algo;
-            Arm { name: algo.name().to_string(), config }
-        })
-        .collect();
+fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
+    use beltgrasp::app::learning::{self, ExperimentOptions};
+    let (experiment, a, arms) = match command {
+        ReproduceCommand::Fig14(f) => ("fig14", &f.common, learning::fig14_arms(&cx.config, &f.algos)),
+        ReproduceCommand::Fig15(f) => ("fig15", &f.common, learning::fig15_arms(&cx.config, &f.init)),
+        ReproduceCommand::Fig16(f) => ("fig16", &f.common, learning::fig16_arms(&cx.config, &f.init, &f.arms)?),
+        _ => unreachable!("a learning experiment"),
+    };
     let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
-    let opts = ExperimentOptions { experiment: "fig14", arms, seeds, steps: a.steps, out: a.out.clone(), grid_points: 50 };
-    let runs = (a.algos.len() * a.seeds) as u64;
+    let runs = (arms.len() * a.seeds) as u64;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(experiment));
+    let opts = ExperimentOptions { experiment, arms, seeds, steps: a.steps, out, grid_points: 50, eval_episodes: a.eval_episodes };
     let bar = progress_bar(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
-    let mut finished = 0u64;
-    let mut current = String::new();
+    let mut seen: Vec<String> = Vec::new();
     let report = learning::run(&opts, &mut |name, _, s| {
-        if name != current {
-            if !current.is_empty() {
-                finished += 1;
-            }
-            current = name.to_string();
+        if seen.last().is_none_or(|n| n != name) {
+            seen.push(name.to_string());
         }
-        bar.set_position(finished * a.steps + s.global_step.min(a.steps));
+        bar.set_position((seen.len() as u64 - 1) * a.steps + s.global_step.min(a.steps));
         bar.set_message(format!("{name}: success {:.2}", s.success_rate));
     })?;
     bar.finish();
@@ -188,9 +219,9 @@ fn fig14(cx: &Context, a: &Fig14Args) -> anyhow::Result<()> {
 pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
     let (table, rows): (&'static str, Vec<Row>) = match &command {
         #[cfg(feature = "torch")]
-        ReproduceCommand::Fig14(a) => return fig14(cx, a),
+        ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) => return experiment(cx, &command),
         #[cfg(not(feature = "torch"))]
-        ReproduceCommand::Fig14(_) => unreachable!("handed to the torch build"),
+        ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) => unreachable!("handed to the torch build"),
         ReproduceCommand::Table4(a) => ("table4", table4_rows(&a.objects, &a.speeds.0)),
         ReproduceCommand::Table5(a) => {
             let reading = match a.vibration {

@@ -557,6 +557,8 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
         "512",
         "--algos",
         "ppo,ddpg",
+        "--eval-episodes",
+        "2",
         "--out",
         out.to_str().unwrap(),
         "--json",
@@ -569,6 +571,10 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
     for a in arms {
         assert_eq!(a["seeds"], serde_json::json!([0, 1]));
         assert!(a["wall_s"].as_f64().unwrap() > 0.0 && a["paper_wall_s"].as_f64().unwrap() > 3600.0, "{a}");
+        // Each seed's run evaluated on 2 held-out episodes.
+        let evals = a["eval_success"].as_array().unwrap();
+        assert_eq!(evals.len(), 2, "{a}");
+        assert!(evals.iter().all(|v| [0.0, 0.5, 1.0].contains(&v.as_f64().unwrap())), "{a}");
         let band = &a["by_steps"];
         let (lo, mean, hi) = (band["lo"].as_array().unwrap(), band["mean"].as_array().unwrap(), band["hi"].as_array().unwrap());
         assert!(!mean.is_empty(), "{a}");
@@ -576,7 +582,15 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
             assert!(lo[k].as_f64() <= mean[k].as_f64() && mean[k].as_f64() <= hi[k].as_f64(), "{a}");
         }
     }
-    for f in ["fig14.csv", "fig14.json", "fig14.md", "fig14.png", "runs/ppo-seed0/metrics.csv", "runs/ddpg-seed1/checkpoints/latest"] {
+    for f in [
+        "fig14.csv",
+        "fig14.json",
+        "fig14.md",
+        "fig14.png",
+        "runs/ppo-seed0/metrics.csv",
+        "runs/ddpg-seed1/checkpoints/latest",
+        "runs/ddpg-seed1/eval-2-seed1000003.json",
+    ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
     // Again: every run is finished, so nothing trains and the report is the same.
@@ -586,5 +600,28 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
     assert_eq!(std::fs::metadata(out.join("runs/ddpg-seed1/metrics.csv")).unwrap().modified().unwrap(), before);
     let again: serde_json::Value = serde_json::from_str(again.trim().lines().last().unwrap()).unwrap();
     assert_eq!(again["arms"][1]["final_success"], report["arms"][1]["final_success"]);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn reproduce_fig16_adds_the_reward_terms_one_by_one_and_names_an_unknown_arm() {
+    let dir = scratch("fig16");
+    let cfg = tiny_config(&dir);
+    let out = dir.join("out");
+    let base = ["--config", cfg.to_str().unwrap(), "reproduce", "fig16", "--seeds", "1", "--steps", "256", "--eval-episodes", "1"];
+    let (code, _, err) = beltgrasp(&[&base[..], &["--arms", "base,dist,bonus", "--out", out.to_str().unwrap()]].concat());
+    assert_ne!(code, 0);
+    assert!(err.contains("unknown arm \"bonus\"") && err.contains("t_left"), "{err}");
+    let (code, stdout, err) = beltgrasp(&[&base[..], &["--arms", "base,curriculum", "--out", out.to_str().unwrap(), "--json"]].concat());
+    assert_eq!(code, 0, "{err}");
+    let report: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(report["arms"].as_array().unwrap().len(), 2);
+    // The base arm pays success and collision only; the curriculum arm all of Eq. 14, from Stage 1.
+    let config = |arm: &str| std::fs::read_to_string(out.join(format!("runs/{arm}-seed0/config.toml"))).unwrap();
+    let (b, c) = (config("base"), config("curriculum"));
+    assert!(b.contains("distance = false") && b.contains("time_bonus = false") && b.contains("objects = [\"carton\"]"), "{b}");
+    assert!(c.contains("distance = true") && c.contains("time_bonus = true"), "{c}");
+    let command = std::fs::read_to_string(out.join("runs/curriculum-seed0/command.txt")).unwrap();
+    assert!(command.contains("arm curriculum"), "{command}");
     std::fs::remove_dir_all(&dir).ok();
 }
