@@ -28,6 +28,7 @@ use super::offpolicy::{clipped_double_q, policy_update_due, smoothed_target_acti
 use super::offpolicy_nets::Nets;
 use super::ppo::{unix_time, TrainError, TrainSetup, TrainSummary, UpdateStats};
 use super::replay::{Batch, ReplayBuffer};
+use super::rollout::Ended;
 use crate::env::{VecEnv, ACT_DIM};
 use crate::util::{write_file, Commit, StagedDir};
 
@@ -100,7 +101,7 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
     vec.reset()?;
 
     let (mut obs, mut actions, mut next_obs) = (vec![0.0f32; n * obs_dim], vec![0.0f32; n * ACT_DIM], vec![0.0f32; n * obs_dim]);
-    let mut episodes = Episodes::default();
+    let mut episodes = Ended::default();
     let mut losses = Losses::default();
     let (mut row_env_s, mut row_physics_s, mut row_update_s, mut row_steps) = (0.0, 0.0, 0.0, 0u64);
     while c.global_step < cfg.total_steps {
@@ -168,10 +169,10 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
                 num_updates: num_rows,
                 global_step: c.global_step,
                 sps: row_steps as f64 / (row_env_s + row_update_s),
-                success_rate: per(episodes.successes as f64, episodes.count as u64),
-                collision_rate: per(episodes.collisions as f64, episodes.count as u64),
-                episodic_return: per(episodes.return_sum, episodes.count as u64),
-                episodic_length: per(episodes.length_sum, episodes.count as u64),
+                success_rate: episodes.per_episode(episodes.successes as f64),
+                collision_rate: episodes.per_episode(episodes.collisions as f64),
+                episodic_return: episodes.per_episode(episodes.return_sum),
+                episodic_length: episodes.per_episode(episodes.length_sum),
                 episodes: episodes.count,
                 physics_blowups: episodes.blowups,
                 value_loss: per(losses.qf_loss, losses.steps),
@@ -193,7 +194,7 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
                 .log(&stats, unix_time())
                 .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot write metrics: {e}") })?;
             on_update(&stats);
-            (episodes, losses) = (Episodes::default(), Losses::default());
+            (episodes, losses) = (Ended::default(), Losses::default());
             (row_env_s, row_physics_s, row_update_s, row_steps) = (0.0, 0.0, 0.0, 0);
 
             // CHECKPOINT (at a metrics row, so that a resumed run's logs line up)
@@ -359,30 +360,6 @@ fn deterministic_update(nets: &mut Nets, b: &BatchTensors, cfg: &OffPolicyConfig
         l.entropy = f64::NAN;
         nets.soft_update_actor(cfg.tau);
         nets.soft_update_critics(cfg.tau);
-    }
-}
-
-/// The episodes that ended within one metrics row.
-#[derive(Default)]
-struct Episodes {
-    count: usize,
-    successes: usize,
-    collisions: usize,
-    blowups: usize,
-    return_sum: f64,
-    length_sum: f64,
-}
-
-impl Episodes {
-    fn add(&mut self, vec: &VecEnv) {
-        for ep in &vec.finished {
-            self.count += 1;
-            self.successes += ep.info.success as usize;
-            self.collisions += ep.info.collision.is_some() as usize;
-            self.blowups += ep.info.blowup.is_some() as usize;
-            self.return_sum += ep.return_;
-            self.length_sum += f64::from(ep.length);
-        }
     }
 }
 

@@ -280,20 +280,19 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
 
         // LOG
         let elapsed = start.wall_s + wall.elapsed().as_secs_f64();
-        let ended = collected.episodes;
-        let per_episode = |x: f64| if ended > 0 { x / ended as f64 } else { f64::NAN };
+        let ended = &collected.ended;
         let batches = sums.minibatches as f64;
         let stats = UpdateStats {
             update: update + 1,
             num_updates,
             global_step,
             sps: (rollout.rows() as f64) / (collected.total_s + update_s),
-            success_rate: per_episode(collected.successes as f64),
-            collision_rate: per_episode(collected.collisions as f64),
-            episodic_return: per_episode(collected.return_sum),
-            episodic_length: per_episode(collected.length_sum),
-            episodes: ended,
-            physics_blowups: collected.blowups,
+            success_rate: ended.per_episode(ended.successes as f64),
+            collision_rate: ended.per_episode(ended.collisions as f64),
+            episodic_return: ended.per_episode(ended.return_sum),
+            episodic_length: ended.per_episode(ended.length_sum),
+            episodes: ended.count,
+            physics_blowups: ended.blowups,
             value_loss: sums.v_loss / batches,
             policy_loss: sums.pg_loss / batches,
             entropy: sums.entropy / batches,

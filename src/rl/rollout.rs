@@ -90,18 +90,45 @@ fn batch_tensor(obs: &[f32], obs_dim: i64) -> Tensor {
     Tensor::from_slice(obs).view([obs.len() as i64 / obs_dim, obs_dim])
 }
 
-/// What a collection saw and how long it took.
+/// The episodes that ended: how many, of which successes, collisions and
+/// physics blow-ups (truncated), and their summed returns and lengths.
 #[derive(Debug, Clone, Default)]
-pub struct Collected {
-    /// Episodes that ended, of which successes and collisions, and their
-    /// summed returns and lengths.
-    pub episodes: usize,
+pub struct Ended {
+    pub count: usize,
     pub successes: usize,
     pub collisions: usize,
-    /// Episodes truncated because the physics blew up.
     pub blowups: usize,
     pub return_sum: f64,
     pub length_sum: f64,
+}
+
+impl Ended {
+    /// Counts the episodes that ended in `vec`'s last step.
+    pub fn add(&mut self, vec: &VecEnv) {
+        for ep in &vec.finished {
+            self.count += 1;
+            self.successes += ep.info.success as usize;
+            self.collisions += ep.info.collision.is_some() as usize;
+            self.blowups += ep.info.blowup.is_some() as usize;
+            self.return_sum += ep.return_;
+            self.length_sum += f64::from(ep.length);
+        }
+    }
+
+    /// `x` per ended episode (NaN with none).
+    pub fn per_episode(&self, x: f64) -> f64 {
+        if self.count > 0 {
+            x / self.count as f64
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// What a collection saw and how long it took.
+#[derive(Debug, Clone, Default)]
+pub struct Collected {
+    pub ended: Ended,
     /// The values of the observations after the last step (GAE's bootstrap).
     pub last_values: Vec<f32>,
     /// Seconds in all, in the vectorized env's step, in the policy's forward passes.
@@ -220,14 +247,7 @@ impl Rollout {
                     self.truncated_values[row + e] = v[j];
                 }
             }
-            for ep in &vec.finished {
-                c.episodes += 1;
-                c.successes += ep.info.success as usize;
-                c.collisions += ep.info.collision.is_some() as usize;
-                c.blowups += ep.info.blowup.is_some() as usize;
-                c.return_sum += ep.return_;
-                c.length_sum += f64::from(ep.length);
-            }
+            c.ended.add(vec);
         }
         let mut last = vec.obs.clone();
         norm.normalize_obs(&mut last);
