@@ -348,8 +348,12 @@ pub fn band(curves: &[Vec<(f64, f64)>], points: usize, seed: u64) -> Band {
         return b;
     }
     for k in 0..points {
-        let x = start + (end - start) * k as f64 / (points - 1) as f64;
+        // The last point is the end itself, not what rounding makes of it.
+        let x = if k + 1 == points { end } else { start + (end - start) * k as f64 / (points - 1) as f64 };
         let v: Vec<f64> = curves.iter().filter_map(|c| interpolate(c, x)).collect();
+        if v.len() < curves.len() {
+            continue;
+        }
         let (lo, hi) = bootstrap_ci(&v, 2_000, seed ^ k as u64);
         b.x.push(x);
         b.mean.push(mean(&v));
@@ -490,6 +494,9 @@ mod tests {
         let b = vec![(0.0, 0.0), (50.0, 0.0), (80.0, 0.6)];
         let band = band(&[a, b], 5, 3);
         assert_eq!(band.x, vec![0.0, 20.0, 40.0, 60.0, 80.0]);
+        // An end that the grid's arithmetic would overshoot is still the last point.
+        let c = vec![(0.1, 0.0), (0.7, 1.0)];
+        assert_eq!(super::band(&[c], 7, 1).x.last(), Some(&0.7));
         // At 80: (0.8 + 0.6) / 2; at 60: (0.6 + 0.2) / 2.
         assert!((band.mean[4] - 0.7).abs() < 1e-12 && (band.mean[3] - 0.4).abs() < 1e-12, "{:?}", band.mean);
         assert!(band.lo.iter().zip(&band.mean).zip(&band.hi).all(|((l, m), h)| l <= m && m <= h));
