@@ -25,6 +25,9 @@ fn tiny_config(dir: &Path) -> PathBuf {
     p
 }
 
+/// The columns of metrics.csv that hold times, which no two runs share.
+const TIMED_COLUMNS: [&str; 2] = ["charts/SPS", "time/wall_s"];
+
 /// metrics.csv's rows as (column name, value) pairs, in order.
 fn csv_rows(run: &Path) -> Vec<Vec<(String, f64)>> {
     let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
@@ -163,10 +166,10 @@ fn same_seed_gives_the_same_training_curve() {
         ]);
         assert_eq!(code, 0, "{err}");
     }
-    // Every metric but the wall-clock rate (charts/SPS) is identical.
+    // Every metric but the times (charts/SPS, time/wall_s) is identical.
     let strip = |rows: Vec<Vec<(String, f64)>>| {
         rows.into_iter()
-            .map(|r| r.into_iter().filter(|(k, _)| k != "charts/SPS").map(|(k, v)| (k, v.to_bits())).collect::<Vec<_>>())
+            .map(|r| r.into_iter().filter(|(k, _)| !TIMED_COLUMNS.contains(&k.as_str())).map(|(k, v)| (k, v.to_bits())).collect::<Vec<_>>())
             .collect::<Vec<_>>()
     };
     assert_eq!(strip(csv_rows(&runs.join("a"))), strip(csv_rows(&runs.join("b"))));
@@ -439,8 +442,7 @@ const TINY_OFFPOLICY: &str = "[env]\nmax_steps = 40\n\n[offpolicy]\ntotal_steps 
 
 /// metrics.csv without the columns that hold times.
 fn learning_columns(run: &Path) -> Vec<Vec<(String, f64)>> {
-    let timed = ["charts/SPS", "time/wall_s"];
-    csv_rows(run).into_iter().map(|r| r.into_iter().filter(|(k, _)| !timed.contains(&k.as_str())).collect()).collect()
+    csv_rows(run).into_iter().map(|r| r.into_iter().filter(|(k, _)| !TIMED_COLUMNS.contains(&k.as_str())).collect()).collect()
 }
 
 fn same_rows(a: &[Vec<(String, f64)>], b: &[Vec<(String, f64)>]) -> bool {
