@@ -20,7 +20,7 @@ use rand_distr::{Distribution, StandardNormal};
 use tch::{Kind, Tensor};
 
 use super::agent::{self, AgentShape};
-use super::checkpoint::{self, CheckpointError, OffPolicyState, RngState, TrainState, FORMAT_VERSION, MODEL, OPTIM, STATE};
+use super::checkpoint::{self, CheckpointError, OffPolicyState, RngState, TrainState, FORMAT_VERSION, MODEL, OPTIM};
 use super::config::{Algo, OffPolicyConfig};
 use super::logger::RunLogger;
 use super::normalize::RunningMeanStd;
@@ -30,7 +30,6 @@ use super::ppo::{unix_time, TrainError, TrainSetup, TrainSummary, UpdateStats};
 use super::replay::{Batch, ReplayBuffer};
 use super::rollout::Ended;
 use crate::env::{VecEnv, ACT_DIM};
-use crate::util::{write_file, Commit, StagedDir};
 
 const REPLAY: &str = "replay.safetensors";
 
@@ -374,22 +373,8 @@ fn save(
     state: &TrainState,
 ) -> Result<std::path::PathBuf, CheckpointError> {
     let previous = checkpoint::resolve(dir).ok();
-    let fin = dir.join(name);
-    let staged = StagedDir::new(&fin)?;
-    let tmp = staged.path();
-    let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
-    nets.vs.save(tmp.join(MODEL)).map_err(torch)?;
-    let moments = nets.moments();
-    let named: Vec<(String, &Tensor)> = moments.iter().map(|(n, t)| (n.clone(), t)).collect();
-    Tensor::write_safetensors(&named, tmp.join(OPTIM)).map_err(torch)?;
-    if let Some(b) = replay {
-        let p = tmp.join(REPLAY);
-        std::fs::write(&p, b.to_bytes()).map_err(|error| CheckpointError::Io { path: p, what: "write", error })?;
-    }
-    let json = serde_json::to_string_pretty(state).expect("state serializes");
-    std::fs::write(tmp.join(STATE), json).map_err(|error| CheckpointError::Io { path: tmp.join(STATE), what: "write", error })?;
-    let fin = staged.commit(Commit::Replace)?;
-    write_file(&dir.join("latest"), name)?;
+    let extra: Vec<(&str, Vec<u8>)> = replay.map(|b| (REPLAY, b.to_bytes())).into_iter().collect();
+    let fin = super::weights::save_files(dir, name, &nets.vs, &nets.moments(), &extra, state)?;
     if let Some(prev) = previous.filter(|p| *p != fin) {
         let _ = std::fs::remove_file(prev.join(REPLAY));
     }

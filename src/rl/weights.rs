@@ -15,17 +15,32 @@ use super::loss::to_vec;
 /// Writes a checkpoint into `dir/<name>` (staged beside it and renamed into
 /// place) and then points `dir/latest` at it.
 pub fn save(dir: &Path, name: &str, agent: &Agent, adam: &Adam, state: &TrainState) -> Result<PathBuf, CheckpointError> {
+    let (m, v) = (Tensor::from_slice(&adam.m), Tensor::from_slice(&adam.v));
+    save_files(dir, name, &agent.vs, &[("m".to_string(), m), ("v".to_string(), v)], &[], state)
+}
+
+/// The checkpoint writer of every learner: `vs` as model.safetensors, the
+/// optimizer tensors as optim.safetensors, `extra` files by name, the state
+/// as state.json, all staged and renamed into `dir/<name>`, then `latest`.
+pub(crate) fn save_files(
+    dir: &Path,
+    name: &str,
+    vs: &tch::nn::VarStore,
+    optim: &[(String, Tensor)],
+    extra: &[(&str, Vec<u8>)],
+    state: &TrainState,
+) -> Result<PathBuf, CheckpointError> {
     let fin = dir.join(name);
     // Dropped on an error, the staged folder is removed.
     let staged = StagedDir::new(&fin)?;
     let tmp = staged.path();
     let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
-    agent.vs.save(tmp.join(MODEL)).map_err(torch)?;
-    let (m, v) = (Tensor::from_slice(&adam.m), Tensor::from_slice(&adam.v));
-    let named: Vec<(String, &Tensor)> = vec![("m".to_string(), &m), ("v".to_string(), &v)];
-    Tensor::write_safetensors(&named, tmp.join(OPTIM)).map_err(torch)?;
+    vs.save(tmp.join(MODEL)).map_err(torch)?;
+    Tensor::write_safetensors(optim, tmp.join(OPTIM)).map_err(torch)?;
     let json = serde_json::to_string_pretty(state).expect("state serializes");
-    std::fs::write(tmp.join(STATE), json).map_err(|error| CheckpointError::Io { path: tmp.join(STATE), what: "write", error })?;
+    for (file, bytes) in extra.iter().map(|(f, b)| (*f, b.as_slice())).chain([(STATE, json.as_bytes())]) {
+        std::fs::write(tmp.join(file), bytes).map_err(|error| CheckpointError::Io { path: tmp.join(file), what: "write", error })?;
+    }
     let fin = staged.commit(Commit::Replace)?;
     write_file(&dir.join("latest"), name)?;
     Ok(fin)
