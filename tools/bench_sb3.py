@@ -4,6 +4,12 @@ of `beltgrasp bench ppo` (training env steps per second, updates included).
 
     pip install stable-baselines3==2.7.0 gymnasium==1.2.3 pybullet==3.2.7
     python3 tools/bench_sb3.py [--envs 16] [--vec dummy|subproc] [--updates 5] [--substeps 4]
+    python3 tools/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2]
+
+`--env beltgrasp` times the same SB3 PPO on beltgrasp's native vector env
+(python/beltgrasp/sb3.py, Stage 1 from the embedded config, the envs stepped on
+`--threads` Rust threads): the comparison of issue 17, SB3 on ours against SB3
+on PyBullet, each with the same learner and settings.
 
 Run it interleaved with `beltgrasp bench ppo` on the same machine: this VM's speed drifts by
 10-25 % over hours, so only runs taken together compare.
@@ -43,16 +49,21 @@ import os
 import sys
 import time
 
+INSTALL = "pip install stable-baselines3==2.7.0 gymnasium==1.2.3 pybullet==3.2.7"
 try:
     import gymnasium as gym
     import numpy as np
-    import pybullet as p
-    import pybullet_data
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 except ImportError as e:
-    sys.exit(f"bench_sb3: {e}; install with: pip install stable-baselines3==2.7.0 gymnasium==1.2.3 pybullet==3.2.7")
+    sys.exit(f"bench_sb3: {e}; install with: {INSTALL}")
+try:  # only --env pybullet needs it
+    import pybullet as p
+    import pybullet_data
+except ImportError as e:
+    p = pybullet_data = None
+    PYBULLET_MISSING = e
 
 Q_READY = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 ARM = list(range(7))
@@ -187,8 +198,10 @@ def make(i, substeps):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", choices=["pybullet", "beltgrasp"], default="pybullet")
     ap.add_argument("--envs", type=int, default=16)
-    ap.add_argument("--vec", choices=["dummy", "subproc"], default="dummy")
+    ap.add_argument("--vec", choices=["dummy", "subproc"], default="dummy", help="PyBullet's vector env")
+    ap.add_argument("--threads", type=int, default=2, help="beltgrasp's env worker threads")
     ap.add_argument("--updates", type=int, default=5)
     ap.add_argument("--substeps", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
@@ -196,8 +209,19 @@ def main():
     if args.envs < 1 or args.updates < 1 or args.substeps < 1 or 2048 % args.envs:
         sys.exit("bench_sb3: --envs must divide 2048; --updates and --substeps must be positive")
     torch.set_num_threads(1)
-    fns = [make(args.seed + i, args.substeps) for i in range(args.envs)]
-    venv = SubprocVecEnv(fns) if args.vec == "subproc" else DummyVecEnv(fns)
+    if args.env == "pybullet" and p is None:
+        sys.exit(f"bench_sb3: {PYBULLET_MISSING}; install with: {INSTALL}")
+    if args.env == "beltgrasp":
+        try:
+            from beltgrasp.sb3 import BeltgraspVecEnv
+        except ImportError as e:
+            sys.exit(f"bench_sb3: {e}; bash tools/setup.sh installs the beltgrasp package")
+        if args.substeps != 4:
+            sys.exit("bench_sb3: --substeps is PyBullet's; beltgrasp's env takes its control rate from its config")
+        venv = BeltgraspVecEnv(num_envs=args.envs, threads=args.threads, seed=args.seed)
+    else:
+        fns = [make(args.seed + i, args.substeps) for i in range(args.envs)]
+        venv = SubprocVecEnv(fns) if args.vec == "subproc" else DummyVecEnv(fns)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, clip_reward=10.0, gamma=0.99)
     n_steps = 2048 // args.envs
     model = PPO("MlpPolicy", venv, learning_rate=3e-4, n_steps=n_steps, batch_size=256, n_epochs=10, gamma=0.99,
@@ -211,11 +235,13 @@ def main():
     steps = args.updates * 2048
     venv.close()
     print(json.dumps({
-        "bench": "sb3_ppo", "env_steps_per_s": steps / wall, "env_steps_timed": steps, "updates_timed": args.updates,
-        "wall_s": wall, "envs": args.envs, "vec": args.vec, "substeps": args.substeps, "control_hz": 240.0 / args.substeps,
-        "torch_threads": torch.get_num_threads(),
-        "versions": {"stable_baselines3": __import__("stable_baselines3").__version__, "pybullet": p.getAPIVersion(),
-                     "torch": torch.__version__},
+        "bench": "sb3_ppo", "env": args.env, "env_steps_per_s": steps / wall, "env_steps_timed": steps,
+        "updates_timed": args.updates, "wall_s": wall, "envs": args.envs,
+        "vec": "beltgrasp native" if args.env == "beltgrasp" else args.vec,
+        "env_threads": args.threads if args.env == "beltgrasp" else 1, "substeps": args.substeps,
+        "control_hz": 240.0 / args.substeps, "torch_threads": torch.get_num_threads(),
+        "versions": {"stable_baselines3": __import__("stable_baselines3").__version__,
+                     "pybullet": p.getAPIVersion() if p else None, "torch": torch.__version__},
     }, separators=(",", ":")))
 
 

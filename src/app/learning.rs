@@ -130,8 +130,14 @@ pub struct RunCurve {
     pub arm: String,
     pub seed: u64,
     pub points: Vec<(f64, f64, f64)>,
-    /// Its held-out evaluation's success rate.
+    /// Its held-out evaluation's success rate, acting on the policy's mean.
     pub eval_success: Option<f64>,
+    /// The same episodes with the policy's exploration noise (None for SAC,
+    /// whose noise depends on the state, as `eval --stochastic` says).
+    pub eval_stochastic: Option<f64>,
+    /// The gripper's mean tilt from vertical where the policy's mean reached
+    /// the zone (deg; the scripted cycle re-approaches past its limit).
+    pub eval_tilt_deg: Option<f64>,
 }
 
 /// A curve's mean over seeds and its 95 % bootstrap interval at each grid point.
@@ -161,6 +167,13 @@ pub struct ArmReport {
     pub eval_success: Vec<f64>,
     pub eval_mean: f64,
     pub eval_ci: (f64, f64),
+    /// The same with the exploration noise on (`eval --stochastic`; empty for SAC).
+    pub eval_stochastic_success: Vec<f64>,
+    pub eval_stochastic_mean: f64,
+    pub eval_stochastic_ci: (f64, f64),
+    /// Each seed's mean tilt where its policy's mean reached the zone (deg;
+    /// None: it never did).
+    pub eval_tilt_deg: Vec<Option<f64>>,
     /// Env steps at which each seed's smoothed curve first reached 0.8 (None: never).
     pub steps_to_80: Vec<Option<f64>>,
     /// Mean wall-clock of a run (s) and its env steps per second.
@@ -214,7 +227,14 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
                 super::train::train(&arm.config, &train, &mut |s| on_run(&name, seed, s)).with_context(|| format!("run {name}"))?;
             }
             let mut curve = read_run(&run, &arm.name, seed)?;
-            curve.eval_success = evaluate(&arm.config, &run, opts.eval_episodes).with_context(|| format!("evaluating {name}"))?;
+            if let Some(e) = evaluate(&arm.config, &run, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
+                (curve.eval_success, curve.eval_tilt_deg) = (Some(e.success), e.tilt_deg);
+            }
+            if arm.config.algo != rl::Algo::Sac {
+                curve.eval_stochastic = evaluate(&arm.config, &run, opts.eval_episodes, true)
+                    .with_context(|| format!("evaluating {name} (stochastic)"))?
+                    .map(|e| e.success);
+            }
             curves.push(curve);
         }
     }
@@ -225,17 +245,32 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
     Ok(report)
 }
 
-/// A finished run's success over `episodes` held-out episodes, perceived as
-/// its config says, kept in the run's folder so that a second call reads it
+/// What the experiment keeps of an evaluation.
+struct EvalSummary {
+    success: f64,
+    tilt_deg: Option<f64>,
+}
+
+impl EvalSummary {
+    /// From `eval`'s JSON report; None when it lacks the success rate.
+    fn from_json(v: &serde_json::Value) -> Option<EvalSummary> {
+        Some(EvalSummary { success: v["success_rate"].as_f64()?, tilt_deg: v["mean_tilt_at_reach_deg"].as_f64() })
+    }
+}
+
+/// A finished run's evaluation over `episodes` held-out episodes, perceived
+/// as its config says, on the policy's mean or with its exploration noise
+/// (`stochastic`), kept in the run's folder so that a second call reads it
 /// back; None for no episodes.
-fn evaluate(config: &Config, run: &Path, episodes: usize) -> anyhow::Result<Option<f64>> {
+fn evaluate(config: &Config, run: &Path, episodes: usize, stochastic: bool) -> anyhow::Result<Option<EvalSummary>> {
     if episodes == 0 {
         return Ok(None);
     }
-    let file = run.join(format!("eval-{episodes}-seed{EVAL_SEED}.json"));
+    let suffix = if stochastic { "-stochastic" } else { "" };
+    let file = run.join(format!("eval-{episodes}-seed{EVAL_SEED}{suffix}.json"));
     if let Ok(text) = std::fs::read_to_string(&file) {
-        if let Some(v) = serde_json::from_str::<serde_json::Value>(&text).ok().and_then(|v| v["success_rate"].as_f64()) {
-            return Ok(Some(v));
+        if let Some(e) = serde_json::from_str::<serde_json::Value>(&text).ok().as_ref().and_then(EvalSummary::from_json) {
+            return Ok(Some(e));
         }
     }
     let opts = super::eval::EvalOptions {
@@ -243,7 +278,7 @@ fn evaluate(config: &Config, run: &Path, episodes: usize) -> anyhow::Result<Opti
         episodes,
         speed_mps: None,
         object: None,
-        stochastic: false,
+        stochastic,
         perception: super::eval::PerceptionMode::Config,
         calibration: PathBuf::new(),
         detector: PathBuf::new(),
@@ -260,7 +295,7 @@ fn evaluate(config: &Config, run: &Path, episodes: usize) -> anyhow::Result<Opti
     };
     let report = super::eval::evaluate(config, &opts)?;
     write_file(&file, serde_json::to_string_pretty(&report)? + "\n")?;
-    Ok(Some(report.success_rate))
+    Ok(Some(EvalSummary { success: report.success_rate, tilt_deg: report.mean_tilt_at_reach_deg }))
 }
 
 /// A run's smoothed success curve with its wall-clock, from metrics.csv.
@@ -270,7 +305,7 @@ fn read_run(run: &Path, arm: &str, seed: u64) -> anyhow::Result<RunCurve> {
     let wall = rl::read_curve(&csv, "time/wall_s").with_context(|| format!("reading {}", csv.display()))?;
     let smoothed = super::train::smooth(&success, 10);
     let points = smoothed.iter().map(|&(step, v)| (step, interpolate(&wall, step).unwrap_or(f64::NAN), v)).collect();
-    Ok(RunCurve { arm: arm.to_string(), seed, points, eval_success: None })
+    Ok(RunCurve { arm: arm.to_string(), seed, points, eval_success: None, eval_stochastic: None, eval_tilt_deg: None })
 }
 
 fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmReport {
@@ -283,6 +318,8 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
     let final_ci = bootstrap_ci(&final_success, 2_000, seed);
     let eval_success: Vec<f64> = mine.iter().filter_map(|c| c.eval_success).collect();
     let eval_ci = bootstrap_ci(&eval_success, 2_000, seed ^ 0xE7A1);
+    let eval_stochastic_success: Vec<f64> = mine.iter().filter_map(|c| c.eval_stochastic).collect();
+    let eval_stochastic_ci = bootstrap_ci(&eval_stochastic_success, 2_000, seed ^ 0x57AC);
     let wall_s = mean(&mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.1)).collect::<Vec<_>>());
     let algo = arm.config.algo;
     let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo).map(|p| p.1);
@@ -299,6 +336,10 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
         eval_mean: mean(&eval_success),
         eval_success,
         eval_ci,
+        eval_stochastic_mean: mean(&eval_stochastic_success),
+        eval_stochastic_success,
+        eval_stochastic_ci,
+        eval_tilt_deg: mine.iter().filter(|c| c.eval_success.is_some()).map(|c| c.eval_tilt_deg).collect(),
         steps_to_80: mine.iter().map(|c| c.points.iter().find(|p| p.2 >= 0.8).map(|p| p.0)).collect(),
         wall_s,
         env_steps_per_s: opts.steps as f64 / wall_s,
@@ -393,17 +434,19 @@ fn write_outputs(r: &ExperimentReport, curves: &[RunCurve], out: &Path) -> anyho
 /// to 80 %, its wall-clock and throughput beside the paper's Table A1.
 pub fn markdown(r: &ExperimentReport) -> String {
     let mut s = format!(
-        "# {}: {} env steps per run, {} held-out evaluation episodes per run (seed {EVAL_SEED})\n\n| arm | learner | seeds | training success at the end (95 % CI) | evaluation success (95 % CI) | steps to 80 % | wall-clock per run | env steps/s | paper | paper: wall-clock for ~24M steps | paper env steps/s |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# {}: {} env steps per run, {} held-out evaluation episodes per run (seed {EVAL_SEED})\n\nTraining success: the last point of each run's curve (episodes with exploration noise, smoothed over 10 updates). Evaluation: the held-out episodes on the policy's mean, and again with its exploration noise (none for SAC); the mean over seeds, its 95 % bootstrap interval, then each seed's value. Tilt: the gripper's mean angle from vertical where the policy's mean reached the zone; past the scripted cycle's `max_grasp_tilt_deg` it backs out and re-approaches from above.\n\n| arm | learner | seeds | training success at the end (95 % CI) | evaluation success (95 % CI: seeds) | evaluation with noise (95 % CI: seeds) | tilt entering the zone (deg, seeds) | steps to 80 % | wall-clock per run | env steps/s | paper | paper: wall-clock for ~24M steps | paper env steps/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         r.experiment, r.steps, r.eval_episodes
     );
     for a in &r.arms {
         let to80: Vec<String> = a.steps_to_80.iter().map(|s| s.map_or("never".into(), |v| format!("{:.0}k", v / 1e3))).collect();
         let paper = a.paper_wall_s.map_or("-".into(), |w| format!("{:.1} h", w / 3600.0));
         let paper_sps = a.paper_env_steps_per_s.map_or("-".into(), |v| format!("{v:.0}"));
-        let eval =
-            if a.eval_success.is_empty() { "-".into() } else { format!("{:.2} ({:.2}-{:.2})", a.eval_mean, a.eval_ci.0, a.eval_ci.1) };
+        let eval = spread(&a.eval_success, a.eval_mean, a.eval_ci);
+        let noisy = spread(&a.eval_stochastic_success, a.eval_stochastic_mean, a.eval_stochastic_ci);
+        let tilts: Vec<String> = a.eval_tilt_deg.iter().map(|t| t.map_or("-".into(), |t| format!("{t:.0}"))).collect();
+        let tilts = if tilts.is_empty() { "-".into() } else { tilts.join(", ") };
         s += &format!(
-            "| {} | {} | {} | {:.2} ({:.2}-{:.2}) | {eval} | {} | {:.0} s | {:.0} | {} | {paper} | {paper_sps} |\n",
+            "| {} | {} | {} | {:.2} ({:.2}-{:.2}) | {eval} | {noisy} | {tilts} | {} | {:.0} s | {:.0} | {} | {paper} | {paper_sps} |\n",
             a.arm,
             a.algo,
             a.seeds.len(),
@@ -417,6 +460,15 @@ pub fn markdown(r: &ExperimentReport) -> String {
         );
     }
     s
+}
+
+/// "mean (lo-hi: v1, v2, ...)", or "-" for no values.
+fn spread(values: &[f64], mean: f64, ci: (f64, f64)) -> String {
+    if values.is_empty() {
+        return "-".into();
+    }
+    let each: Vec<String> = values.iter().map(|v| format!("{v:.2}")).collect();
+    format!("{mean:.2} ({:.2}-{:.2}: {})", ci.0, ci.1, each.join(", "))
 }
 
 fn plot(r: &ExperimentReport, path: &Path) -> Result<(), String> {

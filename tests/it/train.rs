@@ -573,10 +573,12 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
     for a in arms {
         assert_eq!(a["seeds"], serde_json::json!([0, 1]));
         assert!(a["wall_s"].as_f64().unwrap() > 0.0 && a["paper_wall_s"].as_f64().unwrap() > 3600.0, "{a}");
-        // Each seed's run evaluated on 2 held-out episodes.
-        let evals = a["eval_success"].as_array().unwrap();
-        assert_eq!(evals.len(), 2, "{a}");
-        assert!(evals.iter().all(|v| [0.0, 0.5, 1.0].contains(&v.as_f64().unwrap())), "{a}");
+        // Each seed's run evaluated on 2 held-out episodes, on the policy's mean and with its noise.
+        for key in ["eval_success", "eval_stochastic_success"] {
+            let evals = a[key].as_array().unwrap();
+            assert_eq!(evals.len(), 2, "{key}: {a}");
+            assert!(evals.iter().all(|v| [0.0, 0.5, 1.0].contains(&v.as_f64().unwrap())), "{key}: {a}");
+        }
         let band = &a["by_steps"];
         let (lo, mean, hi) = (band["lo"].as_array().unwrap(), band["mean"].as_array().unwrap(), band["hi"].as_array().unwrap());
         assert!(!mean.is_empty(), "{a}");
@@ -592,6 +594,7 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
         "runs/ppo-seed0/metrics.csv",
         "runs/ddpg-seed1/checkpoints/latest",
         "runs/ddpg-seed1/eval-2-seed1000003.json",
+        "runs/ddpg-seed1/eval-2-seed1000003-stochastic.json",
     ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
