@@ -184,6 +184,7 @@ pub fn warp_rgb_bilinear(source: &RgbImage, output_from_source: &PixelAffine, wi
         return out;
     };
     let (sw, sh) = (source.width() as i64, source.height() as i64);
+    let raw = source.as_raw();
     let tap = |x: i64, y: i64| -> [f32; 3] {
         if x < 0 || y < 0 || x >= sw || y >= sh {
             [fill[0] as f32, fill[1] as f32, fill[2] as f32]
@@ -195,17 +196,26 @@ pub fn warp_rgb_bilinear(source: &RgbImage, output_from_source: &PixelAffine, wi
     for (col, row, pixel) in out.enumerate_pixels_mut() {
         let p = source_from_output.apply(&PixelPoint::new(col as f64 + 0.5, row as f64 + 0.5));
         let (sx, sy) = (p.x - 0.5, p.y - 0.5); // in pixel-index units
-        let (x0, y0) = (sx.floor(), sy.floor());
+        let (x0, y0) = (floor_f64(sx), floor_f64(sy));
         if x0 < -1.0 || y0 < -1.0 || x0 >= sw as f64 || y0 >= sh as f64 {
             continue; // all four taps outside: fill
         }
         let (fx, fy) = ((sx - x0) as f32, (sy - y0) as f32);
         let (x0, y0) = (x0 as i64, y0 as i64);
-        let (a, b, c, d) = (tap(x0, y0), tap(x0 + 1, y0), tap(x0, y0 + 1), tap(x0 + 1, y0 + 1));
+        let (a, b, c, d) = if x0 >= 0 && y0 >= 0 && x0 + 1 < sw && y0 + 1 < sh {
+            // All four taps inside: read them straight from the rows.
+            let at = |x: i64, y: i64| {
+                let i = 3 * (y * sw + x) as usize;
+                [raw[i] as f32, raw[i + 1] as f32, raw[i + 2] as f32]
+            };
+            (at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1))
+        } else {
+            (tap(x0, y0), tap(x0 + 1, y0), tap(x0, y0 + 1), tap(x0 + 1, y0 + 1))
+        };
         for ch in 0..3 {
             let top = a[ch] * (1.0 - fx) + b[ch] * fx;
             let bottom = c[ch] * (1.0 - fx) + d[ch] * fx;
-            pixel[ch] = (top * (1.0 - fy) + bottom * fy).round().clamp(0.0, 255.0) as u8;
+            pixel[ch] = round_to_u8(top * (1.0 - fy) + bottom * fy);
         }
     }
     out
@@ -263,18 +273,19 @@ pub fn warp_ids_bilinear_vote(
         let (col, row) = (index % width_px as usize, index / width_px as usize);
         let p = source_from_output.apply(&PixelPoint::new(col as f64 + 0.5, row as f64 + 0.5));
         let (sx, sy) = (p.x - 0.5, p.y - 0.5);
-        let (x0, y0) = (sx.floor(), sy.floor());
+        let (x0, y0) = (floor_f64(sx), floor_f64(sy));
         if x0 < -1.0 || y0 < -1.0 || x0 >= sw as f64 || y0 >= sh as f64 {
             continue;
         }
         let (fx, fy) = (sx - x0, sy - y0);
         let (x0, y0) = (x0 as i64, y0 as i64);
-        let taps = [
-            (id_at(x0, y0), (1.0 - fx) * (1.0 - fy)),
-            (id_at(x0 + 1, y0), fx * (1.0 - fy)),
-            (id_at(x0, y0 + 1), (1.0 - fx) * fy),
-            (id_at(x0 + 1, y0 + 1), fx * fy),
-        ];
+        let corners = [id_at(x0, y0), id_at(x0 + 1, y0), id_at(x0, y0 + 1), id_at(x0 + 1, y0 + 1)];
+        if corners.iter().all(|&c| c == corners[0]) {
+            *id = corners[0]; // one id holds all the weight (the vote below gives the same)
+            continue;
+        }
+        let taps =
+            [(corners[0], (1.0 - fx) * (1.0 - fy)), (corners[1], fx * (1.0 - fy)), (corners[2], (1.0 - fx) * fy), (corners[3], fx * fy)];
         let mut best = (0u32, -1.0f64);
         for (k, &(candidate, _)) in taps.iter().enumerate() {
             if taps[..k].iter().any(|t| t.0 == candidate) {
@@ -294,7 +305,7 @@ pub fn warp_ids_bilinear_vote(
 pub fn apply_exposure(image: &mut RgbImage, gain: f64) {
     let gain = gain as f32;
     for value in image.iter_mut() {
-        *value = (*value as f32 * gain).round().clamp(0.0, 255.0) as u8;
+        *value = round_to_u8(*value as f32 * gain);
     }
 }
 
@@ -307,40 +318,87 @@ pub fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
 }
 
 /// Separable Gaussian blur, edges clamped; sigma <= 0.001 px returns a copy.
+///
+/// Each output value is the kernel's taps summed in order from the left (then
+/// from the top), exactly as the tap-by-tap loop computes it; the taps are
+/// applied a row at a time (the kernel's weight outer, the pixels inner) so
+/// that the compiler vectorizes across pixels, and only the `radius` pixels
+/// at each border clamp their taps.
 pub fn gaussian_blur(image: &RgbImage, sigma_px: f64) -> RgbImage {
     if sigma_px <= 1e-3 {
         return image.clone();
     }
     let kernel = gaussian_kernel(sigma_px);
-    let radius = (kernel.len() / 2) as i64;
-    let (w, h) = (image.width() as i64, image.height() as i64);
+    let radius = kernel.len() / 2;
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let row_len = 3 * w;
     let src: Vec<f32> = image.iter().map(|&v| v as f32).collect();
     let mut horizontal = vec![0f32; src.len()];
-    for y in 0..h {
-        for x in 0..w {
+    // The pixels whose taps all fall inside the row.
+    let inner = radius..w.saturating_sub(radius).max(radius);
+    for (src_row, out_row) in src.chunks_exact(row_len).zip(horizontal.chunks_exact_mut(row_len)) {
+        let tap = |x: usize, k: usize, ch: usize| src_row[3 * (x + k).saturating_sub(radius).min(w - 1) + ch];
+        for x in (0..inner.start.min(w)).chain(inner.end..w) {
             for ch in 0..3 {
-                let mut acc = 0f32;
-                for (k, weight) in kernel.iter().enumerate() {
-                    let xs = (x + k as i64 - radius).clamp(0, w - 1);
-                    acc += weight * src[((y * w + xs) * 3 + ch) as usize];
-                }
-                horizontal[((y * w + x) * 3 + ch) as usize] = acc;
+                out_row[3 * x + ch] = kernel.iter().enumerate().fold(0f32, |acc, (k, weight)| acc + weight * tap(x, k, ch));
+            }
+        }
+        if inner.is_empty() {
+            continue;
+        }
+        let out = &mut out_row[3 * inner.start..3 * inner.end];
+        for (k, &weight) in kernel.iter().enumerate() {
+            let taps = &src_row[3 * (inner.start + k - radius)..3 * (inner.end + k - radius)];
+            for (acc, &v) in out.iter_mut().zip(taps) {
+                *acc = if k == 0 { weight * v } else { *acc + weight * v };
             }
         }
     }
     let mut out = RgbImage::new(image.width(), image.height());
-    for (x, y, pixel) in out.enumerate_pixels_mut() {
-        let (x, y) = (x as i64, y as i64);
-        for ch in 0..3 {
-            let mut acc = 0f32;
-            for (k, weight) in kernel.iter().enumerate() {
-                let ys = (y + k as i64 - radius).clamp(0, h - 1);
-                acc += weight * horizontal[((ys * w + x) * 3 + ch) as usize];
+    let mut acc = vec![0f32; row_len];
+    for (y, out_row) in out.chunks_exact_mut(row_len).enumerate() {
+        for (k, &weight) in kernel.iter().enumerate() {
+            let ys = (y + k).saturating_sub(radius).min(h - 1);
+            let taps = &horizontal[ys * row_len..(ys + 1) * row_len];
+            for (a, &v) in acc.iter_mut().zip(taps) {
+                *a = if k == 0 { weight * v } else { *a + weight * v };
             }
-            pixel[ch as usize] = acc.round().clamp(0.0, 255.0) as u8;
+        }
+        for (o, &a) in out_row.iter_mut().zip(&acc) {
+            *o = round_to_u8(a);
         }
     }
     out
+}
+
+/// `x.round().clamp(0.0, 255.0) as u8` (half away from zero), without the
+/// call into libm's `roundf` that `f32::round` makes on baseline x86-64.
+#[inline]
+pub fn round_to_u8(x: f32) -> u8 {
+    if !(x > 0.0) {
+        return 0; // negative, zero or NaN
+    }
+    if x >= 255.0 {
+        return 255;
+    }
+    let whole = x as u32; // truncates: x is in (0, 255)
+    let fraction = x - whole as f32; // exact: the bits of x below the point
+    (whole + u32::from(fraction >= 0.5)) as u8
+}
+
+/// `x.floor()` without the call into libm that `f64::floor` makes on
+/// baseline x86-64; exact for every finite `x`.
+#[inline]
+pub fn floor_f64(x: f64) -> f64 {
+    if !(x.abs() < 4.5e15) || x == 0.0 {
+        return x.floor(); // past 2^52 every value is whole; NaN, infinities and -0 as floor gives them
+    }
+    let t = x as i64 as f64; // truncated toward zero
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
 }
 
 /// Number of noise pixels for an image: `fraction` of them, rounded.
@@ -424,6 +482,74 @@ mod tests {
 
     fn close(a: PixelPoint, b: PixelPoint) -> bool {
         (a - b).norm() < 1e-9
+    }
+
+    /// The blur as first written, tap by tap with every tap clamped: what
+    /// `gaussian_blur` must equal bit for bit (datasets stay the same).
+    fn gaussian_blur_tap_by_tap(image: &RgbImage, sigma_px: f64) -> RgbImage {
+        let kernel = gaussian_kernel(sigma_px);
+        let radius = (kernel.len() / 2) as i64;
+        let (w, h) = (image.width() as i64, image.height() as i64);
+        let src: Vec<f32> = image.iter().map(|&v| v as f32).collect();
+        let mut horizontal = vec![0f32; src.len()];
+        for y in 0..h {
+            for x in 0..w {
+                for ch in 0..3 {
+                    let mut acc = 0f32;
+                    for (k, weight) in kernel.iter().enumerate() {
+                        let xs = (x + k as i64 - radius).clamp(0, w - 1);
+                        acc += weight * src[((y * w + xs) * 3 + ch) as usize];
+                    }
+                    horizontal[((y * w + x) * 3 + ch) as usize] = acc;
+                }
+            }
+        }
+        let mut out = RgbImage::new(image.width(), image.height());
+        for (x, y, pixel) in out.enumerate_pixels_mut() {
+            let (x, y) = (x as i64, y as i64);
+            for ch in 0..3 {
+                let mut acc = 0f32;
+                for (k, weight) in kernel.iter().enumerate() {
+                    let ys = (y + k as i64 - radius).clamp(0, h - 1);
+                    acc += weight * horizontal[((ys * w + x) * 3 + ch) as usize];
+                }
+                pixel[ch as usize] = acc.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_row_wise_blur_equals_the_tap_by_tap_blur_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        // Sizes narrower and shorter than the kernel, and ordinary ones.
+        for (w, h, sigma) in [(1, 1, 1.5), (3, 2, 2.0), (5, 9, 1.0), (12, 4, 2.0), (64, 48, 0.4), (97, 61, 1.3), (40, 40, 2.0)] {
+            let image = RgbImage::from_fn(w, h, |_, _| Rgb([rng.random(), rng.random(), rng.random()]));
+            assert_eq!(gaussian_blur(&image, sigma), gaussian_blur_tap_by_tap(&image, sigma), "{w}x{h}, sigma {sigma}");
+        }
+    }
+
+    #[test]
+    fn round_to_u8_and_floor_f64_equal_the_std_functions() {
+        let mut values: Vec<f32> =
+            vec![-1.0, -0.5, -0.0, 0.0, 0.49999997, 0.5, 0.50000006, 254.49998, 254.5, 254.99998, 255.0, 255.5, 1e9, f32::NAN];
+        values.extend((0..=512).map(|k| k as f32 * 0.5));
+        values.extend((0..=512).flat_map(|k| {
+            let v = k as f32 * 0.5;
+            [f32::from_bits(v.to_bits().saturating_sub(1)), f32::from_bits(v.to_bits() + 1)]
+        }));
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        values.extend((0..100_000).map(|_| rng.random_range(-2.0f32..260.0)));
+        for v in values {
+            assert_eq!(round_to_u8(v), v.round().clamp(0.0, 255.0) as u8, "{v:e}");
+        }
+        let mut xs: Vec<f64> =
+            vec![-0.0, 0.0, -0.5, 0.5, -1.0, 1.0, -1e-300, 4.4e15 + 0.5, -4.4e15 - 0.5, 1e20, -1e20, f64::INFINITY, f64::NEG_INFINITY];
+        xs.extend((0..100_000).map(|_| rng.random_range(-3000.0..3000.0)));
+        for x in xs {
+            assert_eq!(floor_f64(x).to_bits(), x.floor().to_bits(), "{x:e}");
+        }
+        assert!(floor_f64(f64::NAN).is_nan());
     }
 
     fn test_image(w: u32, h: u32) -> RgbImage {

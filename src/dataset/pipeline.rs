@@ -188,28 +188,37 @@ where
     }
     let preview = (opts.preview_images > 0).then_some((preview_dir.as_path(), opts.preview_images));
 
-    // LABEL + AUGMENT, a batch of sources at a time
+    // LABEL + AUGMENT, a batch of sources at a time on the pool while this
+    // thread renders the next batch
     let batch_size = 2 * rayon::current_num_threads().max(1);
     let mut records: Vec<ImageRecord> = Vec::new();
     let mut sources = sources.into_iter();
     let mut n_sources = 0usize;
-    loop {
-        let batch: Vec<(usize, u64, SourceImage)> = sources
+    let mut next_batch = || -> Vec<(usize, u64, SourceImage)> {
+        sources
             .by_ref()
             .take(batch_size)
             .map(|source| {
                 n_sources += 1;
                 (n_sources - 1, rng.next_u64(), source)
             })
-            .collect();
-        if batch.is_empty() {
-            break;
-        }
-        let done: Vec<Result<Vec<ImageRecord>, DatasetError>> =
-            batch.into_par_iter().map(|(index, seed, source)| process_source(index, seed, source, cfg, &staging, preview)).collect();
+            .collect()
+    };
+    let mut batch = next_batch();
+    while !batch.is_empty() {
+        let mut done: Vec<Result<Vec<ImageRecord>, DatasetError>> = Vec::new();
+        let following = rayon::in_place_scope(|scope| {
+            let (done, staging) = (&mut done, &staging);
+            scope.spawn(move |_| {
+                *done =
+                    batch.into_par_iter().map(|(index, seed, source)| process_source(index, seed, source, cfg, staging, preview)).collect();
+            });
+            next_batch() // on this thread, where the renderer may be bound
+        });
         for result in done {
             records.extend(result?);
         }
+        batch = following;
     }
     if n_sources == 0 {
         return Err(DatasetError::NoSources);
