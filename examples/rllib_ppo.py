@@ -1,26 +1,53 @@
 """Ray RLlib PPO (new API stack) on beltgrasp's Stage 1, on one machine or a Ray cluster.
 
-    python3 examples/rllib_ppo.py --env-runners 2 --iterations 50
+    python3 examples/rllib_ppo.py --env-runners 2 --steps 600000 --curve rllib.csv
     python3 examples/rllib_ppo.py --address auto ...   # on a cluster started by tools/ray_cluster.sh
 
 The env is registered with ``register_env``; each env runner (a Ray actor, on
-any node of the cluster) builds its own ``beltgrasp.ConveyorGraspEnv``s.
+any node of the cluster) builds its own ``beltgrasp.ConveyorGraspEnv``s, each
+wrapped in Gymnasium's NormalizeObservation and NormalizeReward (clipped at 10,
+as beltgrasp's and SB3's VecNormalize). PPO with beltgrasp's settings
+(configs/default.toml [ppo]) where RLlib has them: 2048 env steps per
+iteration, minibatches of 256, 10 epochs, lr 3e-4, gamma 0.99, lambda 0.95,
+clip 0.2, no KL penalty, no entropy bonus, value coefficient 0.5, gradient
+norm 0.5, separate 2 x 64 ReLU actor and critic.
+
 Prints one JSON line: env steps, wall-clock, env steps/s (sampling and
-learning together) and the last iteration's mean episode return.
+learning together), the success rate of the last 100 episodes (of each env
+runner, averaged) and the env steps at which it first reached 0.8;
+`--curve FILE.csv` writes it after every iteration.
 """
 import argparse
 import json
 import time
 
+import numpy as np
 import ray
 from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.callbacks.callbacks import RLlibCallback
+from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.tune.registry import register_env
 
 
 def make_env(env_config):
+    import gymnasium as gym
+
     import beltgrasp  # imported in each env runner's process
 
-    return beltgrasp.ConveyorGraspEnv(env_config.get("config"))
+    env = beltgrasp.ConveyorGraspEnv(env_config.get("config"))
+    env = gym.wrappers.NormalizeObservation(env)
+    env = gym.wrappers.TransformObservation(env, lambda o: np.clip(o, -10.0, 10.0).astype(np.float32), env.observation_space)
+    env = gym.wrappers.NormalizeReward(env, gamma=0.99)
+    return gym.wrappers.TransformReward(env, lambda r: float(np.clip(r, -10.0, 10.0)))
+
+
+class Successes(RLlibCallback):
+    """Logs each ended episode's success (info["success"] at its last step); RLlib
+    reports the mean of each env runner's last 100, averaged over the runners."""
+
+    def on_episode_end(self, *, episode, metrics_logger=None, **kwargs):
+        info = episode.get_infos(-1)
+        metrics_logger.log_value("success", float(bool(info.get("success", False))), reduce="mean", window=100)
 
 
 def main():
@@ -28,10 +55,12 @@ def main():
     p.add_argument("--address", default=None, help="a Ray cluster's address ('auto' for the local one); default: start Ray here")
     p.add_argument("--env-runners", type=int, default=2)
     p.add_argument("--envs-per-runner", type=int, default=4)
+    p.add_argument("--steps", type=int, default=None, help="env steps to train for (default: --iterations iterations)")
     p.add_argument("--iterations", type=int, default=10)
     p.add_argument("--batch", type=int, default=2048, help="env steps per training iteration")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--config", default=None, help="a beltgrasp TOML config (default: the embedded Stage 1)")
+    p.add_argument("--curve", default=None, help="a CSV of the success rate after every iteration")
     a = p.parse_args()
     if a.address:
         ray.init(address=a.address)
@@ -42,21 +71,40 @@ def main():
         PPOConfig()
         .environment("beltgrasp", env_config={"config": a.config})
         .env_runners(num_env_runners=a.env_runners, num_envs_per_env_runner=a.envs_per_runner, num_cpus_per_env_runner=1)
-        .training(train_batch_size_per_learner=a.batch, minibatch_size=min(256, a.batch), num_epochs=10, lr=3e-4, gamma=0.99, lambda_=0.95)
+        .training(
+            train_batch_size_per_learner=a.batch, minibatch_size=min(256, a.batch), num_epochs=10, lr=3e-4, gamma=0.99,
+            lambda_=0.95, clip_param=0.2, use_kl_loss=False, entropy_coeff=0.0, vf_loss_coeff=0.5, vf_clip_param=float("inf"),
+            grad_clip=0.5, grad_clip_by="global_norm",
+        )
+        .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=[64, 64], fcnet_activation="relu", vf_share_layers=False))
+        .callbacks(Successes)
         .debugging(seed=a.seed)
     )
     algo = config.build_algo()
     t0 = time.perf_counter()
-    result = {}
-    for _ in range(a.iterations):
+    result, steps, curve, steps_to_80 = {}, 0, [], None
+    iteration = 0
+    while (steps < a.steps) if a.steps else (iteration < a.iterations):
         result = algo.train()
+        iteration += 1
+        env_runners = result.get("env_runners", {})
+        steps = int(env_runners.get("num_env_steps_sampled_lifetime", 0))
+        rate = env_runners.get("success")
+        rate = float(rate) if rate is not None and np.isfinite(rate) else None
+        curve.append((steps, time.perf_counter() - t0, rate))
+        if steps_to_80 is None and rate is not None and rate >= 0.8:
+            steps_to_80 = steps
     wall = time.perf_counter() - t0
+    if a.curve:
+        with open(a.curve, "w") as f:
+            f.write("env_steps,wall_s,success_rate_last_100\n")
+            f.writelines(f"{s},{w:.2f},{'' if r is None else r}\n" for s, w, r in curve)
     env_runners = result.get("env_runners", {})
-    steps = int(env_runners.get("num_env_steps_sampled_lifetime", 0))
     print(json.dumps({
         "algo": "rllib_ppo", "env_runners": a.env_runners, "envs_per_runner": a.envs_per_runner,
         "env_steps": steps, "wall_s": round(wall, 2), "env_steps_per_s": round(steps / wall, 1) if wall > 0 else None,
         "episode_return_mean": env_runners.get("episode_return_mean"),
+        "success_rate_last_100": curve[-1][2] if curve else None, "steps_to_80": steps_to_80,
         "nodes": len(ray.nodes()),
     }))
     algo.stop()
