@@ -122,6 +122,9 @@ pub struct ExperimentOptions {
     pub grid_points: usize,
     /// Held-out episodes each finished run is evaluated on (0: none).
     pub eval_episodes: usize,
+    /// Train nothing: report the runs already finished under `out` (arms
+    /// with none are left out), for an experiment that spans several sittings.
+    pub report_only: bool,
 }
 
 /// One run's curve: (env steps, wall-clock s, success rate smoothed over 10 rows).
@@ -207,6 +210,9 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
             let name = format!("{}-seed{seed}", arm.name);
             let run = runs_dir.join(&name);
             let done = rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
+            if !done && opts.report_only {
+                continue;
+            }
             if !done {
                 let resume = run.join("checkpoints/latest").exists();
                 let train = super::train::TrainOptions {
@@ -238,7 +244,15 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
             curves.push(curve);
         }
     }
-    let arms = opts.arms.iter().map(|arm| arm_report(arm, &curves, opts)).collect::<Vec<_>>();
+    if curves.is_empty() {
+        anyhow::bail!("{}: no finished run under {} to report", opts.experiment, runs_dir.display());
+    }
+    let arms = opts
+        .arms
+        .iter()
+        .filter(|arm| curves.iter().any(|c| c.arm == arm.name))
+        .map(|arm| arm_report(arm, &curves, opts))
+        .collect::<Vec<_>>();
     let report =
         ExperimentReport { experiment: opts.experiment, steps: opts.steps, eval_episodes: opts.eval_episodes, arms, out: opts.out.clone() };
     write_outputs(&report, &curves, &opts.out)?;
@@ -313,7 +327,8 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
     let steps: Vec<Vec<(f64, f64)>> = mine.iter().map(|c| c.points.iter().map(|p| (p.0, p.2)).collect()).collect();
     let walls: Vec<Vec<(f64, f64)>> =
         mine.iter().map(|c| c.points.iter().filter(|p| p.1.is_finite()).map(|p| (p.1, p.2)).collect()).collect();
-    let seed = opts.seeds.iter().fold(0xF16_u64, |a, s| a.wrapping_mul(31).wrapping_add(*s));
+    let seeds: Vec<u64> = mine.iter().map(|c| c.seed).collect();
+    let seed = seeds.iter().fold(0xF16_u64, |a, s| a.wrapping_mul(31).wrapping_add(*s));
     let final_success: Vec<f64> = mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.2)).collect();
     let final_ci = bootstrap_ci(&final_success, 2_000, seed);
     let eval_success: Vec<f64> = mine.iter().filter_map(|c| c.eval_success).collect();
@@ -327,7 +342,7 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
         arm: arm.name.clone(),
         algo: algo.name(),
         paper: arm.paper.clone(),
-        seeds: opts.seeds.clone(),
+        seeds,
         by_steps: band(&steps, opts.grid_points, seed),
         by_wall_s: band(&walls, opts.grid_points, seed),
         final_mean: mean(&final_success),
@@ -478,26 +493,42 @@ fn plot(r: &ExperimentReport, path: &Path) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let panels = root.split_evenly((1, 2));
     let colors = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
-    for (panel, (axis, label)) in panels.iter().zip([("env_steps", "environment steps"), ("wall_s", "wall-clock (s)")]) {
+    // Wall-clock on a log scale (learners differ by 10x and more): x is drawn at log10(s).
+    let steps_x = |x: f64| x;
+    let wall_x = |x: f64| x.max(1.0).log10();
+    let steps_label = |v: &f64| if *v >= 1e6 { format!("{:.1}M", v / 1e6) } else { format!("{:.0}k", v / 1e3) };
+    let wall_label = |v: &f64| format!("{:.0}", 10f64.powf(*v));
+    type Axis<'a> = (&'a str, &'a str, &'a dyn Fn(f64) -> f64, &'a dyn Fn(&f64) -> String);
+    let axes: [Axis; 2] = [
+        ("env_steps", "environment steps", &steps_x, &steps_label),
+        ("wall_s", "wall-clock (s, log scale)", &wall_x, &wall_label),
+    ];
+    for (panel, (axis, label, to_x, x_label)) in panels.iter().zip(axes) {
         let bands: Vec<&Band> = r.arms.iter().map(|a| if axis == "env_steps" { &a.by_steps } else { &a.by_wall_s }).collect();
-        let max_x = bands.iter().filter_map(|b| b.x.last().copied()).fold(1.0, f64::max);
+        let max_x = bands.iter().filter_map(|b| b.x.last().copied()).fold(10.0, f64::max);
         let mut chart = ChartBuilder::on(panel)
             .caption(format!("{}: success rate against {label}", r.experiment), ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(0.0..max_x, 0.0..1.0)
+            .build_cartesian_2d(to_x(0.0)..to_x(max_x), 0.0..1.0)
             .map_err(|e| e.to_string())?;
-        chart.configure_mesh().x_desc(label).y_desc("success rate (mean, 95 % CI)").draw().map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(label)
+            .x_label_formatter(x_label)
+            .y_desc("success rate (mean, 95 % CI)")
+            .draw()
+            .map_err(|e| e.to_string())?;
         for (k, (a, b)) in r.arms.iter().zip(&bands).enumerate() {
             let color = colors[k % colors.len()];
-            let upper = b.x.iter().zip(&b.hi).map(|(x, y)| (*x, *y));
-            let lower = b.x.iter().zip(&b.lo).rev().map(|(x, y)| (*x, *y));
+            let upper = b.x.iter().zip(&b.hi).map(|(x, y)| (to_x(*x), *y));
+            let lower = b.x.iter().zip(&b.lo).rev().map(|(x, y)| (to_x(*x), *y));
             chart
                 .draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), color.mix(0.15))))
                 .map_err(|e| e.to_string())?;
             chart
-                .draw_series(LineSeries::new(b.x.iter().zip(&b.mean).map(|(x, y)| (*x, *y)), color.stroke_width(2)))
+                .draw_series(LineSeries::new(b.x.iter().zip(&b.mean).map(|(x, y)| (to_x(*x), *y)), color.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(format!("{} ({} seeds)", a.arm, a.seeds.len()))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));

@@ -50,6 +50,9 @@ pub struct ExperimentArgs {
     /// Print one JSON line instead of the table.
     #[arg(long)]
     json: bool,
+    /// Train nothing: report the runs already finished under --out (arms with none are left out).
+    #[arg(long)]
+    report_only: bool,
 }
 
 #[derive(Debug, Args)]
@@ -197,7 +200,16 @@ fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
     let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
     let runs = (arms.len() * a.seeds) as u64;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(experiment));
-    let opts = ExperimentOptions { experiment, arms, seeds, steps: a.steps, out, grid_points: 50, eval_episodes: a.eval_episodes };
+    let opts = ExperimentOptions {
+        experiment,
+        arms,
+        seeds,
+        steps: a.steps,
+        out,
+        grid_points: 50,
+        eval_episodes: a.eval_episodes,
+        report_only: a.report_only,
+    };
     let bar = progress_bar(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
     let mut seen: Vec<String> = Vec::new();
     let report = learning::run(&opts, &mut |name, _, s| {

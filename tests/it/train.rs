@@ -605,6 +605,23 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
     assert_eq!(std::fs::metadata(out.join("runs/ddpg-seed1/metrics.csv")).unwrap().modified().unwrap(), before);
     let again: serde_json::Value = serde_json::from_str(again.trim().lines().last().unwrap()).unwrap();
     assert_eq!(again["arms"][1]["final_success"], report["arms"][1]["final_success"]);
+    // --report-only with a third seed asked for: the two finished seeds, nothing trained.
+    let mut partial: Vec<&str> = args.to_vec();
+    partial[5] = "3";
+    partial.push("--report-only");
+    let (code, stdout, err) = beltgrasp(&partial);
+    assert_eq!(code, 0, "{err}");
+    let partial: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(partial["arms"][0]["seeds"], serde_json::json!([0, 1]), "{partial}");
+    assert!(!out.join("runs/ppo-seed2").exists());
+    // Nothing finished: one error naming the runs folder.
+    let empty = dir.join("empty");
+    let mut none: Vec<&str> = args.to_vec();
+    none[13] = empty.to_str().unwrap();
+    none.push("--report-only");
+    let (code, _, err) = beltgrasp(&none);
+    assert_ne!(code, 0);
+    assert!(err.contains("no finished run") && err.contains("empty"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
