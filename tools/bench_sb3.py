@@ -6,7 +6,8 @@ of `beltgrasp bench ppo` (training env steps per second, updates included).
     python3 tools/bench_sb3.py [--envs 16] [--vec dummy|subproc] [--updates 5] [--substeps 4]
     python3 tools/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2]
 
-`--env beltgrasp` times the same SB3 PPO on beltgrasp's native vector env
+`--env null` times it on an env that does nothing (SB3's own cost per step, the
+ceiling of any env). `--env beltgrasp` times the same SB3 PPO on beltgrasp's native vector env
 (python/beltgrasp/sb3.py, Stage 1 from the embedded config, the envs stepped on
 `--threads` Rust threads): the comparison of issue 17, SB3 on ours against SB3
 on PyBullet, each with the same learner and settings.
@@ -78,6 +79,26 @@ MAX_STEPS = 200
 GRASP_BELOW_TOP_M = 0.02
 BIN_ANGLES_DEG = [70.0, -70.0, 115.0, -115.0, 160.0]
 BIN_INNER, BIN_WALL_H, BIN_T, BIN_RADIUS = 0.16, 0.08, 0.006, 0.45
+
+
+class NullEnv(gym.Env):
+    """No physics: zeros, reward 0, an episode of MAX_STEPS. SB3's own cost per env step
+    (rollout loop, policy forward, VecNormalize, buffer, update): the ceiling of any env."""
+
+    def __init__(self):
+        super().__init__()
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (15,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (7,), np.float32)
+        self.t = 0
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(15, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        return np.zeros(15, np.float32), 0.0, False, self.t >= MAX_STEPS, {}
 
 
 class PybulletBeltEnv(gym.Env):
@@ -198,7 +219,8 @@ def make(i, substeps):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--env", choices=["pybullet", "beltgrasp"], default="pybullet")
+    ap.add_argument("--env", choices=["pybullet", "beltgrasp", "null"], default="pybullet",
+                    help="null: no physics at all, SB3's own cost (the ceiling of any env)")
     ap.add_argument("--envs", type=int, default=16)
     ap.add_argument("--vec", choices=["dummy", "subproc"], default="dummy", help="PyBullet's vector env")
     ap.add_argument("--threads", type=int, default=2, help="beltgrasp's env worker threads")
@@ -219,6 +241,8 @@ def main():
         if args.substeps != 4:
             sys.exit("bench_sb3: --substeps is PyBullet's; beltgrasp's env takes its control rate from its config")
         venv = BeltgraspVecEnv(num_envs=args.envs, threads=args.threads, seed=args.seed)
+    elif args.env == "null":
+        venv = DummyVecEnv([NullEnv for _ in range(args.envs)])
     else:
         fns = [make(args.seed + i, args.substeps) for i in range(args.envs)]
         venv = SubprocVecEnv(fns) if args.vec == "subproc" else DummyVecEnv(fns)
