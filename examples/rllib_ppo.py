@@ -65,7 +65,8 @@ def main():
     if a.address:
         ray.init(address=a.address)
     else:
-        ray.init(num_cpus=max(2, a.env_runners + 1), include_dashboard=False)
+        # A Ray of its own, even where a cluster runs on this machine (which ray.init() would join).
+        ray.init(address="local", num_cpus=max(2, a.env_runners + 1), include_dashboard=False)
     register_env("beltgrasp", make_env)
     config = (
         PPOConfig()

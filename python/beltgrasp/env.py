@@ -11,11 +11,13 @@ from ._native import Env
 
 
 def plain_info(info: dict) -> dict:
-    """The Rust info with its vectors (tuples) as float64 arrays and its
-    episode seed as a uint64, which Gymnasium's vector envs batch."""
+    """The Rust info with its vectors as float64 arrays and its episode seed
+    as a uint64, which Gymnasium's vector envs batch. No value is a dict: a
+    tagged value (``collision``, ``blowup``) is its kind, None when absent,
+    with its fields beside it (``collision_link``)."""
     out = {}
     for k, v in info.items():
-        if isinstance(v, tuple):
+        if isinstance(v, (tuple, list)):
             v = np.asarray(v, dtype=np.float64)
         elif k == "seed":
             v = np.uint64(v)

@@ -161,7 +161,7 @@ impl Env {
         let episode_seed = beltgrasp::env::episode_seed(st.seed.expect("set above"), 0, st.episode);
         let env = &mut st.env;
         let (obs, info) = py.detach(|| env.reset(episode_seed)).map_err(env_error)?;
-        Ok((obs_array(py, &obs, st.layout), pythonize::pythonize(py, &info)?))
+        Ok((obs_array(py, &obs, st.layout), pythonize::pythonize(py, &flat_info(&info)?)?))
     }
 
     /// One action (7 float32 in [-1, 1]): (obs, reward, terminated, truncated, info).
@@ -176,7 +176,7 @@ impl Env {
         let st = &mut *s;
         let env = &mut st.env;
         let step = py.detach(|| env.step(&action)).map_err(env_error)?;
-        Ok((obs_array(py, &step.obs, st.layout), step.reward, step.terminated, step.truncated, pythonize::pythonize(py, &step.info)?))
+        Ok((obs_array(py, &step.obs, st.layout), step.reward, step.terminated, step.truncated, pythonize::pythonize(py, &flat_info(&step.info)?)?))
     }
 
     /// The camera frame of the cell now, uint8 (height, width, 3); needs `render=True`.
@@ -247,7 +247,7 @@ fn take_rows<'py>(py: Python<'py>, buf: &mut Vec<f32>, rows: usize) -> PyResult<
 
 fn infos_list<'py, T: serde::Serialize>(py: Python<'py>, infos: &[Option<T>]) -> PyResult<Bound<'py, PyList>> {
     let items = infos.iter().map(|i| match i {
-        Some(i) => pythonize::pythonize(py, i).map_err(PyErr::from),
+        Some(i) => Ok(pythonize::pythonize(py, &flat_info(i)?)?),
         None => Ok(py.None().into_bound(py)),
     });
     PyList::new(py, items.collect::<PyResult<Vec<_>>>()?)
@@ -314,7 +314,34 @@ fn batched_info<'py>(py: Python<'py>, infos: &[Option<serde_json::Value>]) -> Py
 }
 
 fn json_of<T: serde::Serialize>(v: &Option<T>) -> PyResult<Option<serde_json::Value>> {
-    v.as_ref().map(|v| serde_json::to_value(v).map_err(env_error)).transpose()
+    v.as_ref().map(flat_info).transpose()
+}
+
+/// An info with no nested dicts, as Gymnasium's vector envs need (their
+/// `_add_info` cannot batch a key that holds a dict in one env and None in
+/// another): a tagged value (`collision`, `blowup`: an object with a `kind`)
+/// becomes its kind under its own key, None when absent, and its other
+/// fields sit beside it as `key_field` (present only with it).
+fn flat_info<T: serde::Serialize>(info: &T) -> PyResult<serde_json::Value> {
+    use serde_json::Value;
+    let Value::Object(m) = serde_json::to_value(info).map_err(env_error)? else {
+        return Err(EnvError::new_err("an info that is not a map"));
+    };
+    let mut out = serde_json::Map::new();
+    for (key, value) in m {
+        match value {
+            Value::Object(fields) => {
+                out.insert(key.clone(), fields.get("kind").cloned().unwrap_or(Value::Null));
+                for (field, v) in fields.into_iter().filter(|(f, _)| f != "kind") {
+                    out.insert(format!("{key}_{field}"), v);
+                }
+            }
+            v => {
+                out.insert(key, v);
+            }
+        }
+    }
+    Ok(Value::Object(out))
 }
 
 #[pymethods]

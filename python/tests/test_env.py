@@ -55,6 +55,23 @@ def test_info_holds_the_typed_step_fields_as_plain_values():
     assert abs(info["time_s"] - 1 / 60) < 1e-9
 
 
+def test_gymnasiums_sync_vector_env_batches_a_collision_beside_an_env_without_one():
+    # RLlib's env runners and gymnasium.make_vec(vectorization_mode="sync") batch the step
+    # infos key by key: a key must not hold a dict in one env and None in another.
+    venv = gym.vector.SyncVectorEnv([lambda: beltgrasp.ConveyorGraspEnv() for _ in range(2)])
+    venv.reset(seed=0)
+    into_belt = np.array([[0, 1, 0, 0, 0, 0, 0], [0] * 7], dtype=np.float32)
+    for _ in range(200):
+        _, _, terminated, _, info = venv.step(into_belt)
+        if terminated[0]:
+            break
+    assert terminated[0] and not terminated[1]
+    # The collision's kind under its key, its robot link beside it (masked where absent).
+    assert list(info["collision"]) == ["belt", None]
+    assert info["_collision_link"].tolist() == [True, False] and info["collision_link"][0] == 8
+    venv.close()
+
+
 def test_same_seed_same_episodes_other_seed_other_ones():
     a = trace(gym.make(beltgrasp.ENV_ID, config=SHORT), 7)
     b = trace(gym.make(beltgrasp.ENV_ID, config=SHORT), 7)
