@@ -19,6 +19,7 @@ runner, averaged) and the env steps at which it first reached 0.8;
 """
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -95,6 +96,8 @@ def main():
         curve.append((steps, time.perf_counter() - t0, rate))
         if steps_to_80 is None and rate is not None and rate >= 0.8:
             steps_to_80 = steps
+        if iteration % 10 == 0:  # a line a log can read, every 10 iterations
+            print(f"[progress] {steps} env steps, success (last 100) {rate}, {curve[-1][1]:.0f} s", file=sys.stderr, flush=True)
     wall = time.perf_counter() - t0
     if a.curve:
         with open(a.curve, "w") as f:

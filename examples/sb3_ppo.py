@@ -16,6 +16,7 @@ the last 100 episodes and the env steps at which it first reached 0.8;
 """
 import argparse
 import json
+import sys
 import time
 from collections import deque
 
@@ -53,6 +54,9 @@ class Successes(BaseCallback):
     def _on_rollout_end(self) -> None:
         rate = self.rate()
         self.curve.append((self.num_timesteps, time.perf_counter() - self.t0, rate))
+        if len(self.curve) % 10 == 0:  # a line a log can read, every 10 updates
+            print(f"[progress] {self.num_timesteps} env steps, success (last 100) {rate}, {self.curve[-1][1]:.0f} s",
+                  file=sys.stderr, flush=True)
         if self.steps_to_target is None and rate is not None and len(self.last) == self.last.maxlen and rate >= self.target:
             self.steps_to_target = self.num_timesteps
 
