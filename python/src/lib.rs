@@ -176,7 +176,13 @@ impl Env {
         let st = &mut *s;
         let env = &mut st.env;
         let step = py.detach(|| env.step(&action)).map_err(env_error)?;
-        Ok((obs_array(py, &step.obs, st.layout), step.reward, step.terminated, step.truncated, pythonize::pythonize(py, &flat_info(&step.info)?)?))
+        Ok((
+            obs_array(py, &step.obs, st.layout),
+            step.reward,
+            step.terminated,
+            step.truncated,
+            pythonize::pythonize(py, &flat_info(&step.info)?)?,
+        ))
     }
 
     /// The camera frame of the cell now, uint8 (height, width, 3); needs `render=True`.
@@ -319,27 +325,43 @@ fn json_of<T: serde::Serialize>(v: &Option<T>) -> PyResult<Option<serde_json::Va
 
 /// An info with no nested dicts, as Gymnasium's vector envs need (their
 /// `_add_info` cannot batch a key that holds a dict in one env and None in
-/// another): a tagged value (`collision`, `blowup`: an object with a `kind`)
-/// becomes its kind under its own key, None when absent, and its other
-/// fields sit beside it as `key_field` (present only with it).
+/// another): a tagged value becomes its tag under its own key, None when
+/// absent, and its fields sit beside it as `key_field` (present only with
+/// it), recursively. The tag is the `kind` field (`collision`, `blowup`) or
+/// the one key of an externally tagged enum (`pick_place_miss`:
+/// `{"collision": {...}}` gives "collision", `pick_place_miss_collision` =
+/// its kind and `pick_place_miss_collision_link`).
 fn flat_info<T: serde::Serialize>(info: &T) -> PyResult<serde_json::Value> {
-    use serde_json::Value;
+    use serde_json::{Map, Value};
+    fn put(out: &mut Map<String, Value>, key: String, value: Value) -> PyResult<()> {
+        match value {
+            Value::Object(mut fields) => {
+                if let Some(kind) = fields.remove("kind") {
+                    insert(out, key.clone(), kind)?;
+                } else if fields.len() == 1 {
+                    let tag = fields.keys().next().cloned().unwrap_or_default();
+                    insert(out, key.clone(), Value::String(tag))?;
+                }
+                for (field, v) in fields {
+                    put(out, format!("{key}_{field}"), v)?;
+                }
+                Ok(())
+            }
+            v => insert(out, key, v),
+        }
+    }
+    fn insert(out: &mut Map<String, Value>, key: String, value: Value) -> PyResult<()> {
+        match out.insert(key.clone(), value) {
+            Some(_) => Err(EnvError::new_err(format!("info: two fields flatten to the same key {key:?}"))),
+            None => Ok(()),
+        }
+    }
     let Value::Object(m) = serde_json::to_value(info).map_err(env_error)? else {
         return Err(EnvError::new_err("an info that is not a map"));
     };
-    let mut out = serde_json::Map::new();
+    let mut out = Map::new();
     for (key, value) in m {
-        match value {
-            Value::Object(fields) => {
-                out.insert(key.clone(), fields.get("kind").cloned().unwrap_or(Value::Null));
-                for (field, v) in fields.into_iter().filter(|(f, _)| f != "kind") {
-                    out.insert(format!("{key}_{field}"), v);
-                }
-            }
-            v => {
-                out.insert(key, v);
-            }
-        }
+        put(&mut out, key, value)?;
     }
     Ok(Value::Object(out))
 }
@@ -511,8 +533,16 @@ impl PyVecEnv {
     }
 }
 
+/// `flat_info` of an info given as JSON text (for tests of the flattening).
+#[pyfunction]
+fn _flat_info_of_json(py: Python<'_>, json: &str) -> PyResult<Py<PyAny>> {
+    let value: serde_json::Value = serde_json::from_str(json).map_err(env_error)?;
+    Ok(pythonize::pythonize(py, &flat_info(&value)?)?.unbind())
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(_flat_info_of_json, m)?)?;
     m.add_class::<Env>()?;
     m.add_class::<PyVecEnv>()?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;

@@ -72,6 +72,22 @@ def test_gymnasiums_sync_vector_env_batches_a_collision_beside_an_env_without_on
     venv.close()
 
 
+def test_tagged_info_values_flatten_to_their_tag_with_their_fields_beside():
+    from beltgrasp._native import _flat_info_of_json as flat
+
+    info = flat('{"collision": null, "pick_place_miss": {"collision": {"kind": "belt", "link": 8}},'
+                ' "blowup": {"kind": "joint_too_fast", "joint": 3, "speed_rad_s": 40.0}, "steps": 7}')
+    assert info == {
+        "collision": None, "pick_place_miss": "collision", "pick_place_miss_collision": "belt",
+        "pick_place_miss_collision_link": 8, "blowup": "joint_too_fast", "blowup_joint": 3,
+        "blowup_speed_rad_s": 40.0, "steps": 7,
+    }
+    assert flat('{"pick_place_miss": "not_lifted"}') == {"pick_place_miss": "not_lifted"}
+    # A field that would flatten onto an existing key is refused, not overwritten.
+    with pytest.raises(EnvError, match="collision_link"):
+        flat('{"collision": {"kind": "belt", "link": 8}, "collision_link": 1}')
+
+
 def test_same_seed_same_episodes_other_seed_other_ones():
     a = trace(gym.make(beltgrasp.ENV_ID, config=SHORT), 7)
     b = trace(gym.make(beltgrasp.ENV_ID, config=SHORT), 7)

@@ -123,7 +123,8 @@ pub struct ExperimentOptions {
     /// Held-out episodes each finished run is evaluated on (0: none).
     pub eval_episodes: usize,
     /// Train nothing: report the runs already finished under `out` (arms
-    /// with none are left out), for an experiment that spans several sittings.
+    /// with none are left out), for an experiment that spans several sittings;
+    /// a finished run not yet evaluated is evaluated (a few seconds per run).
     pub report_only: bool,
 }
 
@@ -343,8 +344,8 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
         algo: algo.name(),
         paper: arm.paper.clone(),
         seeds,
-        by_steps: band(&steps, opts.grid_points, seed),
-        by_wall_s: band(&walls, opts.grid_points, seed),
+        by_steps: band(&steps, opts.grid_points, Spacing::Linear, seed),
+        by_wall_s: band(&walls, opts.grid_points, Spacing::Log, seed),
         final_mean: mean(&final_success),
         final_success,
         final_ci,
@@ -394,18 +395,33 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
-/// Curves of several seeds on a common grid of `points` x values from 0 to
-/// the shortest curve's end: their mean and bootstrap interval at each.
-pub fn band(curves: &[Vec<(f64, f64)>], points: usize, seed: u64) -> Band {
+/// How a band's grid is spaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Spacing {
+    Linear,
+    /// Evenly in log10(x), from 1 at the least (the wall-clock panel's axis).
+    Log,
+}
+
+/// Curves of several seeds on a common grid of `points` x values from the
+/// latest start to the shortest curve's end: their mean and bootstrap
+/// interval at each.
+pub fn band(curves: &[Vec<(f64, f64)>], points: usize, spacing: Spacing, seed: u64) -> Band {
     let end = curves.iter().map(|c| c.last().map_or(0.0, |p| p.0)).fold(f64::INFINITY, f64::min);
     let start = curves.iter().map(|c| c.first().map_or(0.0, |p| p.0)).fold(0.0, f64::max);
+    let start = if spacing == Spacing::Log { start.max(1.0) } else { start };
     let mut b = Band { x: Vec::new(), mean: Vec::new(), lo: Vec::new(), hi: Vec::new() };
     if !(end.is_finite() && end > start) || points < 2 {
         return b;
     }
     for k in 0..points {
         // The last point is the end itself, not what rounding makes of it.
-        let x = if k + 1 == points { end } else { start + (end - start) * k as f64 / (points - 1) as f64 };
+        let t = k as f64 / (points - 1) as f64;
+        let x = match spacing {
+            _ if k + 1 == points => end,
+            Spacing::Linear => start + (end - start) * t,
+            Spacing::Log => start * (end / start).powf(t),
+        };
         let v: Vec<f64> = curves.iter().filter_map(|c| interpolate(c, x)).collect();
         if v.len() < curves.len() {
             continue;
@@ -497,12 +513,14 @@ fn plot(r: &ExperimentReport, path: &Path) -> Result<(), String> {
     let steps_x = |x: f64| x;
     let wall_x = |x: f64| x.max(1.0).log10();
     let steps_label = |v: &f64| if *v >= 1e6 { format!("{:.1}M", v / 1e6) } else { format!("{:.0}k", v / 1e3) };
-    let wall_label = |v: &f64| format!("{:.0}", 10f64.powf(*v));
+    let wall_label = |v: &f64| {
+        let s = 10f64.powf(*v);
+        let unit = 10f64.powf(s.log10().floor() - 1.0).max(1.0); // two significant digits
+        format!("{:.0}", (s / unit).round() * unit)
+    };
     type Axis<'a> = (&'a str, &'a str, &'a dyn Fn(f64) -> f64, &'a dyn Fn(&f64) -> String);
-    let axes: [Axis; 2] = [
-        ("env_steps", "environment steps", &steps_x, &steps_label),
-        ("wall_s", "wall-clock (s, log scale)", &wall_x, &wall_label),
-    ];
+    let axes: [Axis; 2] =
+        [("env_steps", "environment steps", &steps_x, &steps_label), ("wall_s", "wall-clock (s, log scale)", &wall_x, &wall_label)];
     for (panel, (axis, label, to_x, x_label)) in panels.iter().zip(axes) {
         let bands: Vec<&Band> = r.arms.iter().map(|a| if axis == "env_steps" { &a.by_steps } else { &a.by_wall_s }).collect();
         let max_x = bands.iter().filter_map(|b| b.x.last().copied()).fold(10.0, f64::max);
@@ -575,11 +593,14 @@ mod tests {
     fn a_band_runs_over_the_shortest_curve_with_the_mean_of_the_seeds() {
         let a = vec![(0.0, 0.0), (100.0, 1.0)];
         let b = vec![(0.0, 0.0), (50.0, 0.0), (80.0, 0.6)];
-        let band = band(&[a, b], 5, 3);
+        let band = band(&[a, b], 5, Spacing::Linear, 3);
         assert_eq!(band.x, vec![0.0, 20.0, 40.0, 60.0, 80.0]);
         // An end that the grid's arithmetic would overshoot is still the last point.
         let c = vec![(0.1, 0.0), (0.7, 1.0)];
-        assert_eq!(super::band(&[c], 7, 1).x.last(), Some(&0.7));
+        assert_eq!(super::band(&[c.clone()], 7, Spacing::Linear, 1).x.last(), Some(&0.7));
+        // Log spacing: from 1 (or the latest start) to the end, evenly in log10.
+        let log = super::band(&[vec![(0.0, 0.0), (1000.0, 1.0)]], 4, Spacing::Log, 1);
+        assert!(log.x.iter().zip([1.0, 10.0, 100.0, 1000.0]).all(|(x, e)| (x - e).abs() < 1e-9), "{:?}", log.x);
         // At 80: (0.8 + 0.6) / 2; at 60: (0.6 + 0.2) / 2.
         assert!((band.mean[4] - 0.7).abs() < 1e-12 && (band.mean[3] - 0.4).abs() < 1e-12, "{:?}", band.mean);
         assert!(band.lo.iter().zip(&band.mean).zip(&band.hi).all(|((l, m), h)| l <= m && m <= h));

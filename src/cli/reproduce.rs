@@ -50,7 +50,8 @@ pub struct ExperimentArgs {
     /// Print one JSON line instead of the table.
     #[arg(long)]
     json: bool,
-    /// Train nothing: report the runs already finished under --out (arms with none are left out).
+    /// Train nothing: report the runs already finished under --out (arms with none are left out;
+    /// a finished run not yet evaluated is evaluated).
     #[arg(long)]
     report_only: bool,
 }

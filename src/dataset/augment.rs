@@ -325,7 +325,7 @@ pub fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
 /// that the compiler vectorizes across pixels, and only the `radius` pixels
 /// at each border clamp their taps.
 pub fn gaussian_blur(image: &RgbImage, sigma_px: f64) -> RgbImage {
-    if sigma_px <= 1e-3 {
+    if sigma_px <= 1e-3 || image.width() == 0 || image.height() == 0 {
         return image.clone();
     }
     let kernel = gaussian_kernel(sigma_px);
@@ -523,7 +523,18 @@ mod tests {
     fn the_row_wise_blur_equals_the_tap_by_tap_blur_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         // Sizes narrower and shorter than the kernel, and ordinary ones.
-        for (w, h, sigma) in [(1, 1, 1.5), (3, 2, 2.0), (5, 9, 1.0), (12, 4, 2.0), (64, 48, 0.4), (97, 61, 1.3), (40, 40, 2.0)] {
+        for (w, h, sigma) in [
+            (0, 0, 1.0),
+            (0, 3, 1.0),
+            (3, 0, 1.0),
+            (1, 1, 1.5),
+            (3, 2, 2.0),
+            (5, 9, 1.0),
+            (12, 4, 2.0),
+            (64, 48, 0.4),
+            (97, 61, 1.3),
+            (40, 40, 2.0),
+        ] {
             let image = RgbImage::from_fn(w, h, |_, _| Rgb([rng.random(), rng.random(), rng.random()]));
             assert_eq!(gaussian_blur(&image, sigma), gaussian_blur_tap_by_tap(&image, sigma), "{w}x{h}, sigma {sigma}");
         }
