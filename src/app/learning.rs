@@ -597,7 +597,7 @@ mod tests {
         assert_eq!(band.x, vec![0.0, 20.0, 40.0, 60.0, 80.0]);
         // An end that the grid's arithmetic would overshoot is still the last point.
         let c = vec![(0.1, 0.0), (0.7, 1.0)];
-        assert_eq!(super::band(&[c.clone()], 7, Spacing::Linear, 1).x.last(), Some(&0.7));
+        assert_eq!(super::band(&[c], 7, Spacing::Linear, 1).x.last(), Some(&0.7));
         // Log spacing: from 1 (or the latest start) to the end, evenly in log10.
         let log = super::band(&[vec![(0.0, 0.0), (1000.0, 1.0)]], 4, Spacing::Log, 1);
         assert!(log.x.iter().zip([1.0, 10.0, 100.0, 1000.0]).all(|(x, e)| (x - e).abs() < 1e-9), "{:?}", log.x);
