@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""Stage 1 learning curves of the Python learners beside beltgrasp's own PPO.
+
+    python3 tools/plot_python_curves.py results/python/curves.png \
+        --beltgrasp results/fig14/fig14.csv \
+        --curve "SB3 PPO, seed 0=results/python/sb3_ppo-seed0.csv" \
+        --curve "RLlib PPO, 2 env runners, seed 0=results/python/rllib_ppo-2runners-seed0.csv"
+
+Each --curve is a CSV of examples/sb3_ppo.py's or examples/rllib_ppo.py's --curve
+(env_steps, wall_s, success rate of the last 100 episodes); --beltgrasp is a
+`reproduce fig14` CSV, whose PPO runs are drawn one line per seed.
+"""
+import argparse
+import csv
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("out")
+    p.add_argument("--beltgrasp", help="a reproduce fig14 CSV")
+    p.add_argument("--curve", action="append", default=[], help="LABEL=CSV")
+    a = p.parse_args()
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    if a.beltgrasp:
+        runs = {}
+        with open(a.beltgrasp) as f:
+            for row in csv.DictReader(f):
+                if row["kind"] == "run" and row["arm"] == "ppo" and row["axis"] == "env_steps":
+                    runs.setdefault(row["seed"], []).append((float(row["x"]), float(row["mean"])))
+        for seed, pts in sorted(runs.items()):
+            ax.plot(*zip(*pts), color="tab:blue", lw=1.2, alpha=0.8,
+                    label="beltgrasp train (PPO), seeds " + ", ".join(sorted(runs)) if seed == min(runs) else None)
+    for spec, color in zip(a.curve, ["tab:green", "tab:orange", "tab:red", "tab:purple", "tab:brown"]):
+        label, path = spec.rsplit("=", 1)
+        with open(path) as f:
+            pts = [(float(r["env_steps"]), float(r[list(r)[2]])) for r in csv.DictReader(f) if r[list(r)[2]] != ""]
+        ax.plot(*zip(*pts), lw=1.6, color=color, label=label)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("training success rate")
+    ax.set_ylim(0, 1.02)
+    ax.set_title("Stage 1 (soda can, 0.05 m/s): beltgrasp's PPO, SB3 and RLlib on beltgrasp's env")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(a.out + ".tmp.png")
+    __import__("os").replace(a.out + ".tmp.png", a.out)
+
+
+if __name__ == "__main__":
+    main()
