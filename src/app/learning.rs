@@ -338,7 +338,8 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
     let eval_stochastic_ci = bootstrap_ci(&eval_stochastic_success, 2_000, seed ^ 0x57AC);
     let wall_s = mean(&mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.1)).collect::<Vec<_>>());
     let algo = arm.config.algo;
-    let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo).map(|p| p.1);
+    // Table A1 times Fig. 14's Stage 1 runs; the other figures' arms have no paper time.
+    let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo && opts.experiment == "fig14").map(|p| p.1);
     ArmReport {
         arm: arm.name.clone(),
         algo: algo.name(),

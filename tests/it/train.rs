@@ -638,6 +638,8 @@ fn reproduce_fig16_adds_the_reward_terms_one_by_one_and_names_an_unknown_arm() {
     assert_eq!(code, 0, "{err}");
     let report: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
     assert_eq!(report["arms"].as_array().unwrap().len(), 2);
+    // Table A1 times Fig. 14's runs only.
+    assert!(report["arms"][0]["paper_wall_s"].is_null(), "{report}");
     // The base arm pays success and collision only; the curriculum arm all of Eq. 14, from Stage 1.
     let config = |arm: &str| std::fs::read_to_string(out.join(format!("runs/{arm}-seed0/config.toml"))).unwrap();
     let (b, c) = (config("base"), config("curriculum"));
