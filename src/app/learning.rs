@@ -33,6 +33,8 @@ pub struct Arm {
     pub init: Option<PathBuf>,
     /// What PAPER.md reports for it, in words.
     pub paper: String,
+    /// Its Table A1 training time (s, ~24M steps); only Fig. 14's arms have one.
+    pub paper_wall_s: Option<f64>,
 }
 
 /// Fig. 14: one arm per learner on `base`'s stage.
@@ -43,7 +45,8 @@ pub fn fig14_arms(base: &Config, algos: &[Algo]) -> Vec<Arm> {
             let mut config = base.clone();
             config.algo = algo;
             let paper = if algo == Algo::Ppo { "passed 80 % after ~6M steps" } else { "peaked below 40 %" };
-            Arm { name: algo.name().to_string(), config, init: None, paper: paper.into() }
+            let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo).map(|p| p.1);
+            Arm { name: algo.name().to_string(), config, init: None, paper: paper.into(), paper_wall_s }
         })
         .collect()
 }
@@ -56,8 +59,8 @@ pub fn fig15_arms(base: &Config, init: &Path) -> Vec<Arm> {
     config.scene.speed_mps = Range::new(0.03, 0.22);
     let paper = "Stage 2 after the transfer plateaued at about 50 %";
     vec![
-        Arm { name: "from-stage1".into(), config: config.clone(), init: Some(init.to_path_buf()), paper: paper.into() },
-        Arm { name: "from-scratch".into(), config, init: None, paper: "-".into() },
+        Arm { name: "from-stage1".into(), config: config.clone(), init: Some(init.to_path_buf()), paper: paper.into(), paper_wall_s: None },
+        Arm { name: "from-scratch".into(), config, init: None, paper: "-".into(), paper_wall_s: None },
     ]
 }
 
@@ -100,7 +103,7 @@ pub fn fig16_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Resul
             }
             other => anyhow::bail!("--arms: unknown arm {other:?}; the arms are: {}", FIG16_ARMS.join(", ")),
         };
-        arms.push(Arm { name: name.clone(), config: c, init, paper: paper.into() });
+        arms.push(Arm { name: name.clone(), config: c, init, paper: paper.into(), paper_wall_s: None });
     }
     Ok(arms)
 }
@@ -338,8 +341,7 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
     let eval_stochastic_ci = bootstrap_ci(&eval_stochastic_success, 2_000, seed ^ 0x57AC);
     let wall_s = mean(&mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.1)).collect::<Vec<_>>());
     let algo = arm.config.algo;
-    // Table A1 times Fig. 14's Stage 1 runs; the other figures' arms have no paper time.
-    let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo && opts.experiment == "fig14").map(|p| p.1);
+    let paper_wall_s = arm.paper_wall_s;
     ArmReport {
         arm: arm.name.clone(),
         algo: algo.name(),

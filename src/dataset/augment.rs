@@ -189,8 +189,8 @@ pub fn warp_rgb_bilinear(source: &RgbImage, output_from_source: &PixelAffine, wi
         if x < 0 || y < 0 || x >= sw || y >= sh {
             [fill[0] as f32, fill[1] as f32, fill[2] as f32]
         } else {
-            let p = source.get_pixel(x as u32, y as u32);
-            [p[0] as f32, p[1] as f32, p[2] as f32]
+            let i = 3 * (y * sw + x) as usize; // straight from the rows
+            [raw[i] as f32, raw[i + 1] as f32, raw[i + 2] as f32]
         }
     };
     for (col, row, pixel) in out.enumerate_pixels_mut() {
@@ -202,16 +202,7 @@ pub fn warp_rgb_bilinear(source: &RgbImage, output_from_source: &PixelAffine, wi
         }
         let (fx, fy) = ((sx - x0) as f32, (sy - y0) as f32);
         let (x0, y0) = (x0 as i64, y0 as i64);
-        let (a, b, c, d) = if x0 >= 0 && y0 >= 0 && x0 + 1 < sw && y0 + 1 < sh {
-            // All four taps inside: read them straight from the rows.
-            let at = |x: i64, y: i64| {
-                let i = 3 * (y * sw + x) as usize;
-                [raw[i] as f32, raw[i + 1] as f32, raw[i + 2] as f32]
-            };
-            (at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1))
-        } else {
-            (tap(x0, y0), tap(x0 + 1, y0), tap(x0, y0 + 1), tap(x0 + 1, y0 + 1))
-        };
+        let (a, b, c, d) = (tap(x0, y0), tap(x0 + 1, y0), tap(x0, y0 + 1), tap(x0 + 1, y0 + 1));
         for ch in 0..3 {
             let top = a[ch] * (1.0 - fx) + b[ch] * fx;
             let bottom = c[ch] * (1.0 - fx) + d[ch] * fx;
@@ -348,10 +339,7 @@ pub fn gaussian_blur(image: &RgbImage, sigma_px: f64) -> RgbImage {
         }
         let out = &mut out_row[3 * inner.start..3 * inner.end];
         for (k, &weight) in kernel.iter().enumerate() {
-            let taps = &src_row[3 * (inner.start + k - radius)..3 * (inner.end + k - radius)];
-            for (acc, &v) in out.iter_mut().zip(taps) {
-                *acc = if k == 0 { weight * v } else { *acc + weight * v };
-            }
+            add_tap(out, &src_row[3 * (inner.start + k - radius)..3 * (inner.end + k - radius)], weight, k == 0);
         }
     }
     let mut out = RgbImage::new(image.width(), image.height());
@@ -359,16 +347,22 @@ pub fn gaussian_blur(image: &RgbImage, sigma_px: f64) -> RgbImage {
     for (y, out_row) in out.chunks_exact_mut(row_len).enumerate() {
         for (k, &weight) in kernel.iter().enumerate() {
             let ys = (y + k).saturating_sub(radius).min(h - 1);
-            let taps = &horizontal[ys * row_len..(ys + 1) * row_len];
-            for (a, &v) in acc.iter_mut().zip(taps) {
-                *a = if k == 0 { weight * v } else { *a + weight * v };
-            }
+            add_tap(&mut acc, &horizontal[ys * row_len..(ys + 1) * row_len], weight, k == 0);
         }
         for (o, &a) in out_row.iter_mut().zip(&acc) {
             *o = round_to_u8(a);
         }
     }
     out
+}
+
+/// One kernel tap over a run of values: `acc += weight * taps`, or `acc =
+/// weight * taps` for the first tap (what `0.0 + weight * v` gives, the
+/// products being >= +0).
+fn add_tap(acc: &mut [f32], taps: &[f32], weight: f32, first: bool) {
+    for (a, &v) in acc.iter_mut().zip(taps) {
+        *a = if first { weight * v } else { *a + weight * v };
+    }
 }
 
 /// `x.round().clamp(0.0, 255.0) as u8` (half away from zero), without the
