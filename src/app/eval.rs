@@ -190,6 +190,16 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
     }
     scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
     let mut env_cfg = run_config.env.clone();
+    // The policy acts at the control rate it was trained at, whatever time step `config`'s physics takes.
+    env_cfg.substeps = crate::env::EnvConfig::substeps_for(run_config.env.control_dt_s(run_config.physics.dt_s), config.physics.dt_s)
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "{}: trained at [physics] dt_s = {} s, evaluated at {} s: {e}",
+                dir.display(),
+                run_config.physics.dt_s,
+                config.physics.dt_s
+            )
+        })?;
     env_cfg.pick_place_on_success = pick_place_in_env;
     if let Some(d) = opts.actuation_delay_s {
         env_cfg.actuation_delay_s = d;

@@ -15,6 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::physics::WorldParams;
 use crate::rl::{self, Algo};
 use crate::scene::{ObjectKind, Range};
 use crate::util::{write_file, Commit, StagedDir};
@@ -35,6 +36,23 @@ pub struct Arm {
     pub paper: String,
     /// Its Table A1 training time (s, ~24M steps); only Fig. 14's arms have one.
     pub paper_wall_s: Option<f64>,
+    /// The physics its finished runs are evaluated under (None: the arm's own).
+    pub eval_physics: Option<WorldParams>,
+}
+
+impl Arm {
+    fn new(name: impl Into<String>, config: Config, init: Option<PathBuf>, paper: impl Into<String>) -> Arm {
+        Arm { name: name.into(), config, init, paper: paper.into(), paper_wall_s: None, eval_physics: None }
+    }
+
+    /// The config its finished runs are evaluated with.
+    fn eval_config(&self) -> Config {
+        let mut c = self.config.clone();
+        if let Some(p) = &self.eval_physics {
+            c.physics = p.clone();
+        }
+        c
+    }
 }
 
 /// Fig. 14: one arm per learner on `base`'s stage.
@@ -46,7 +64,7 @@ pub fn fig14_arms(base: &Config, algos: &[Algo]) -> Vec<Arm> {
             config.algo = algo;
             let paper = if algo == Algo::Ppo { "passed 80 % after ~6M steps" } else { "peaked below 40 %" };
             let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo).map(|p| p.1);
-            Arm { name: algo.name().to_string(), config, init: None, paper: paper.into(), paper_wall_s }
+            Arm { paper_wall_s, ..Arm::new(algo.name(), config, None, paper) }
         })
         .collect()
 }
@@ -58,10 +76,7 @@ pub fn fig15_arms(base: &Config, init: &Path) -> Vec<Arm> {
     config.scene.objects = vec![ObjectKind::Can, ObjectKind::Carton];
     config.scene.speed_mps = Range::new(0.03, 0.22);
     let paper = "Stage 2 after the transfer plateaued at about 50 %";
-    vec![
-        Arm { name: "from-stage1".into(), config: config.clone(), init: Some(init.to_path_buf()), paper: paper.into(), paper_wall_s: None },
-        Arm { name: "from-scratch".into(), config, init: None, paper: "-".into(), paper_wall_s: None },
-    ]
+    vec![Arm::new("from-stage1", config.clone(), Some(init.to_path_buf()), paper), Arm::new("from-scratch", config, None, "-")]
 }
 
 /// Fig. 16's arms, the paper's five and the tilt term beside them.
@@ -103,7 +118,46 @@ pub fn fig16_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Resul
             }
             other => anyhow::bail!("--arms: unknown arm {other:?}; the arms are: {}", FIG16_ARMS.join(", ")),
         };
-        arms.push(Arm { name: name.clone(), config: c, init, paper: paper.into(), paper_wall_s: None });
+        arms.push(Arm::new(name.clone(), c, init, paper));
+    }
+    Ok(arms)
+}
+
+/// The physics experiment's default settings: PyBullet's, and cheaper ones.
+pub const PHYSICS_SETTINGS: [&str; 6] = ["parity", "it20", "it10", "it5", "dt120", "dt120-it10"];
+
+/// The physics experiment (issue: a fast physics profile for training): one
+/// arm per setting, each trained on `base` with its physics changed and
+/// evaluated under `base`'s (parity). A setting is "parity" or parts joined
+/// by '-': `itN` (N solver iterations), `dtN` (time step 1/N s, the substeps
+/// rescaled so that the control period stays `base`'s), `resE` (residual
+/// threshold 1e-E).
+pub fn physics_arms(base: &Config, names: &[String]) -> anyhow::Result<Vec<Arm>> {
+    let period = base.env.control_dt_s(base.physics.dt_s);
+    let mut arms = Vec::new();
+    for name in names {
+        let mut c = base.clone();
+        if name != "parity" {
+            for part in name.split('-') {
+                let bad = || anyhow::anyhow!("--settings: {name:?}: {part:?} is not itN, dtN or resE (e.g. it10, dt120, res5) or parity");
+                let number = |prefix: &str| part.strip_prefix(prefix).and_then(|v| v.parse::<u32>().ok()).filter(|&v| v > 0);
+                if let Some(n) = number("it") {
+                    c.physics.solver_iterations = n;
+                } else if let Some(n) = number("dt") {
+                    c.physics.dt_s = 1.0 / n as f64;
+                    c.env.substeps = crate::env::EnvConfig::substeps_for(period, c.physics.dt_s)
+                        .map_err(|e| anyhow::anyhow!("--settings: {name:?}: {e}"))?;
+                } else if let Some(e) = number("res") {
+                    c.physics.residual_threshold = 10f64.powi(-(e as i32));
+                } else {
+                    return Err(bad());
+                }
+            }
+            c.physics.validate().map_err(|e| anyhow::anyhow!("--settings: {name:?}: {e}"))?;
+        }
+        let mut arm = Arm::new(name.clone(), c, None, "-");
+        arm.eval_physics = Some(base.physics.clone());
+        arms.push(arm);
     }
     Ok(arms)
 }
@@ -237,11 +291,12 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
                 super::train::train(&arm.config, &train, &mut |s| on_run(&name, seed, s)).with_context(|| format!("run {name}"))?;
             }
             let mut curve = read_run(&run, &arm.name, seed)?;
-            if let Some(e) = evaluate(&arm.config, &run, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
+            let eval_config = arm.eval_config();
+            if let Some(e) = evaluate(&eval_config, &run, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
                 (curve.eval_success, curve.eval_tilt_deg) = (Some(e.success), e.tilt_deg);
             }
             if arm.config.algo != rl::Algo::Sac {
-                curve.eval_stochastic = evaluate(&arm.config, &run, opts.eval_episodes, true)
+                curve.eval_stochastic = evaluate(&eval_config, &run, opts.eval_episodes, true)
                     .with_context(|| format!("evaluating {name} (stochastic)"))?
                     .map(|e| e.success);
             }

@@ -125,6 +125,8 @@ pub fn table5_rows(reading: VibrationReading) -> Vec<Row> {
 #[derive(Debug, Clone)]
 pub struct ReproduceOptions {
     pub checkpoint: PathBuf,
+    /// Policies of their own for some objects: their rows run these in place of `checkpoint`.
+    pub checkpoint_for: Vec<(ObjectKind, PathBuf)>,
     pub perception: PerceptionMode,
     pub episodes: usize,
     pub seed: u64,
@@ -142,11 +144,20 @@ pub struct ReproduceOptions {
     pub out: PathBuf,
 }
 
+impl ReproduceOptions {
+    /// The policy that runs the rows of `object`.
+    pub fn checkpoint_of(&self, object: ObjectKind) -> &Path {
+        self.checkpoint_for.iter().rfind(|(k, _)| *k == object).map_or(&self.checkpoint, |(_, c)| c)
+    }
+}
+
 /// One row's results.
 #[derive(Debug, Serialize)]
 pub struct RowReport {
     #[serde(flatten)]
     pub row: Row,
+    /// The policy this row ran.
+    pub checkpoint: PathBuf,
     pub success_pct: f64,
     pub reach_pct: f64,
     pub pick_place_pct: f64,
@@ -174,6 +185,8 @@ pub struct NamedFailure {
 pub struct TableReport {
     pub table: &'static str,
     pub checkpoint: PathBuf,
+    /// The objects whose rows ran a policy of their own (by name), and it.
+    pub checkpoint_for: std::collections::BTreeMap<&'static str, PathBuf>,
     pub perception: PerceptionMode,
     pub track: bool,
     pub latency_ms: f64,
@@ -192,7 +205,7 @@ pub struct TableReport {
 fn eval_options(opts: &ReproduceOptions, row: &Row, mode: PerceptionMode) -> EvalOptions {
     let full = mode == PerceptionMode::Full;
     EvalOptions {
-        checkpoint: opts.checkpoint.clone(),
+        checkpoint: opts.checkpoint_of(row.object).to_path_buf(),
         episodes: opts.episodes,
         speed_mps: Some(row.speed_mps),
         object: Some(row.object),
@@ -218,7 +231,7 @@ fn replay_command(opts: &ReproduceOptions, row: &Row, f: &Failure) -> String {
     let mut c = format!(
         "beltgrasp --seed {} eval --checkpoint {} --object {} --speed {}-{} --first-episode {} --episodes 1",
         opts.seed,
-        opts.checkpoint.display(),
+        opts.checkpoint_of(row.object).display(),
         row.object.name(),
         row.speed_mps.min,
         row.speed_mps.max,
@@ -268,6 +281,9 @@ pub fn run_rows(
     }
     // What every row loads, checked once before any work starts.
     crate::rl::Policy::load(&opts.checkpoint)?;
+    for (object, c) in &opts.checkpoint_for {
+        crate::rl::Policy::load(c).with_context(|| format!("the {} policy", object.name()))?;
+    }
     if !matches!(opts.perception, PerceptionMode::Oracle | PerceptionMode::Config) {
         crate::perception::Calibration::load(&opts.calibration)?;
     }
@@ -313,6 +329,7 @@ pub fn run_rows(
         let oracle_success_pct = oracle.then(|| reports[n + i].as_ref().map(|o| pct(o.success_rate))).flatten();
         let failures = r.failures.iter().map(|f| NamedFailure { failure: f.clone(), replay: replay_command(opts, &row, f) }).collect();
         out.push(RowReport {
+            checkpoint: opts.checkpoint_of(row.object).to_path_buf(),
             success_pct: pct(r.success_rate),
             reach_pct: pct(r.reach_rate),
             pick_place_pct: pct(r.pick_place_rate),
@@ -331,6 +348,7 @@ pub fn run_rows(
     let report = TableReport {
         table,
         checkpoint: opts.checkpoint.clone(),
+        checkpoint_for: opts.checkpoint_for.iter().map(|(k, c)| (k.name(), c.clone())).collect(),
         perception: opts.perception,
         track: opts.track,
         latency_ms: opts.latency_s * 1e3,
@@ -352,7 +370,7 @@ pub fn markdown(r: &TableReport) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "# {} through `{}` perception{}{}\n\n{} episodes per row, seed {}, checkpoint `{}`.\n",
+        "# {} through `{}` perception{}{}\n\n{} episodes per row, seed {}, checkpoint `{}`{}.\n",
         r.table,
         word(&r.perception),
         match (r.track, r.detect_every) {
@@ -364,7 +382,8 @@ pub fn markdown(r: &TableReport) -> String {
             + &r.actuation_delay_ms.map(|d| format!(", {d:.0} ms actuation delay")).unwrap_or_default(),
         r.episodes,
         r.seed,
-        r.checkpoint.display()
+        r.checkpoint.display(),
+        r.checkpoint_for.iter().map(|(k, c)| format!(" ({k} rows: `{}`)", c.display())).collect::<String>()
     );
     let _ =
         writeln!(s, "| row | success % | paper % | oracle % | reach % | placed % | collisions | grasp misses | mean / max error (mm) |");

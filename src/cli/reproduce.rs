@@ -11,7 +11,7 @@ use beltgrasp::app::reproduce::{markdown, run_rows, table4_rows, table5_rows, Re
 use beltgrasp::scene::ObjectKind;
 
 use super::eval::PerceptionArg;
-use super::values::{count, number_in, object, speed_bins, SpeedBins};
+use super::values::{count, number_in, object, object_checkpoint, speed_bins, SpeedBins};
 use super::{print_json, progress_bar, set_lp_threads, Context};
 
 #[derive(Debug, Subcommand)]
@@ -29,6 +29,10 @@ pub enum ReproduceCommand {
     /// PAPER.md Fig. 16: the reward terms and the curriculum added one by one on the carton at
     /// 0.05-0.07 m/s (and the tilt term beside them), over seeds, each run evaluated at its end.
     Fig16(Fig16Args),
+    /// Training under cheaper physics (fewer solver iterations, longer time steps) on the config's
+    /// stage, each run evaluated under the config's own physics (PyBullet's): what each setting
+    /// saves in env steps/s against what its policies keep of their success.
+    Physics(PhysicsArgs),
 }
 
 /// What the learning experiments take.
@@ -86,10 +90,22 @@ pub struct Fig16Args {
     arms: Vec<String>,
 }
 
-/// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track, weighted to the carton's slow speeds.
-const TABLE4_POLICY: &str = "models/stage2-camera-slow";
+#[derive(Debug, Args)]
+pub struct PhysicsArgs {
+    #[command(flatten)]
+    common: ExperimentArgs,
+    /// The settings, comma-separated: parity, or parts joined by '-': itN (solver iterations),
+    /// dtN (time step 1/N s, the control period kept), resE (residual threshold 1e-E).
+    #[arg(long, value_delimiter = ',', default_value = "parity,it20,it10,it5,dt120,dt120-it10")]
+    settings: Vec<String>,
+}
+
+/// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track, weighted to the carton's slow speeds, then to both ends of the belt's range.
+const TABLE4_POLICY: &str = "models/stage2-camera-ends";
 /// Table 5's: the same trained on four objects and random vibrations (its rows' objects and shakes).
 const TABLE5_POLICY: &str = "models/stage2-robust";
+/// Table 5's policies of their own for some objects (used when neither --checkpoint nor --checkpoint-for is given).
+const TABLE5_POLICY_FOR: &[(ObjectKind, &str)] = &[];
 
 /// What both tables take.
 #[derive(Debug, Args)]
@@ -98,6 +114,11 @@ pub struct CommonArgs {
     /// table's best committed policy, `TABLE4_POLICY` / `TABLE5_POLICY`; their cards say why).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
+    /// Policies of their own for some objects' rows, comma-separated OBJECT=CHECKPOINT (for
+    /// example prism=models/stage2-prism; Table 5's default without --checkpoint:
+    /// `TABLE5_POLICY_FOR`).
+    #[arg(long, value_delimiter = ',', value_parser = object_checkpoint)]
+    checkpoint_for: Vec<(ObjectKind, PathBuf)>,
     /// How the policy sees the object: the full camera pipeline (default), the noise model
     /// fitted by `calibrate`, or the oracle.
     #[arg(long, value_enum, default_value_t = PerceptionArg::Full)]
@@ -177,7 +198,7 @@ impl ReproduceCommand {
         match self {
             ReproduceCommand::Table4(a) => Some(&a.common),
             ReproduceCommand::Table5(a) => Some(&a.common),
-            ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) => None,
+            ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) | ReproduceCommand::Physics(_) => None,
         }
     }
 
@@ -196,6 +217,7 @@ fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
         ReproduceCommand::Fig14(f) => ("fig14", &f.common, learning::fig14_arms(&cx.config, &f.algos)),
         ReproduceCommand::Fig15(f) => ("fig15", &f.common, learning::fig15_arms(&cx.config, &f.init)),
         ReproduceCommand::Fig16(f) => ("fig16", &f.common, learning::fig16_arms(&cx.config, &f.init, &f.arms)?),
+        ReproduceCommand::Physics(f) => ("physics", &f.common, learning::physics_arms(&cx.config, &f.settings)?),
         _ => unreachable!("a learning experiment"),
     };
     let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
@@ -232,9 +254,13 @@ fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
 pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
     let (table, rows): (&'static str, Vec<Row>) = match &command {
         #[cfg(feature = "torch")]
-        ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) => return experiment(cx, &command),
+        ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) | ReproduceCommand::Physics(_) => {
+            return experiment(cx, &command)
+        }
         #[cfg(not(feature = "torch"))]
-        ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) => unreachable!("handed to the torch build"),
+        ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) | ReproduceCommand::Physics(_) => {
+            unreachable!("handed to the torch build")
+        }
         ReproduceCommand::Table4(a) => ("table4", table4_rows(&a.objects, &a.speeds.0)),
         ReproduceCommand::Table5(a) => {
             let reading = match a.vibration {
@@ -271,8 +297,14 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         tch::set_num_threads(1);
     }
     let default_policy = if table == "table4" { TABLE4_POLICY } else { TABLE5_POLICY };
+    let checkpoint_for = if a.checkpoint.is_none() && a.checkpoint_for.is_empty() && table == "table5" {
+        TABLE5_POLICY_FOR.iter().map(|&(k, c)| (k, PathBuf::from(c))).collect()
+    } else {
+        a.checkpoint_for.clone()
+    };
     let opts = ReproduceOptions {
         checkpoint: a.checkpoint.clone().unwrap_or_else(|| PathBuf::from(default_policy)),
+        checkpoint_for,
         perception,
         episodes: a.episodes,
         seed: cx.seed,

@@ -39,6 +39,15 @@ pub fn object(s: &str) -> Result<ObjectKind, String> {
     })
 }
 
+/// `OBJECT=PATH`: a policy for one object's rows.
+pub fn object_checkpoint(s: &str) -> Result<(ObjectKind, std::path::PathBuf), String> {
+    let (k, path) = s.split_once('=').ok_or_else(|| format!("{s:?} is not OBJECT=CHECKPOINT (for example prism=models/stage2-prism)"))?;
+    if path.trim().is_empty() {
+        return Err(format!("{s:?} names no checkpoint after '='"));
+    }
+    Ok((object(k)?, std::path::PathBuf::from(path.trim())))
+}
+
 /// A belt speed in m/s, one value ("0.05") or a range ("0.03-0.05"), within
 /// [0, MAX_SPEED_MPS] and low end first.
 pub fn speed(s: &str) -> Result<Range, String> {

@@ -243,11 +243,33 @@ impl EnvConfig {
     pub fn control_dt_s(&self, physics_dt_s: f64) -> f64 {
         self.substeps as f64 * physics_dt_s
     }
+
+    /// The substeps that keep the control period `control_dt_s` at physics
+    /// steps of `physics_dt_s`: a policy acts at the rate it was trained at
+    /// whatever time step it is evaluated under. Err when the period is not a
+    /// whole number of those steps.
+    pub fn substeps_for(control_dt_s: f64, physics_dt_s: f64) -> Result<u32, String> {
+        let n = (control_dt_s / physics_dt_s).round();
+        if n < 1.0 || n > 240.0 || (n * physics_dt_s - control_dt_s).abs() > 1e-9 {
+            return Err(format!("a control period of {control_dt_s} s is not a whole number of physics steps of {physics_dt_s} s"));
+        }
+        Ok(n as u32)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn substeps_keep_the_control_period_across_time_steps() {
+        let period = EnvConfig::default().control_dt_s(1.0 / 240.0);
+        assert_eq!(EnvConfig::substeps_for(period, 1.0 / 240.0), Ok(4));
+        assert_eq!(EnvConfig::substeps_for(period, 1.0 / 120.0), Ok(2));
+        assert_eq!(EnvConfig::substeps_for(period, 1.0 / 60.0), Ok(1));
+        assert!(EnvConfig::substeps_for(period, 1.0 / 100.0).unwrap_err().contains("whole number"));
+        assert!(EnvConfig::substeps_for(period, 1.0 / 30.0).is_err(), "longer than the period");
+    }
 
     #[test]
     fn the_tilt_term_is_off_by_default_and_counts_only_near_the_grasp_point() {

@@ -376,7 +376,7 @@ fn reproduce_writes_its_tables_and_refuses_bad_rows() {
     // Each table's default policy is its own.
     let quick = ["--episodes", "1", "--perception", "oracle", "--no-oracle", "--json", "--out"];
     for (rows, policy) in [
-        (["table4", "--objects", "can", "--speeds", "0.05-0.07"].as_slice(), "models/stage2-camera-slow"),
+        (["table4", "--objects", "can", "--speeds", "0.05-0.07"].as_slice(), "models/stage2-camera-ends"),
         (["table5", "--rows", "base"].as_slice(), "models/stage2-robust"),
     ] {
         let out = dir.join(format!("default-{}", rows[0]));
@@ -385,8 +385,29 @@ fn reproduce_writes_its_tables_and_refuses_bad_rows() {
         let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
         assert_eq!(r["checkpoint"], policy, "{rows:?}");
     }
+    // An object's rows can run a policy of their own; the replay commands name it.
+    let out = dir.join("per-object");
+    let (code, stdout, err) = beltgrasp(
+        &[
+            &["reproduce", "table5", "--rows", "base,triangular prism", "--checkpoint-for", "prism=models/stage1"],
+            &quick[..quick.len() - 1],
+            &["--out", out.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!((&r["checkpoint"], &r["checkpoint_for"]["prism"]), (&"models/stage2-robust".into(), &"models/stage1".into()), "{r}");
+    assert_eq!((&r["rows"][0]["checkpoint"], &r["rows"][1]["checkpoint"]), (&"models/stage2-robust".into(), &"models/stage1".into()));
+    for f in r["rows"][1]["failures"].as_array().unwrap() {
+        assert!(f["replay"].as_str().unwrap().contains("--checkpoint models/stage1 "), "{f}");
+    }
+    assert!(std::fs::read_to_string(out.join("table5.md")).unwrap().contains("(prism rows: `models/stage1`)"));
     // Bad input: one clear error each, nothing run.
     for (args, needle) in [
+        (vec!["reproduce", "table5", "--checkpoint-for", "banana=models/stage1"], "unknown object \"banana\""),
+        (vec!["reproduce", "table5", "--checkpoint-for", "prism"], "not OBJECT=CHECKPOINT"),
+        (vec!["reproduce", "table5", "--checkpoint-for", "prism=/nonexistent", "--perception", "oracle"], "/nonexistent"),
         (vec!["reproduce", "table5", "--rows", "wobble"], "unknown row \"wobble\""),
         (vec!["reproduce", "table4", "--objects", "banana"], "unknown object"),
         (vec!["reproduce", "table4", "--speeds", "0.1-1.5"], "outside"),

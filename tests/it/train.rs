@@ -649,3 +649,32 @@ fn reproduce_fig16_adds_the_reward_terms_one_by_one_and_names_an_unknown_arm() {
     assert!(command.contains("arm curriculum"), "{command}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn reproduce_physics_trains_under_cheaper_physics_and_evaluates_under_the_configs() {
+    let dir = scratch("physics");
+    let cfg = tiny_config(&dir);
+    let out = dir.join("out");
+    let base = ["--config", cfg.to_str().unwrap(), "reproduce", "physics", "--seeds", "1", "--steps", "256", "--eval-episodes", "1"];
+    for (settings, needle) in [("parity,it0", "\"it0\""), ("dt100", "whole number"), ("fast", "not itN")] {
+        let (code, _, err) = beltgrasp(&[&base[..], &["--settings", settings, "--out", out.to_str().unwrap()]].concat());
+        assert_ne!(code, 0, "{settings}");
+        assert!(err.contains(needle) && !err.contains("panicked"), "{settings}: {err}");
+    }
+    let (code, stdout, err) =
+        beltgrasp(&[&base[..], &["--settings", "parity,dt120-it10", "--out", out.to_str().unwrap(), "--json"]].concat());
+    assert_eq!(code, 0, "{err}");
+    let report: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(report["arms"].as_array().unwrap().len(), 2);
+    // The cheap arm trains at half the steps per action with 10 iterations, the control period kept.
+    let config = std::fs::read_to_string(out.join("runs/dt120-it10-seed0/config.toml")).unwrap();
+    assert!(config.contains("solver_iterations = 10") && config.contains("substeps = 2"), "{config}");
+    // Its evaluation ran the config's physics at the policy's control period: 40 actions of 1/60 s
+    // (4 steps of 1/240 s each, not 2) before the truncation.
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("runs/dt120-it10-seed0/eval-1-seed1000003.json")).unwrap()).unwrap();
+    let failure = &eval["failures"][0];
+    assert_eq!(failure["what"], "truncated", "{eval}");
+    assert!((failure["time_s"].as_f64().unwrap() - 40.0 / 60.0).abs() < 1e-9, "{eval}");
+    std::fs::remove_dir_all(&dir).ok();
+}
