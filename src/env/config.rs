@@ -250,7 +250,7 @@ impl EnvConfig {
     /// whole number of those steps.
     pub fn substeps_for(control_dt_s: f64, physics_dt_s: f64) -> Result<u32, String> {
         let n = (control_dt_s / physics_dt_s).round();
-        if n < 1.0 || n > 240.0 || (n * physics_dt_s - control_dt_s).abs() > 1e-9 {
+        if !(1.0..=240.0).contains(&n) || (n * physics_dt_s - control_dt_s).abs() > 1e-9 {
             return Err(format!("a control period of {control_dt_s} s is not a whole number of physics steps of {physics_dt_s} s"));
         }
         Ok(n as u32)

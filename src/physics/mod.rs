@@ -21,7 +21,7 @@ pub use multibody::{ControlMode, JointKind, LinkDesc, MotorCommand, MultiBodyDes
 pub use pose::{pose_from_raw, pose_to_raw};
 pub use queries::{ColliderRef, Contact, RayHit};
 pub use shapes::{ShapeDesc, ShapeHandle};
-pub use world::{World, WorldParams};
+pub use world::{PhysicsProfile, World, WorldParams};
 
 /// Result of a physics call.
 pub type Result<T> = std::result::Result<T, PhysicsError>;

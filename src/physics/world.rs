@@ -15,6 +15,9 @@ use super::{PhysicsError, Result};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WorldParams {
+    /// Where the settings left unset come from (default `parity`; `fast`:
+    /// `crate::config::FAST_PHYSICS`, for training only).
+    pub profile: PhysicsProfile,
     /// Gravity in m/s^2 (default [0, 0, -9.81]; PyBullet starts at zero).
     pub gravity_mps2: [f64; 3],
     /// Fixed step in s (default 1/240).
@@ -43,12 +46,24 @@ pub struct WorldParams {
     pub contact_breaking_threshold_m: f64,
 }
 
+/// A `[physics]` table's starting point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PhysicsProfile {
+    /// PyBullet 3.2.7's settings: what every evaluation, table and golden test runs.
+    #[default]
+    Parity,
+    /// Cheaper settings whose policies keep their success under parity physics.
+    Fast,
+}
+
 impl Default for WorldParams {
     fn default() -> Self {
         let mut raw = sys::bs_world_params::default();
         // SAFETY: fills a plain struct we own; the function only writes to it.
         unsafe { sys::bs_world_default_params(&mut raw) };
         WorldParams {
+            profile: PhysicsProfile::Parity,
             gravity_mps2: raw.gravity,
             dt_s: raw.fixed_dt_s,
             solver_iterations: raw.num_solver_iterations as u32,
