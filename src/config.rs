@@ -18,9 +18,9 @@ pub const DEFAULT_TOML: &str = include_str!("../configs/default.toml");
 
 /// `[physics] profile = "fast"`: the settings `reproduce physics` found
 /// cheapest whose Stage 1 policies keep their success under PyBullet's
-/// (results/README.md). A key the file sets itself wins; with the time step
-/// changed, `[env] substeps` (unless set) keeps the control period.
-pub const FAST_PHYSICS: [(&str, f64); 2] = [("solver_iterations", 10.0), ("dt_s", 1.0 / 120.0)];
+/// (results/README.md: a longer time step trains policies that fail under
+/// parity, so the step stays 1/240 s). A key the file sets itself wins.
+pub const FAST_PHYSICS: [(&str, i64); 1] = [("solver_iterations", 10)];
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -125,28 +125,13 @@ impl Config {
     }
 
     /// `text` (already parsed once) with `FAST_PHYSICS` in the `[physics]`
-    /// keys it leaves unset, and `[env] substeps` rescaled to the new time step.
+    /// keys it leaves unset.
     fn with_fast_physics(text: &str) -> Result<Config, toml::de::Error> {
         let mut table: toml::Table = toml::from_str(text)?;
-        let period = EnvConfig::default().control_dt_s(WorldParams::default().dt_s);
         let physics = table.entry("physics").or_insert_with(|| toml::Table::new().into());
         let physics = physics.as_table_mut().expect("[physics] parsed as a table");
-        let mut dt_set = false;
         for (key, value) in FAST_PHYSICS {
-            if !physics.contains_key(key) {
-                dt_set |= key == "dt_s";
-                let value = if key == "solver_iterations" { toml::Value::Integer(value as i64) } else { toml::Value::Float(value) };
-                physics.insert(key.to_string(), value);
-            }
-        }
-        if dt_set {
-            let env = table.entry("env").or_insert_with(|| toml::Table::new().into());
-            let env = env.as_table_mut().expect("[env] parsed as a table");
-            if !env.contains_key("substeps") {
-                let n = EnvConfig::substeps_for(period, FAST_PHYSICS.iter().find(|(k, _)| *k == "dt_s").expect("listed").1)
-                    .expect("the fast time step divides the control period");
-                env.insert("substeps".into(), toml::Value::Integer(n as i64));
-            }
+            physics.entry(key).or_insert(toml::Value::Integer(value));
         }
         toml::Table::try_into(table)
     }
@@ -204,17 +189,15 @@ mod tests {
     fn the_fast_profile_fills_the_keys_a_file_leaves_unset() {
         let p = Path::new("fast.toml");
         let fast = Config::parse(p, "[physics]\nprofile = \"fast\"\n").unwrap();
-        assert_eq!((fast.physics.solver_iterations, fast.physics.dt_s, fast.env.substeps), (10, 1.0 / 120.0, 2));
+        assert_eq!(fast.physics.solver_iterations, 10);
+        let parity = WorldParams::default();
         assert_eq!(
-            fast.env.control_dt_s(fast.physics.dt_s),
-            Config::embedded().env.control_dt_s(1.0 / 240.0),
-            "the control period is kept"
+            WorldParams { solver_iterations: parity.solver_iterations, profile: parity.profile, ..fast.physics.clone() },
+            parity,
+            "the rest stays PyBullet's"
         );
-        assert_eq!(fast.physics.erp, WorldParams::default().erp, "the rest stays PyBullet's");
-        let own = Config::parse(p, "[physics]\nprofile = \"fast\"\nsolver_iterations = 20\ndt_s = 0.004166666666666667\n").unwrap();
-        assert_eq!((own.physics.solver_iterations, own.env.substeps), (20, 4), "the file's own keys win");
-        let substeps = Config::parse(p, "[physics]\nprofile = \"fast\"\n[env]\nsubsteps = 3\n").unwrap();
-        assert_eq!(substeps.env.substeps, 3);
+        let own = Config::parse(p, "[physics]\nprofile = \"fast\"\nsolver_iterations = 20\n").unwrap();
+        assert_eq!(own.physics.solver_iterations, 20, "the file's own keys win");
         assert_eq!(Config::parse(p, &fast.to_toml()).unwrap(), fast, "the resolved config reads back the same");
         let err = Config::parse(p, "[physics]\nprofile = \"quick\"\n").unwrap_err().to_string();
         assert!(err.contains("fast.toml") && err.contains("quick") && err.contains("parity"), "{err}");

@@ -105,7 +105,7 @@ const TABLE4_POLICY: &str = "models/stage2-camera-ends";
 /// Table 5's: the same trained on four objects and random vibrations (its rows' objects and shakes).
 const TABLE5_POLICY: &str = "models/stage2-robust";
 /// Table 5's policies of their own for some objects (used when neither --checkpoint nor --checkpoint-for is given).
-const TABLE5_POLICY_FOR: &[(ObjectKind, &str)] = &[];
+const TABLE5_POLICY_FOR: &[(ObjectKind, &str)] = &[(ObjectKind::Prism, "models/stage2-prism")];
 
 /// What both tables take.
 #[derive(Debug, Args)]

@@ -384,6 +384,9 @@ fn reproduce_writes_its_tables_and_refuses_bad_rows() {
         assert_eq!(code, 0, "{err}");
         let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
         assert_eq!(r["checkpoint"], policy, "{rows:?}");
+        // Table 5's prism rows run the prism's own policy.
+        let prism = if rows[0] == "table5" { serde_json::json!({"prism": "models/stage2-prism"}) } else { serde_json::json!({}) };
+        assert_eq!(r["checkpoint_for"], prism, "{rows:?}");
     }
     // An object's rows can run a policy of their own; the replay commands name it.
     let out = dir.join("per-object");

@@ -66,6 +66,10 @@ pub struct PpoBenchReport {
     pub threads: usize,
     pub substeps: u32,
     pub control_hz: f64,
+    /// The physics it ran: the profile, the time step and the solver's iterations.
+    pub physics_profile: crate::physics::PhysicsProfile,
+    pub dt_s: f64,
+    pub solver_iterations: u32,
     pub wall_s: f64,
     pub git_rev: &'static str,
 }
@@ -152,6 +156,9 @@ pub fn ppo(config: &Config, seed: u64, a: &PpoBenchOptions) -> anyhow::Result<Pp
         threads: a.threads,
         substeps: config.env.substeps,
         control_hz: 1.0 / config.env.control_dt_s(config.physics.dt_s),
+        physics_profile: config.physics.profile,
+        dt_s: config.physics.dt_s,
+        solver_iterations: config.physics.solver_iterations,
         wall_s: wall.elapsed().as_secs_f64(),
         git_rev: env!("BELTGRASP_GIT_REV"),
     })
