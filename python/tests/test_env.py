@@ -105,6 +105,14 @@ def test_a_config_from_a_toml_file_and_from_a_dict_agree(tmp_path):
     assert np.array_equal(trace(from_file, 2), trace(from_dict, 2))
 
 
+def test_the_fast_physics_profile_is_a_config_field():
+    fast = gym.make(beltgrasp.ENV_ID, config={"physics": {"profile": "fast"}, "env": {"max_steps": 20}})
+    parity = gym.make(beltgrasp.ENV_ID, config={"env": {"max_steps": 20}})
+    # The same episode start; the solver's iterations differ, so the trajectories part.
+    assert np.array_equal(fast.reset(seed=3)[0], parity.reset(seed=3)[0])
+    assert not np.array_equal(trace(fast, 3), trace(parity, 3))
+
+
 @pytest.mark.parametrize(
     "config, names",
     [
@@ -113,6 +121,7 @@ def test_a_config_from_a_toml_file_and_from_a_dict_agree(tmp_path):
         ({"scene": {"speed_mps": {"min": -1.0, "max": 0.1}}}, "speed_mps"),
         ({"env": {"observation": "pixels"}}, "pixels"),
         ({"physics": {"dt_s": "fast"}}, "dt_s"),
+        ({"physics": {"profile": "quick"}}, "quick"),
         ("/no/such/config.toml", "/no/such/config.toml"),
         (42, "config must be"),
     ],
