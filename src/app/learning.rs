@@ -123,9 +123,6 @@ pub fn fig16_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Resul
     Ok(arms)
 }
 
-/// The physics experiment's default settings: PyBullet's, and cheaper ones.
-pub const PHYSICS_SETTINGS: [&str; 6] = ["parity", "it20", "it10", "it5", "dt120", "dt120-it10"];
-
 /// The physics experiment (issue: a fast physics profile for training): one
 /// arm per setting, each trained on `base` with its physics changed and
 /// evaluated under `base`'s (parity). A setting is "parity" or parts joined
