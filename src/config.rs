@@ -128,8 +128,7 @@ impl Config {
     /// keys it leaves unset.
     fn with_fast_physics(text: &str) -> Result<Config, toml::de::Error> {
         let mut table: toml::Table = toml::from_str(text)?;
-        let physics = table.entry("physics").or_insert_with(|| toml::Table::new().into());
-        let physics = physics.as_table_mut().expect("[physics] parsed as a table");
+        let physics = table.get_mut("physics").and_then(toml::Value::as_table_mut).expect("the fast profile was read from [physics]");
         for (key, value) in FAST_PHYSICS {
             physics.entry(key).or_insert(toml::Value::Integer(value));
         }
@@ -159,6 +158,7 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::ObjectKind;
 
     #[test]
     fn embedded_config_is_pybullet_defaults() {
@@ -181,8 +181,22 @@ mod tests {
         assert!(err.contains("my.toml") && err.contains("pick_place.close_time_s"), "{err}");
         let err = Config::parse(p, "[pick_place]\nmax_grasp_tilt_deg = 120.0\n").unwrap_err().to_string();
         assert!(err.contains("pick_place.max_grasp_tilt_deg"), "{err}");
+        let err = Config::parse(p, "[pick_place.grasp_below_top_for]\nprism = -0.05\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml") && err.contains("pick_place.grasp_below_top_for.prism"), "{err}");
+        let err = Config::parse(p, "[pick_place.grasp_below_top_for]\nbanana = 0.05\n").unwrap_err().to_string();
+        assert!(err.contains("my.toml") && err.contains("banana"), "{err}");
         let err = Config::parse(p, "[physics\n").unwrap_err().to_string();
         assert!(err.contains("my.toml"), "{err}");
+    }
+
+    #[test]
+    fn an_object_with_its_own_grasp_depth_keeps_it_through_a_saved_config() {
+        let p = Path::new("prism.toml");
+        let c = Config::parse(p, "[pick_place]\ngrasp_below_top_m = 0.03\n[pick_place.grasp_below_top_for]\nprism = 0.05\n").unwrap();
+        assert_eq!(c.pick_place.grasp_below_top(ObjectKind::Prism), 0.05);
+        assert_eq!(c.pick_place.grasp_below_top(ObjectKind::Can), 0.03, "the others keep the common depth");
+        assert_eq!(Config::parse(p, &c.to_toml()).unwrap(), c);
+        assert_eq!(Config::default().pick_place.grasp_below_top(ObjectKind::Prism), 0.035);
     }
 
     #[test]

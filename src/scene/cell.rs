@@ -34,6 +34,7 @@ pub enum SpawnVelocity {
 /// The object's state as the task sees it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ObjectState {
+    pub kind: ObjectKind,
     pub position: Point3<f64>,
     pub velocity_mps: Vector3<f64>,
     /// Yaw about z (rad, in (-pi, pi]).
@@ -165,7 +166,14 @@ impl Cell {
         let up = pose.rotation * Vector3::z();
         let top = pose.translation.z + (obj.spec.shape.height_m() - obj.spec.shape.bottom_offset_m()) * up.z.abs();
         let grasp_center = pose * Point3::from(obj.spec.grasp_center_local());
-        Ok(Some(ObjectState { position: Point3::from(pose.translation.vector), velocity_mps: v, yaw_rad: yaw, top_z_m: top, grasp_center }))
+        Ok(Some(ObjectState {
+            kind: obj.spec.kind,
+            position: Point3::from(pose.translation.vector),
+            velocity_mps: v,
+            yaw_rad: yaw,
+            top_z_m: top,
+            grasp_center,
+        }))
     }
 
     /// What the episode's observation-mode vibration, if any, adds to the

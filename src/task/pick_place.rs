@@ -18,7 +18,7 @@ use crate::robot::FINGERS_OPEN_M;
 use crate::robot::{classify, Collision};
 use crate::scene::BELT_TOP_Z_M;
 use crate::scene::BIN_WALL_HEIGHT_M;
-use crate::scene::{Cell, ObjectState, SceneError};
+use crate::scene::{Cell, ObjectKind, ObjectState, SceneError};
 use crate::util::{FieldError, Validate};
 
 /// Settings of the scripted cycle. Every length in m, time in s.
@@ -37,6 +37,8 @@ pub struct PickPlaceParams {
     pub descend_speed_mps: f64,
     /// Grasp point below the object's top (m), kept above the belt by `min_clearance_m`.
     pub grasp_below_top_m: f64,
+    /// Per-object grasp depths that replace `grasp_below_top_m` for their object.
+    pub grasp_below_top_for: GraspDepths,
     pub min_clearance_m: f64,
     /// Finger force limit (N per finger; the URDF's effort limit is 20).
     pub close_force_n: f64,
@@ -76,6 +78,7 @@ impl Default for PickPlaceParams {
             max_speed_mps: 0.6,
             descend_speed_mps: 0.25,
             grasp_below_top_m: 0.035,
+            grasp_below_top_for: GraspDepths::default(),
             min_clearance_m: 0.022,
             close_force_n: 20.0,
             close_time_s: 0.35,
@@ -135,10 +138,47 @@ impl Validate for PickPlaceParams {
                 return Err(PickPlaceParams::invalid(field, format!("{v} must be zero or more")));
             }
         }
+        for kind in ObjectKind::ALL {
+            if let Some(v) = self.grasp_below_top_for.get(kind).filter(|v| !(v.is_finite() && *v >= 0.0)) {
+                let field = format!("grasp_below_top_for.{}", kind.name());
+                return Err(PickPlaceParams::invalid(field, format!("{v} must be zero or more")));
+            }
+        }
         if !(self.max_grasp_tilt_deg > 0.0 && self.max_grasp_tilt_deg <= 90.0) {
             return Err(PickPlaceParams::invalid("max_grasp_tilt_deg", format!("{} is not in (0, 90]", self.max_grasp_tilt_deg)));
         }
         Ok(())
+    }
+}
+
+/// Grasp depths below the top (m) of the objects that have their own
+/// (`[pick_place.grasp_below_top_for]`, for example `prism = 0.05`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GraspDepths {
+    pub can: Option<f64>,
+    pub carton: Option<f64>,
+    pub apple: Option<f64>,
+    pub prism: Option<f64>,
+    pub cylinder: Option<f64>,
+}
+
+impl GraspDepths {
+    pub fn get(&self, kind: ObjectKind) -> Option<f64> {
+        match kind {
+            ObjectKind::Can => self.can,
+            ObjectKind::Carton => self.carton,
+            ObjectKind::Apple => self.apple,
+            ObjectKind::Prism => self.prism,
+            ObjectKind::Cylinder => self.cylinder,
+        }
+    }
+}
+
+impl PickPlaceParams {
+    /// The grasp point's depth below the top of an object of `kind`.
+    pub fn grasp_below_top(&self, kind: ObjectKind) -> f64 {
+        self.grasp_below_top_for.get(kind).unwrap_or(self.grasp_below_top_m)
     }
 }
 
@@ -292,7 +332,7 @@ pub fn nearest_symmetric_yaw(target: f64, current: f64) -> f64 {
 /// below its top in z, never closer to the belt than `min_clearance_m`. This
 /// is the task's target point (PAPER.md: "the target").
 pub fn grasp_point(s: &ObjectState, p: &PickPlaceParams) -> Point3<f64> {
-    let z = (s.top_z_m - p.grasp_below_top_m).max(BELT_TOP_Z_M + p.min_clearance_m);
+    let z = (s.top_z_m - p.grasp_below_top(s.kind)).max(BELT_TOP_Z_M + p.min_clearance_m);
     Point3::new(s.grasp_center.x, s.grasp_center.y, z)
 }
 
