@@ -62,6 +62,11 @@ pub struct PickPlaceParams {
     /// to the scripted approach first: up to the hover point, turned down,
     /// then the descent (PAPER.md is silent on the gripper's orientation).
     pub max_grasp_tilt_deg: f64,
+    /// The scripted approach (from the start or after a retreat) descends
+    /// onto an object that is not round, and closes the fingers on it, only
+    /// with the gripper's yaw within this of the object's (deg): a wrist
+    /// still turning strikes the object with a finger.
+    pub max_grasp_yaw_error_deg: f64,
     /// Fastest turn of the commanded gripper orientation (rad/s).
     pub max_turn_rate_rad_s: f64,
     /// How far a too-tilted gripper backs out along its axis before it turns
@@ -92,6 +97,7 @@ impl Default for PickPlaceParams {
             settle_time_s: 0.8,
             approach_timeout_s: 8.0,
             max_grasp_tilt_deg: 15.0,
+            max_grasp_yaw_error_deg: 5.0,
             max_turn_rate_rad_s: 3.0,
             retreat_m: 0.05,
         }
@@ -146,6 +152,10 @@ impl Validate for PickPlaceParams {
         }
         if !(self.max_grasp_tilt_deg > 0.0 && self.max_grasp_tilt_deg <= 90.0) {
             return Err(PickPlaceParams::invalid("max_grasp_tilt_deg", format!("{} is not in (0, 90]", self.max_grasp_tilt_deg)));
+        }
+        if !(self.max_grasp_yaw_error_deg > 0.0 && self.max_grasp_yaw_error_deg <= 90.0) {
+            let v = self.max_grasp_yaw_error_deg;
+            return Err(PickPlaceParams::invalid("max_grasp_yaw_error_deg", format!("{v} is not in (0, 90]")));
         }
         Ok(())
     }
@@ -490,17 +500,19 @@ impl PickPlace {
                 if !symmetric {
                     self.yaw = nearest_symmetric_yaw(s.yaw_rad, self.yaw);
                 }
+                let yaw_error = nearest_symmetric_yaw(gripper_yaw(&grasp_now.rotation), self.yaw) - self.yaw;
+                let turned = symmetric || yaw_error.abs().to_degrees() <= p.max_grasp_yaw_error_deg;
                 if self.phase == Phase::Approach {
                     let hover = target + Vector3::new(0.0, 0.0, p.hover_m);
                     self.steer(hover, s.velocity_mps, dt, p.max_speed_mps);
                     let horizontal = Vector3::new(gripper.x - target.x, gripper.y - target.y, 0.0).norm();
-                    if horizontal < p.align_tolerance_m && (gripper.z - hover.z).abs() < 0.02 {
+                    if horizontal < p.align_tolerance_m && (gripper.z - hover.z).abs() < 0.02 && turned {
                         self.set_phase(Phase::Descend, t);
                     }
                 } else {
                     self.steer(target, s.velocity_mps, dt, p.descend_speed_mps);
                 }
-                if (gripper - target).norm() < p.zone_m && tilt_deg(&grasp_now.rotation) <= p.max_grasp_tilt_deg {
+                if (gripper - target).norm() < p.zone_m && tilt_deg(&grasp_now.rotation) <= p.max_grasp_tilt_deg && turned {
                     self.reached_s.get_or_insert(t);
                     self.set_phase(Phase::Grasp, t);
                     self.begin_grasp(cell)?;

@@ -317,3 +317,40 @@ fn a_tilted_entry_backs_out_turns_down_and_still_places_the_can() {
     assert_eq!(r.phases[0].phase, Phase::Grasp, "{r:?}");
     assert_eq!(r.outcome, Outcome::Placed, "{r:?}");
 }
+
+#[test]
+fn the_scripted_approach_descends_onto_a_prism_only_once_the_wrist_has_turned_to_it() {
+    use beltgrasp::task::{gripper_yaw, Phase, PickPlace};
+    let panda = panda();
+    // A slow wrist: the hover point is reached long before the gripper has turned to the prism.
+    let params = PickPlaceParams { max_turn_rate_rad_s: 0.4, ..PickPlaceParams::default() };
+    let cfg = SceneConfig {
+        objects: vec![ObjectKind::Prism],
+        speed_mps: Range::fixed(0.05),
+        yaw_deg: Range::fixed(70.0),
+        ..SceneConfig::default()
+    };
+    let mut cell = Cell::new(&panda, &WorldParams::default()).unwrap();
+    cell.reset(&cfg.sample(&mut ChaCha8Rng::seed_from_u64(5))).unwrap();
+    let mut pp = PickPlace::with_approach(params, &panda, &mut cell).unwrap();
+    let mut checked = 0;
+    let report = loop {
+        let before = pp.phase();
+        if let Some(r) = pp.control(&panda, &mut cell).unwrap() {
+            break r;
+        }
+        if before == Phase::Approach && matches!(pp.phase(), Phase::Descend | Phase::Grasp) {
+            let q = cell.panda.arm_q(&cell.world).unwrap();
+            let yaw = gripper_yaw(&panda.grasp_pose(&cell.panda.base_pose, &q).rotation);
+            let object = cell.object_state().unwrap().unwrap().yaw_rad;
+            // The gripper is symmetric under a half turn.
+            let error = ((yaw - object) / std::f64::consts::PI).fract().abs();
+            let error_deg = error.min(1.0 - error) * 180.0;
+            assert!(error_deg <= params.max_grasp_yaw_error_deg, "descended {error_deg:.1} deg off the prism's yaw");
+            checked += 1;
+        }
+        cell.step().unwrap();
+    };
+    assert_eq!(checked, 1, "{report:?}");
+    assert_eq!(report.outcome, Outcome::Placed, "{report:?}");
+}
