@@ -181,6 +181,8 @@ mod tests {
         assert!(err.contains("my.toml") && err.contains("pick_place.close_time_s"), "{err}");
         let err = Config::parse(p, "[pick_place]\nmax_grasp_tilt_deg = 120.0\n").unwrap_err().to_string();
         assert!(err.contains("pick_place.max_grasp_tilt_deg"), "{err}");
+        let err = Config::parse(p, "[pick_place]\nmax_grasp_yaw_error_deg = 0.0\n").unwrap_err().to_string();
+        assert!(err.contains("pick_place.max_grasp_yaw_error_deg"), "{err}");
         let err = Config::parse(p, "[pick_place.grasp_below_top_for]\nprism = -0.05\n").unwrap_err().to_string();
         assert!(err.contains("my.toml") && err.contains("pick_place.grasp_below_top_for.prism"), "{err}");
         let err = Config::parse(p, "[pick_place.grasp_below_top_for]\nbanana = 0.05\n").unwrap_err().to_string();
