@@ -150,12 +150,11 @@ impl Validate for PickPlaceParams {
                 return Err(PickPlaceParams::invalid(field, format!("{v} must be zero or more")));
             }
         }
-        if !(self.max_grasp_tilt_deg > 0.0 && self.max_grasp_tilt_deg <= 90.0) {
-            return Err(PickPlaceParams::invalid("max_grasp_tilt_deg", format!("{} is not in (0, 90]", self.max_grasp_tilt_deg)));
-        }
-        if !(self.max_grasp_yaw_error_deg > 0.0 && self.max_grasp_yaw_error_deg <= 90.0) {
-            let v = self.max_grasp_yaw_error_deg;
-            return Err(PickPlaceParams::invalid("max_grasp_yaw_error_deg", format!("{v} is not in (0, 90]")));
+        let angles = [("max_grasp_tilt_deg", self.max_grasp_tilt_deg), ("max_grasp_yaw_error_deg", self.max_grasp_yaw_error_deg)];
+        for (field, v) in angles {
+            if !(v > 0.0 && v <= 90.0) {
+                return Err(PickPlaceParams::invalid(field, format!("{v} is not in (0, 90]")));
+            }
         }
         Ok(())
     }
@@ -189,6 +188,13 @@ impl PickPlaceParams {
     /// The grasp point's depth below the top of an object of `kind`.
     pub fn grasp_below_top(&self, kind: ObjectKind) -> f64 {
         self.grasp_below_top_for.get(kind).unwrap_or(self.grasp_below_top_m)
+    }
+
+    /// The grasp point's height for an object of `kind` whose top is at
+    /// `top_z_m`: its depth below the top, never closer to the belt than
+    /// `min_clearance_m`.
+    pub fn grasp_z(&self, kind: ObjectKind, top_z_m: f64) -> f64 {
+        (top_z_m - self.grasp_below_top(kind)).max(BELT_TOP_Z_M + self.min_clearance_m)
     }
 }
 
@@ -342,8 +348,7 @@ pub fn nearest_symmetric_yaw(target: f64, current: f64) -> f64 {
 /// below its top in z, never closer to the belt than `min_clearance_m`. This
 /// is the task's target point (PAPER.md: "the target").
 pub fn grasp_point(s: &ObjectState, p: &PickPlaceParams) -> Point3<f64> {
-    let z = (s.top_z_m - p.grasp_below_top(s.kind)).max(BELT_TOP_Z_M + p.min_clearance_m);
-    Point3::new(s.grasp_center.x, s.grasp_center.y, z)
+    Point3::new(s.grasp_center.x, s.grasp_center.y, p.grasp_z(s.kind, s.top_z_m))
 }
 
 fn smoothstep(x: f64) -> f64 {

@@ -149,8 +149,7 @@ fn voted_class(votes: &[f32], current: usize) -> usize {
 /// centre at its centre of mass's height is `center`.
 fn grasp_point_of(kind: ObjectKind, center: &Point3<f64>, pick: &PickPlaceParams) -> Point3<f64> {
     let top_above_center = ObjectSpec::nominal(kind).shape.bottom_offset_m();
-    let z = (center.z + top_above_center - pick.grasp_below_top(kind)).max(BELT_TOP_Z_M + pick.min_clearance_m);
-    Point3::new(center.x, center.y, z)
+    Point3::new(center.x, center.y, pick.grasp_z(kind, center.z + top_above_center))
 }
 
 /// The apple (`scene::apple_hull`: a 12-sided hull of an ellipsoid of semi-axes 23, 23 and
