@@ -1,7 +1,9 @@
 //! `reproduce fig14|fig15|fig16`: PAPER.md's learning experiments as arms (a
 //! learner on a config, optionally started from a checkpoint) trained over
 //! several seeds each, every run resumable in its own folder under
-//! `--out/runs/` and evaluated at its end over held-out episodes, then one
+//! `--out/runs/` and evaluated at its end over held-out episodes (its curve
+//! and evaluations then recorded under `--out/finished/`, which is all a
+//! later report needs of it), then one
 //! figure of the success rate against env steps and against wall-clock time
 //! (each arm's mean over seeds with a 95 % bootstrap confidence interval),
 //! the CSV behind it and a table of each arm's final training and evaluation
@@ -264,7 +266,10 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
         for arm in &opts.arms {
             let name = format!("{}-seed{seed}", arm.name);
             let run = runs_dir.join(&name);
-            let done = rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
+            let record = opts.out.join(FINISHED).join(&name);
+            let files = record_files(opts.eval_episodes, arm.config.algo != Algo::Sac);
+            let recorded = is_recorded(&record, opts.steps, &files);
+            let done = recorded || rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
             if !done && opts.report_only {
                 continue;
             }
@@ -287,21 +292,26 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
                 };
                 super::train::train(&arm.config, &train, &mut |s| on_run(&name, seed, s)).with_context(|| format!("run {name}"))?;
             }
-            let mut curve = read_run(&run, &arm.name, seed)?;
+            let source = if recorded { &record } else { &run };
+            let mut curve = read_run(source, &arm.name, seed)?;
             let eval_config = arm.eval_config();
-            if let Some(e) = evaluate(&eval_config, &run, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
+            if let Some(e) = evaluate(&eval_config, source, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
                 (curve.eval_success, curve.eval_tilt_deg) = (Some(e.success), e.tilt_deg);
             }
             if arm.config.algo != rl::Algo::Sac {
-                curve.eval_stochastic = evaluate(&eval_config, &run, opts.eval_episodes, true)
+                curve.eval_stochastic = evaluate(&eval_config, source, opts.eval_episodes, true)
                     .with_context(|| format!("evaluating {name} (stochastic)"))?
                     .map(|e| e.success);
+            }
+            if !recorded {
+                write_record(&run, &record, opts.steps, &files).with_context(|| format!("recording {name}"))?;
             }
             curves.push(curve);
         }
     }
     if curves.is_empty() {
-        anyhow::bail!("{}: no finished run under {} to report", opts.experiment, runs_dir.display());
+        let records = opts.out.join(FINISHED);
+        anyhow::bail!("{}: no finished run under {} or {} to report", opts.experiment, runs_dir.display(), records.display());
     }
     let arms = opts
         .arms
@@ -313,6 +323,51 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
         ExperimentReport { experiment: opts.experiment, steps: opts.steps, eval_episodes: opts.eval_episodes, arms, out: opts.out.clone() };
     write_outputs(&report, &curves, &opts.out)?;
     Ok(report)
+}
+
+/// Folder under `--out` of the finished runs' records: each run's
+/// metrics.csv, its evaluations and `run.json` (its env steps), small enough
+/// to commit beside the figure, so that an experiment whose runs span
+/// machines reports the runs finished elsewhere without their checkpoints.
+pub const FINISHED: &str = "finished";
+
+/// The files a finished run's record holds (`eval_episodes` held-out
+/// episodes on the policy's mean, and with its noise when `stochastic`).
+fn record_files(eval_episodes: usize, stochastic: bool) -> Vec<String> {
+    let mut files = vec!["metrics.csv".to_string()];
+    if eval_episodes > 0 {
+        files.push(eval_file_name(eval_episodes, false));
+        if stochastic {
+            files.push(eval_file_name(eval_episodes, true));
+        }
+    }
+    files
+}
+
+/// Whether `record` is a finished run of `steps` env steps holding `files`.
+fn is_recorded(record: &Path, steps: u64, files: &[String]) -> bool {
+    let recorded_steps = std::fs::read_to_string(record.join("run.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["env_steps"].as_u64());
+    recorded_steps == Some(steps) && files.iter().all(|f| record.join(f).is_file())
+}
+
+/// Copies a finished run's `files` into its record, staged and renamed into place.
+fn write_record(run: &Path, record: &Path, steps: u64, files: &[String]) -> anyhow::Result<()> {
+    let staged = StagedDir::new(record)?;
+    for f in files {
+        let from = run.join(f);
+        std::fs::copy(&from, staged.path().join(f)).with_context(|| format!("copying {}", from.display()))?;
+    }
+    write_file(&staged.path().join("run.json"), serde_json::to_string_pretty(&serde_json::json!({ "env_steps": steps }))? + "\n")?;
+    staged.commit(Commit::Replace)?;
+    Ok(())
+}
+
+fn eval_file_name(episodes: usize, stochastic: bool) -> String {
+    let suffix = if stochastic { "-stochastic" } else { "" };
+    format!("eval-{episodes}-seed{EVAL_SEED}{suffix}.json")
 }
 
 /// What the experiment keeps of an evaluation.
@@ -336,8 +391,7 @@ fn evaluate(config: &Config, run: &Path, episodes: usize, stochastic: bool) -> a
     if episodes == 0 {
         return Ok(None);
     }
-    let suffix = if stochastic { "-stochastic" } else { "" };
-    let file = run.join(format!("eval-{episodes}-seed{EVAL_SEED}{suffix}.json"));
+    let file = run.join(eval_file_name(episodes, stochastic));
     if let Ok(text) = std::fs::read_to_string(&file) {
         if let Some(e) = serde_json::from_str::<serde_json::Value>(&text).ok().as_ref().and_then(EvalSummary::from_json) {
             return Ok(Some(e));

@@ -44,7 +44,8 @@ pub struct ExperimentArgs {
     /// Env steps per run.
     #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     steps: u64,
-    /// Output folder: runs/ (one resumable run per arm and seed) and <figure>.csv, .json, .md,
+    /// Output folder: runs/ (one resumable run per arm and seed), finished/ (each finished run's
+    /// curve and evaluations, all a later report needs: commit it) and <figure>.csv, .json, .md,
     /// .png (default results/<figure>).
     #[arg(long)]
     out: Option<PathBuf>,

@@ -595,6 +595,10 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
         "runs/ddpg-seed1/checkpoints/latest",
         "runs/ddpg-seed1/eval-2-seed1000003.json",
         "runs/ddpg-seed1/eval-2-seed1000003-stochastic.json",
+        "finished/ppo-seed0/run.json",
+        "finished/ppo-seed0/metrics.csv",
+        "finished/ddpg-seed1/eval-2-seed1000003.json",
+        "finished/ddpg-seed1/eval-2-seed1000003-stochastic.json",
     ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
@@ -606,14 +610,29 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
     let again: serde_json::Value = serde_json::from_str(again.trim().lines().last().unwrap()).unwrap();
     assert_eq!(again["arms"][1]["final_success"], report["arms"][1]["final_success"]);
     // --report-only with a third seed asked for: the two finished seeds, nothing trained.
-    let mut partial: Vec<&str> = args.to_vec();
-    partial[5] = "3";
-    partial.push("--report-only");
-    let (code, stdout, err) = beltgrasp(&partial);
+    let mut report_only: Vec<&str> = args.to_vec();
+    report_only[5] = "3";
+    report_only.push("--report-only");
+    let (code, stdout, err) = beltgrasp(&report_only);
     assert_eq!(code, 0, "{err}");
     let partial: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
     assert_eq!(partial["arms"][0]["seeds"], serde_json::json!([0, 1]), "{partial}");
     assert!(!out.join("runs/ppo-seed2").exists());
+    // The runs' folders gone (another machine), their records alone give the same report.
+    std::fs::remove_dir_all(out.join("runs")).unwrap();
+    let (code, recorded, err) = beltgrasp(&report_only);
+    assert_eq!(code, 0, "{err}");
+    let recorded: serde_json::Value = serde_json::from_str(recorded.trim().lines().last().unwrap()).unwrap();
+    for key in ["seeds", "final_success", "eval_success", "eval_stochastic_success", "by_steps"] {
+        assert_eq!(recorded["arms"][1][key], report["arms"][1][key], "{key}");
+    }
+    assert!(!out.join("runs").exists(), "a recorded run was trained again");
+    // A record of another length is not this experiment's: with --steps 256 nothing is finished.
+    let mut shorter = report_only.clone();
+    shorter[7] = "256";
+    let (code, _, err) = beltgrasp(&shorter);
+    assert_ne!(code, 0);
+    assert!(err.contains("no finished run"), "{err}");
     // Nothing finished: one error naming the runs folder.
     let empty = dir.join("empty");
     let mut none: Vec<&str> = args.to_vec();
