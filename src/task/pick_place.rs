@@ -344,6 +344,13 @@ pub fn nearest_symmetric_yaw(target: f64, current: f64) -> f64 {
     y
 }
 
+/// Whether a gripper at `gripper_yaw` is turned to within `max_deg` of an
+/// object's `object_yaw` (rad, modulo a half turn); a round object's yaw does
+/// not matter (`symmetric`).
+fn turned_to(gripper_yaw: f64, object_yaw: f64, symmetric: bool, max_deg: f64) -> bool {
+    symmetric || (nearest_symmetric_yaw(gripper_yaw, object_yaw) - object_yaw).abs().to_degrees() <= max_deg
+}
+
 /// The grasp point of an object: its footprint's centre in xy, a little
 /// below its top in z, never closer to the belt than `min_clearance_m`. This
 /// is the task's target point (PAPER.md: "the target").
@@ -364,16 +371,20 @@ impl PickPlace {
 
     /// A controller taking over in the zone (after a learned approach): it
     /// grasps from there, or, with the gripper tilted more than
-    /// `max_grasp_tilt_deg`, backs out along the gripper's axis and
-    /// re-approaches from the hover point first.
+    /// `max_grasp_tilt_deg` or (a carton, a prism) turned more than
+    /// `max_grasp_yaw_error_deg` from the object's yaw, backs out along the
+    /// gripper's axis and re-approaches from the hover point first.
     pub fn from_zone(params: PickPlaceParams, panda: &Panda, cell: &mut Cell) -> Result<PickPlace, SceneError> {
         let q = cell.panda.arm_q(&cell.world)?;
         let grasp = panda.grasp_pose(&cell.panda.base_pose, &q);
-        let phase = if tilt_deg(&grasp.rotation) <= params.max_grasp_tilt_deg { Phase::Grasp } else { Phase::Retreat };
+        let s = cell.object_state()?.ok_or(SceneError::NoObject)?;
+        let symmetric = cell.object().map(|o| o.spec.is_rotationally_symmetric()).unwrap_or(true);
+        let upright = tilt_deg(&grasp.rotation) <= params.max_grasp_tilt_deg;
+        let turned = turned_to(gripper_yaw(&grasp.rotation), s.yaw_rad, symmetric, params.max_grasp_yaw_error_deg);
+        let phase = if upright && turned { Phase::Grasp } else { Phase::Retreat };
         let mut pp = PickPlace::starting_at(params, panda, cell, phase)?;
         pp.reached_s = Some(cell.time_s());
         if phase == Phase::Retreat {
-            let s = cell.object_state()?.ok_or(SceneError::NoObject)?;
             pp.retreat_offset =
                 Point3::from(grasp.translation.vector) - grasp_point(&s, &params) - grasp.rotation * Vector3::z() * params.retreat_m;
         }
@@ -505,8 +516,7 @@ impl PickPlace {
                 if !symmetric {
                     self.yaw = nearest_symmetric_yaw(s.yaw_rad, self.yaw);
                 }
-                let yaw_error = nearest_symmetric_yaw(gripper_yaw(&grasp_now.rotation), self.yaw) - self.yaw;
-                let turned = symmetric || yaw_error.abs().to_degrees() <= p.max_grasp_yaw_error_deg;
+                let turned = turned_to(gripper_yaw(&grasp_now.rotation), self.yaw, symmetric, p.max_grasp_yaw_error_deg);
                 if self.phase == Phase::Approach {
                     let hover = target + Vector3::new(0.0, 0.0, p.hover_m);
                     self.steer(hover, s.velocity_mps, dt, p.max_speed_mps);

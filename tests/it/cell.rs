@@ -259,12 +259,19 @@ fn same_seed_gives_a_bit_identical_cycle() {
     assert!(a.iter().zip(&b).all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())));
 }
 
-/// Drives the gripper to `offset` from the can's moving grasp point with the
-/// orientation `rotation` (IK every step, fingers open), then hands over to
-/// the scripted cycle as a learned approach would.
-fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset: Vector3<f64>) -> beltgrasp::task::CycleReport {
+/// Drives the gripper to `offset` from the object's moving grasp point with
+/// the orientation `rotation` makes of the object's yaw (IK every step,
+/// fingers open), then hands over to the scripted cycle as a learned
+/// approach would.
+fn take_over_from(
+    panda: &Panda,
+    kind: ObjectKind,
+    rotation: impl Fn(f64) -> nalgebra::UnitQuaternion<f64>,
+    offset: Vector3<f64>,
+) -> beltgrasp::task::CycleReport {
     let params = PickPlaceParams::default();
-    let mut cell = cell_with(panda, ObjectKind::Can, 0.05, 3);
+    let mut cell = cell_with(panda, kind, 0.05, 3);
+    let rotation = rotation(cell.object_state().unwrap().unwrap().yaw_rad);
     let base = cell.panda.base_pose;
     let mut q = READY_Q;
     let from = panda.grasp_pose(&base, &q).translation.vector;
@@ -290,7 +297,7 @@ fn take_over_from(panda: &Panda, rotation: nalgebra::UnitQuaternion<f64>, offset
     cell.contacts(&mut contacts).unwrap();
     assert!(classify(&contacts, |r| cell.role_of(r), true).is_none(), "the set-up collided");
     let up = cell.world.body_pose(cell.object().unwrap().body).unwrap().rotation * Vector3::z();
-    assert!(up.z > 0.99, "the set-up tipped the can");
+    assert!(up.z > 0.99, "the set-up tipped the object");
     let t0 = cell.time_s();
     let mut pp = beltgrasp::task::PickPlace::from_zone(params, panda, &mut cell).unwrap();
     loop {
@@ -308,12 +315,29 @@ fn a_tilted_entry_backs_out_turns_down_and_still_places_the_can() {
     let panda = panda();
     let offset = Vector3::new(-0.012, 0.008, 0.024);
     let tilted = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 40f64.to_radians()) * down_with_yaw(0.0);
-    let r = take_over_from(&panda, tilted, offset);
+    let r = take_over_from(&panda, ObjectKind::Can, |_| tilted, offset);
     let phases: Vec<Phase> = r.phases.iter().map(|e| e.phase).collect();
     assert_eq!(&phases[..4], &[Phase::Retreat, Phase::Approach, Phase::Descend, Phase::Grasp], "{r:?}");
     assert_eq!(r.outcome, Outcome::Placed, "{r:?}");
     // Pointing down within max_grasp_tilt_deg, the grasp starts where the policy left off.
-    let r = take_over_from(&panda, down_with_yaw(0.0), offset);
+    let r = take_over_from(&panda, ObjectKind::Can, |_| down_with_yaw(0.0), offset);
+    assert_eq!(r.phases[0].phase, Phase::Grasp, "{r:?}");
+    assert_eq!(r.outcome, Outcome::Placed, "{r:?}");
+}
+
+#[test]
+fn an_upright_entry_turned_off_a_cartons_yaw_backs_out_and_turns_before_it_grasps() {
+    use beltgrasp::task::Phase;
+    let panda = panda();
+    let offset = Vector3::new(0.0, 0.0, 0.02);
+    // Pointing down but 30 deg off the carton's yaw: closing there grips it across a corner.
+    let near = |yaw: f64| beltgrasp::task::nearest_symmetric_yaw(yaw, 0.0);
+    let r = take_over_from(&panda, ObjectKind::Carton, |yaw| down_with_yaw(near(yaw) + 30f64.to_radians()), offset);
+    let phases: Vec<Phase> = r.phases.iter().map(|e| e.phase).collect();
+    assert_eq!(&phases[..4], &[Phase::Retreat, Phase::Approach, Phase::Descend, Phase::Grasp], "{r:?}");
+    assert_eq!(r.outcome, Outcome::Placed, "{r:?}");
+    // Turned to it, it grasps where the policy left off.
+    let r = take_over_from(&panda, ObjectKind::Carton, |yaw| down_with_yaw(near(yaw)), offset);
     assert_eq!(r.phases[0].phase, Phase::Grasp, "{r:?}");
     assert_eq!(r.outcome, Outcome::Placed, "{r:?}");
 }
