@@ -71,14 +71,36 @@ pub fn fig14_arms(base: &Config, algos: &[Algo]) -> Vec<Arm> {
         .collect()
 }
 
+/// Fig. 15's arms: the paper's transfer, no transfer, and the transfer with
+/// the Stage 1 observation statistics' count restarted.
+pub const FIG15_ARMS: [&str; 3] = ["from-stage1", "from-scratch", "from-stage1-fresh-stats"];
+
 /// Fig. 15: Stage 2 (the can or the carton, 0.03-0.22 m/s, the carton's yaw
-/// and size drawn) from the Stage 1 checkpoint `init`, and from scratch.
-pub fn fig15_arms(base: &Config, init: &Path) -> Vec<Arm> {
+/// and size drawn) from the Stage 1 checkpoint `init` (`from-stage1`), from
+/// scratch, and from `init` with its observation statistics counting as one
+/// update's batch (`from-stage1-fresh-stats`, `[ppo] init_obs_count`): Stage
+/// 1 saw one class id and one grasp height, and its million-step statistics
+/// would clip Stage 2's cartons for hundreds of thousands of steps.
+pub fn fig15_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Result<Vec<Arm>> {
     let mut config = base.clone();
     config.scene.objects = vec![ObjectKind::Can, ObjectKind::Carton];
     config.scene.speed_mps = Range::new(0.03, 0.22);
-    let paper = "Stage 2 after the transfer plateaued at about 50 %";
-    vec![Arm::new("from-stage1", config.clone(), Some(init.to_path_buf()), paper), Arm::new("from-scratch", config, None, "-")]
+    let init = Some(init.to_path_buf());
+    names
+        .iter()
+        .map(|name| {
+            Ok(match name.as_str() {
+                "from-stage1" => Arm::new(name, config.clone(), init.clone(), "Stage 2 after the transfer plateaued at about 50 %"),
+                "from-scratch" => Arm::new(name, config.clone(), None, "-"),
+                "from-stage1-fresh-stats" => {
+                    let mut c = config.clone();
+                    c.ppo.init_obs_count = Some(c.ppo.steps_per_update as f64);
+                    Arm::new(name, c, init.clone(), "- (not in the paper)")
+                }
+                other => anyhow::bail!("--arms: unknown arm {other:?}; the arms are: {}", FIG15_ARMS.join(", ")),
+            })
+        })
+        .collect()
 }
 
 /// Fig. 16's arms, the paper's five and the tilt term beside them.

@@ -77,6 +77,9 @@ pub struct Fig15Args {
     /// The Stage 1 checkpoint the transfer starts from.
     #[arg(long, default_value = "models/stage1")]
     init: PathBuf,
+    /// The arms, comma-separated: from-stage1, from-scratch, from-stage1-fresh-stats.
+    #[arg(long, value_delimiter = ',', default_value = "from-stage1,from-scratch,from-stage1-fresh-stats")]
+    arms: Vec<String>,
 }
 
 #[derive(Debug, Args)]
@@ -216,7 +219,7 @@ fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
     use beltgrasp::app::learning::{self, ExperimentOptions};
     let (experiment, a, arms) = match command {
         ReproduceCommand::Fig14(f) => ("fig14", &f.common, learning::fig14_arms(&cx.config, &f.algos)),
-        ReproduceCommand::Fig15(f) => ("fig15", &f.common, learning::fig15_arms(&cx.config, &f.init)),
+        ReproduceCommand::Fig15(f) => ("fig15", &f.common, learning::fig15_arms(&cx.config, &f.init, &f.arms)?),
         ReproduceCommand::Fig16(f) => ("fig16", &f.common, learning::fig16_arms(&cx.config, &f.init, &f.arms)?),
         ReproduceCommand::Physics(f) => ("physics", &f.common, learning::physics_arms(&cx.config, &f.settings)?),
         _ => unreachable!("a learning experiment"),

@@ -48,6 +48,11 @@ pub struct PpoConfig {
     pub norm_reward: bool,
     pub clip_obs: f64,
     pub clip_reward: f64,
+    /// With `--init`: the loaded observation statistics count as this many
+    /// steps (None: as many as made them), so that a new stage's
+    /// observations move them within an update or two instead of after as
+    /// many steps as the first stage ran.
+    pub init_obs_count: Option<f64>,
     /// Checkpoint every this many updates (and at the end).
     pub checkpoint_every: u64,
     /// How the update computes the loss's gradient (see `rl::loss`).
@@ -72,6 +77,7 @@ impl Default for PpoConfig {
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             target_kl: None,
+            init_obs_count: None,
             hidden: 64,
             log_std_init: 0.0,
             norm_obs: true,
@@ -123,6 +129,9 @@ impl Validate for PpoConfig {
         }
         if self.checkpoint_every == 0 {
             return bad("checkpoint_every", "must be >= 1".into());
+        }
+        if let Some(n) = self.init_obs_count.filter(|n| !(n.is_finite() && *n >= 1.0)) {
+            return bad("init_obs_count", format!("{n} is not a finite number >= 1"));
         }
         Ok(())
     }

@@ -145,6 +145,7 @@ fn restore(
     init: Option<&Path>,
     config_toml: &str,
     speed_prior: (f64, f64),
+    init_obs_count: Option<f64>,
 ) -> Result<Start, TrainError> {
     let Learner { agent, adam, norm, rng } = l;
     let fresh = Start { update: 0, global_step: 0, wall_s: 0.0 };
@@ -181,6 +182,9 @@ fn restore(
         if norm.obs.is_some() {
             let (mean, var) = speed_prior;
             norm.obs = rms.map(|r| r.widened(&vec![mean; extra], &vec![var; extra])).or(norm.obs.take());
+            if let (Some(count), Some(obs)) = (init_obs_count, norm.obs.as_mut()) {
+                obs.count = count;
+            }
         }
     }
     Ok(fresh)
@@ -212,7 +216,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     // The speed input's statistics before any data: uniform over the scene's speed range.
     let speeds = spec.scene.speed_mps;
     let speed_prior = ((speeds.min + speeds.max) / 2.0, ((speeds.max - speeds.min).powi(2) / 12.0).max(1e-4));
-    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init.as_deref(), &config_toml, speed_prior)?;
+    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init.as_deref(), &config_toml, speed_prior, ppo.init_obs_count)?;
     let Learner { mut agent, mut adam, mut norm, mut rng } = learner;
     let mut global_step = start.global_step;
 

@@ -275,6 +275,12 @@ fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
     };
     let count = |run: &str| state(run)["obs_rms"]["count"].as_f64().unwrap();
     assert!((count("s2") - count("s1") - 128.0).abs() < 1e-6, "{} vs {}", count("s2"), count("s1"));
+    // With `[ppo] init_obs_count` the loaded statistics count as that many steps.
+    let fresh = dir.join("fresh.toml");
+    std::fs::write(&fresh, std::fs::read_to_string(&stage2).unwrap().replace("[ppo]\n", "[ppo]\ninit_obs_count = 5.0\n")).unwrap();
+    let (code, _, err) = train_from_s1(&fresh, "s5");
+    assert_eq!(code, 0, "{err}");
+    assert!((count("s5") - 5.0 - 128.0).abs() < 1e-6, "{}", count("s5"));
     // A run that also observes the speed starts from the paper-layout run:
     // the statistics gain a 16th input, its mean the scene's middle speed at first.
     let speed = dir.join("speed.toml");
@@ -666,6 +672,28 @@ fn reproduce_fig16_adds_the_reward_terms_one_by_one_and_names_an_unknown_arm() {
     assert!(c.contains("distance = true") && c.contains("time_bonus = true"), "{c}");
     let command = std::fs::read_to_string(out.join("runs/curriculum-seed0/command.txt")).unwrap();
     assert!(command.contains("arm curriculum"), "{command}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn reproduce_fig15_restarts_the_stage1_statistics_count_in_its_third_arm_and_names_an_unknown_arm() {
+    let dir = scratch("fig15");
+    let cfg = tiny_config(&dir);
+    let out = dir.join("out");
+    let base = ["--config", cfg.to_str().unwrap(), "reproduce", "fig15", "--seeds", "1", "--steps", "128", "--eval-episodes", "1"];
+    let (code, _, err) = beltgrasp(&[&base[..], &["--arms", "from-stage1,warm", "--out", out.to_str().unwrap()]].concat());
+    assert_ne!(code, 0);
+    assert!(err.contains("unknown arm \"warm\"") && err.contains("from-stage1-fresh-stats"), "{err}");
+    let arms = "from-stage1,from-stage1-fresh-stats";
+    let (code, _, err) = beltgrasp(&[&base[..], &["--arms", arms, "--out", out.to_str().unwrap(), "--json"]].concat());
+    assert_eq!(code, 0, "{err}");
+    let count = |arm: &str| -> f64 {
+        let text = std::fs::read_to_string(out.join(format!("runs/{arm}-seed0/checkpoints/update-000001/state.json"))).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["obs_rms"]["count"].as_f64().unwrap()
+    };
+    // models/stage1's million steps of statistics carried on, or counted as one update's batch (128 here).
+    assert!(count("from-stage1") > 1e6, "{}", count("from-stage1"));
+    assert!((count("from-stage1-fresh-stats") - 128.0 - 128.0).abs() < 1e-6, "{}", count("from-stage1-fresh-stats"));
     std::fs::remove_dir_all(&dir).ok();
 }
 
