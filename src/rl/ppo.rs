@@ -134,6 +134,15 @@ struct Learner {
     rng: ChaCha8Rng,
 }
 
+/// What `--init` brings into a fresh run: the checkpoint, the statistics a
+/// speed input it lacks starts with (mean, variance), and how many steps its
+/// observation statistics count as (None: their own count).
+struct Init<'a> {
+    path: &'a Path,
+    speed_prior: (f64, f64),
+    obs_count: Option<f64>,
+}
+
 /// Restores a run's state in place: everything from the latest checkpoint
 /// of `ckpt_dir` with `resume`, the weights and observation statistics of
 /// `init` otherwise (if given); a fresh start leaves all as it is.
@@ -142,10 +151,8 @@ fn restore(
     vec: &mut VecEnv,
     ckpt_dir: &Path,
     resume: bool,
-    init: Option<&Path>,
+    init: Option<Init>,
     config_toml: &str,
-    speed_prior: (f64, f64),
-    init_obs_count: Option<f64>,
 ) -> Result<Start, TrainError> {
     let Learner { agent, adam, norm, rng } = l;
     let fresh = Start { update: 0, global_step: 0, wall_s: 0.0 };
@@ -170,7 +177,7 @@ fn restore(
         vec.set_episode_counts(&state.episode_counts);
         return Ok(Start { update: state.update, global_step: state.global_step, wall_s: state.wall_s });
     }
-    if let Some(init) = init {
+    if let Some(Init { path: init, speed_prior, obs_count }) = init {
         let (loaded, rms, _, _) = load_policy(init)?;
         // A paper-layout policy starts a run that also observes the speed:
         // the new input's weights start at zero, its statistics at `speed_prior`.
@@ -182,7 +189,7 @@ fn restore(
         if norm.obs.is_some() {
             let (mean, var) = speed_prior;
             norm.obs = rms.map(|r| r.widened(&vec![mean; extra], &vec![var; extra])).or(norm.obs.take());
-            if let (Some(count), Some(obs)) = (init_obs_count, norm.obs.as_mut()) {
+            if let (Some(count), Some(obs)) = (obs_count, norm.obs.as_mut()) {
                 obs.count = count;
             }
         }
@@ -216,7 +223,8 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     // The speed input's statistics before any data: uniform over the scene's speed range.
     let speeds = spec.scene.speed_mps;
     let speed_prior = ((speeds.min + speeds.max) / 2.0, ((speeds.max - speeds.min).powi(2) / 12.0).max(1e-4));
-    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init.as_deref(), &config_toml, speed_prior, ppo.init_obs_count)?;
+    let init = init.as_deref().map(|path| Init { path, speed_prior, obs_count: ppo.init_obs_count });
+    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init, &config_toml)?;
     let Learner { mut agent, mut adam, mut norm, mut rng } = learner;
     let mut global_step = start.global_step;
 
