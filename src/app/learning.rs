@@ -289,7 +289,9 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
             let name = format!("{}-seed{seed}", arm.name);
             let run = runs_dir.join(&name);
             let record = opts.out.join(FINISHED).join(&name);
-            let files = record_files(opts.eval_episodes, arm.config.algo != Algo::Sac);
+            // SAC's noise depends on the state: its runs are evaluated on the mean alone.
+            let stochastic_eval = arm.config.algo != Algo::Sac;
+            let files = record_files(opts.eval_episodes, stochastic_eval);
             let recorded = is_recorded(&record, opts.steps, &files);
             let done = recorded || rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
             if !done && opts.report_only {
@@ -320,7 +322,7 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
             if let Some(e) = evaluate(&eval_config, source, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
                 (curve.eval_success, curve.eval_tilt_deg) = (Some(e.success), e.tilt_deg);
             }
-            if arm.config.algo != rl::Algo::Sac {
+            if stochastic_eval {
                 curve.eval_stochastic = evaluate(&eval_config, source, opts.eval_episodes, true)
                     .with_context(|| format!("evaluating {name} (stochastic)"))?
                     .map(|e| e.success);

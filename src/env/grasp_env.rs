@@ -23,7 +23,7 @@ use crate::robot::Panda;
 use crate::robot::READY_Q;
 use crate::robot::{classify, Collision};
 use crate::scene::{Cell, ObjectKind, ObjectState, SceneConfig, SceneError};
-use crate::task::{grasp_point, gripper_yaw, tilt_deg, MissReason};
+use crate::task::{grasp_point, gripper_yaw, tilt_deg, yaw_error_deg, MissReason};
 use crate::task::{Outcome, PickPlace, PickPlaceParams};
 
 /// Action size.
@@ -183,13 +183,6 @@ pub struct GraspEnv {
     /// Joint targets on their way to the motors, one per physics step
     /// (`actuation_delay_s`), oldest first.
     in_flight: std::collections::VecDeque<[f64; 7]>,
-}
-
-/// Gripper yaw error modulo the gripper's 180-degree symmetry, in degrees.
-pub fn yaw_error_deg(gripper_yaw: f64, object_yaw: f64) -> f64 {
-    let pi = std::f64::consts::PI;
-    let d = (gripper_yaw - object_yaw).rem_euclid(pi);
-    d.min(pi - d).to_degrees()
 }
 
 impl GraspEnv {
@@ -363,7 +356,7 @@ impl GraspEnv {
         let target = grasp_point(&state, &self.pick);
         let distance_m = (g - target).norm();
         let kind = self.cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
-        let yaw_err = if kind == ObjectKind::Carton || kind == ObjectKind::Prism { yaw_error_deg(g_yaw, state.yaw_rad) } else { 0.0 };
+        let yaw_err = if kind.is_round() { 0.0 } else { yaw_error_deg(g_yaw, state.yaw_rad) };
         let success = collision.is_none() && distance_m < self.cfg.zone_m;
         let object_lost = !success && collision.is_none() && self.cell.object_lost()?;
 

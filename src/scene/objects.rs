@@ -34,15 +34,16 @@ impl ObjectKind {
         }
     }
 
-    /// The detector label. The branded soda can is seen from the overhead
-    /// camera by its top, so it is `soda_can_top`; the plain cylinders of the
-    /// localization study are `cylinder`. This mapping is the one the dataset
-    /// and the detector use.
-    /// Round in plan (its yaw cannot be seen): can, cylinder, apple.
+    /// Round in plan (its yaw cannot be seen, and the gripper's yaw need not
+    /// follow it): can, cylinder, apple.
     pub fn is_round(self) -> bool {
         matches!(self, ObjectKind::Can | ObjectKind::Cylinder | ObjectKind::Apple)
     }
 
+    /// The detector label. The branded soda can is seen from the overhead
+    /// camera by its top, so it is `soda_can_top`; the plain cylinders of the
+    /// localization study are `cylinder`. This mapping is the one the dataset
+    /// and the detector use.
     pub fn label(self) -> &'static str {
         match self {
             ObjectKind::Can => "soda_can_top",
@@ -311,12 +312,6 @@ impl ObjectSpec {
             }
             _ => Vector3::zeros(),
         }
-    }
-
-    /// True when the object looks the same at any yaw (the gripper's yaw
-    /// need not follow it).
-    pub fn is_rotationally_symmetric(&self) -> bool {
-        matches!(self.kind, ObjectKind::Can | ObjectKind::Cylinder | ObjectKind::Apple)
     }
 
     /// Width across the fingers' closing direction when the gripper's yaw

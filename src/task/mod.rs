@@ -6,7 +6,7 @@ mod pick_place;
 mod trials;
 
 pub use pick_place::{
-    down_with_yaw, grasp_point, gripper_yaw, nearest_symmetric_yaw, run_scripted_cycle, tilt_deg, CycleReport, GraspDepths, MissReason,
-    Outcome, Phase, PhaseEvent, PickPlace, PickPlaceParams,
+    down_with_yaw, grasp_point, gripper_yaw, nearest_symmetric_yaw, run_scripted_cycle, tilt_deg, yaw_error_deg, CycleReport, GraspDepths,
+    MissReason, Outcome, Phase, PhaseEvent, PickPlace, PickPlaceParams,
 };
 pub use trials::{mix_seed, paper_table4_pct, run_plan, TrialPlan, PAPER_SPEED_BINS};

@@ -344,11 +344,18 @@ pub fn nearest_symmetric_yaw(target: f64, current: f64) -> f64 {
     y
 }
 
+/// Angle between the gripper's yaw and the object's, modulo a half turn
+/// (the gripper is symmetric), in degrees within [0, 90].
+pub fn yaw_error_deg(gripper_yaw: f64, object_yaw: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    let d = (gripper_yaw - object_yaw).rem_euclid(pi);
+    d.min(pi - d).to_degrees()
+}
+
 /// Whether a gripper at `gripper_yaw` is turned to within `max_deg` of an
-/// object's `object_yaw` (rad, modulo a half turn); a round object's yaw does
-/// not matter (`symmetric`).
-fn turned_to(gripper_yaw: f64, object_yaw: f64, symmetric: bool, max_deg: f64) -> bool {
-    symmetric || (nearest_symmetric_yaw(gripper_yaw, object_yaw) - object_yaw).abs().to_degrees() <= max_deg
+/// object of `kind` at `object_yaw` (rad); a round object's yaw does not matter.
+fn turned_to(gripper_yaw: f64, object_yaw: f64, kind: ObjectKind, max_deg: f64) -> bool {
+    kind.is_round() || yaw_error_deg(gripper_yaw, object_yaw) <= max_deg
 }
 
 /// The grasp point of an object: its footprint's centre in xy, a little
@@ -378,9 +385,8 @@ impl PickPlace {
         let q = cell.panda.arm_q(&cell.world)?;
         let grasp = panda.grasp_pose(&cell.panda.base_pose, &q);
         let s = cell.object_state()?.ok_or(SceneError::NoObject)?;
-        let symmetric = cell.object().map(|o| o.spec.is_rotationally_symmetric()).unwrap_or(true);
         let upright = tilt_deg(&grasp.rotation) <= params.max_grasp_tilt_deg;
-        let turned = turned_to(gripper_yaw(&grasp.rotation), s.yaw_rad, symmetric, params.max_grasp_yaw_error_deg);
+        let turned = turned_to(gripper_yaw(&grasp.rotation), s.yaw_rad, s.kind, params.max_grasp_yaw_error_deg);
         let phase = if upright && turned { Phase::Grasp } else { Phase::Retreat };
         let mut pp = PickPlace::starting_at(params, panda, cell, phase)?;
         pp.reached_s = Some(cell.time_s());
@@ -512,11 +518,10 @@ impl PickPlace {
                     return self.control(panda, cell);
                 }
                 let target = self.grasp_point(&s);
-                let symmetric = cell.object().map(|o| o.spec.is_rotationally_symmetric()).unwrap_or(true);
-                if !symmetric {
+                if !s.kind.is_round() {
                     self.yaw = nearest_symmetric_yaw(s.yaw_rad, self.yaw);
                 }
-                let turned = turned_to(gripper_yaw(&grasp_now.rotation), self.yaw, symmetric, p.max_grasp_yaw_error_deg);
+                let turned = turned_to(gripper_yaw(&grasp_now.rotation), self.yaw, s.kind, p.max_grasp_yaw_error_deg);
                 if self.phase == Phase::Approach {
                     let hover = target + Vector3::new(0.0, 0.0, p.hover_m);
                     self.steer(hover, s.velocity_mps, dt, p.max_speed_mps);
