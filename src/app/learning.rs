@@ -204,6 +204,8 @@ pub struct ExperimentOptions {
     /// with none are left out), for an experiment that spans several sittings;
     /// a finished run not yet evaluated is evaluated (a few seconds per run).
     pub report_only: bool,
+    /// Runs trained side by side (each on the threads its config gives it).
+    pub jobs: usize,
 }
 
 /// One run's curve: (env steps, wall-clock s, success rate smoothed over 10 rows).
@@ -275,66 +277,25 @@ pub struct ExperimentReport {
     pub out: PathBuf,
 }
 
-/// Runs (or resumes, or skips when finished) every arm's seeds, then
+/// Runs (or resumes, or skips when finished) every arm's seeds, `opts.jobs`
+/// runs at a time, each evaluated and recorded as soon as it finishes, then
 /// aggregates and writes `<experiment>.csv`, `.png`, `.json` and `.md`.
-pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::UpdateStats)) -> anyhow::Result<ExperimentReport> {
+/// `on_run` sees every update of every run (from the worker threads when
+/// `jobs` > 1).
+pub fn run(opts: &ExperimentOptions, on_run: &(dyn Fn(&str, u64, &rl::UpdateStats) + Sync)) -> anyhow::Result<ExperimentReport> {
     if opts.seeds.is_empty() || opts.arms.is_empty() {
         anyhow::bail!("{}: no seeds or no arms to run", opts.experiment);
     }
-    let runs_dir = opts.out.join("runs");
-    let mut curves = Vec::new();
-    // Seed by seed, so that every arm has a first run early.
-    for &seed in &opts.seeds {
-        for arm in &opts.arms {
-            let name = format!("{}-seed{seed}", arm.name);
-            let run = runs_dir.join(&name);
-            let record = opts.out.join(FINISHED).join(&name);
-            // SAC's noise depends on the state: its runs are evaluated on the mean alone.
-            let stochastic_eval = arm.config.algo != Algo::Sac;
-            let files = record_files(opts.eval_episodes, stochastic_eval);
-            let recorded = is_recorded(&record, opts.steps, &files);
-            let done = recorded || rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
-            if !done && opts.report_only {
-                continue;
-            }
-            if !done {
-                let resume = run.join("checkpoints/latest").exists();
-                let train = super::train::TrainOptions {
-                    name: Some(name.clone()),
-                    runs_dir: runs_dir.clone(),
-                    resume,
-                    init: arm.init.clone(),
-                    algo: None,
-                    total_steps: Some(opts.steps),
-                    noise_model: None,
-                    noise_floor_m: 0.0,
-                    latency_s: 0.0,
-                    track: false,
-                    config_path: None,
-                    command_line: format!("reproduce {} (arm {}, seed {seed})", opts.experiment, arm.name),
-                    seed,
-                };
-                super::train::train(&arm.config, &train, &mut |s| on_run(&name, seed, s)).with_context(|| format!("run {name}"))?;
-            }
-            let source = if recorded { &record } else { &run };
-            let mut curve = read_run(source, &arm.name, seed)?;
-            let eval_config = arm.eval_config();
-            if let Some(e) = evaluate(&eval_config, source, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
-                (curve.eval_success, curve.eval_tilt_deg) = (Some(e.success), e.tilt_deg);
-            }
-            if stochastic_eval {
-                curve.eval_stochastic = evaluate(&eval_config, source, opts.eval_episodes, true)
-                    .with_context(|| format!("evaluating {name} (stochastic)"))?
-                    .map(|e| e.success);
-            }
-            if !recorded {
-                write_record(&run, &record, opts.steps, &files).with_context(|| format!("recording {name}"))?;
-            }
-            curves.push(curve);
-        }
+    if opts.jobs == 0 {
+        anyhow::bail!("{}: jobs must be at least 1", opts.experiment);
     }
+    // Seed by seed, so that every arm has a first run early.
+    let planned: Vec<(&Arm, u64)> = opts.seeds.iter().flat_map(|&seed| opts.arms.iter().map(move |arm| (arm, seed))).collect();
+    let finished = crate::util::try_map(&planned, opts.jobs, |&(arm, seed)| finish(opts, arm, seed, on_run))?;
+    let curves: Vec<RunCurve> = finished.into_iter().flatten().collect();
     if curves.is_empty() {
         let records = opts.out.join(FINISHED);
+        let runs_dir = opts.out.join("runs");
         anyhow::bail!("{}: no finished run under {} or {} to report", opts.experiment, runs_dir.display(), records.display());
     }
     let arms = opts
@@ -347,6 +308,63 @@ pub fn run(opts: &ExperimentOptions, on_run: &mut dyn FnMut(&str, u64, &rl::Upda
         ExperimentReport { experiment: opts.experiment, steps: opts.steps, eval_episodes: opts.eval_episodes, arms, out: opts.out.clone() };
     write_outputs(&report, &curves, &opts.out)?;
     Ok(report)
+}
+
+/// One run of `arm` on `seed`: trained (or resumed) unless it is finished or
+/// recorded, evaluated, and recorded; None when `report_only` and it is not
+/// finished.
+fn finish(
+    opts: &ExperimentOptions,
+    arm: &Arm,
+    seed: u64,
+    on_run: &(dyn Fn(&str, u64, &rl::UpdateStats) + Sync),
+) -> anyhow::Result<Option<RunCurve>> {
+    let runs_dir = opts.out.join("runs");
+    let name = format!("{}-seed{seed}", arm.name);
+    let run = runs_dir.join(&name);
+    let record = opts.out.join(FINISHED).join(&name);
+    // SAC's noise depends on the state: its runs are evaluated on the mean alone.
+    let stochastic_eval = arm.config.algo != Algo::Sac;
+    let files = record_files(opts.eval_episodes, stochastic_eval);
+    let recorded = is_recorded(&record, opts.steps, &files);
+    let done = recorded || rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
+    if !done && opts.report_only {
+        return Ok(None);
+    }
+    if !done {
+        let resume = run.join("checkpoints/latest").exists();
+        let train = super::train::TrainOptions {
+            name: Some(name.clone()),
+            runs_dir,
+            resume,
+            init: arm.init.clone(),
+            algo: None,
+            total_steps: Some(opts.steps),
+            noise_model: None,
+            noise_floor_m: 0.0,
+            latency_s: 0.0,
+            track: false,
+            config_path: None,
+            command_line: format!("reproduce {} (arm {}, seed {seed})", opts.experiment, arm.name),
+            seed,
+        };
+        super::train::train(&arm.config, &train, &mut |s| on_run(&name, seed, s)).with_context(|| format!("run {name}"))?;
+    }
+    let source = if recorded { &record } else { &run };
+    let mut curve = read_run(source, &arm.name, seed)?;
+    let eval_config = arm.eval_config();
+    if let Some(e) = evaluate(&eval_config, source, opts.eval_episodes, false).with_context(|| format!("evaluating {name}"))? {
+        (curve.eval_success, curve.eval_tilt_deg) = (Some(e.success), e.tilt_deg);
+    }
+    if stochastic_eval {
+        curve.eval_stochastic = evaluate(&eval_config, source, opts.eval_episodes, true)
+            .with_context(|| format!("evaluating {name} (stochastic)"))?
+            .map(|e| e.success);
+    }
+    if !recorded {
+        write_record(&run, &record, opts.steps, &files).with_context(|| format!("recording {name}"))?;
+    }
+    Ok(Some(curve))
 }
 
 /// Folder under `--out` of the finished runs' records: each run's

@@ -9,7 +9,6 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::Context as _;
@@ -296,30 +295,13 @@ pub fn run_rows(
     if oracle {
         units.extend((0..rows.len()).map(|i| (i, PerceptionMode::Oracle)));
     }
-    let results: Mutex<Vec<Option<anyhow::Result<EvalReport>>>> = Mutex::new((0..units.len()).map(|_| None).collect());
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    std::thread::scope(|s| {
-        for _ in 0..opts.threads.clamp(1, units.len()) {
-            s.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::SeqCst);
-                let Some(&(row, mode)) = units.get(k) else { break };
-                let r = evaluate(config, &eval_options(opts, &rows[row], mode))
-                    .with_context(|| format!("{table} row \"{}\" ({})", rows[row].name, word(&mode)));
-                let failed = r.is_err();
-                results.lock().unwrap_or_else(std::sync::PoisonError::into_inner)[k] = Some(r);
-                progress(done.fetch_add(1, Ordering::SeqCst) + 1, units.len());
-                if failed {
-                    // Stop handing out work; the first error is reported.
-                    next.store(units.len(), Ordering::SeqCst);
-                }
-            });
-        }
-    });
-    let mut reports: Vec<Option<EvalReport>> = Vec::with_capacity(units.len());
-    for r in results.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner) {
-        reports.push(r.transpose()?);
-    }
+    let mut reports: Vec<Option<EvalReport>> = crate::util::try_map(&units, opts.threads, |&(row, mode)| {
+        let r = evaluate(config, &eval_options(opts, &rows[row], mode))
+            .with_context(|| format!("{table} row \"{}\" ({})", rows[row].name, word(&mode)));
+        progress(done.fetch_add(1, Ordering::SeqCst) + 1, units.len());
+        r.map(Some)
+    })?;
     let pct = |v: f64| 100.0 * v;
     let n = rows.len();
     let mut out = Vec::new();

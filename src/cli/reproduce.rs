@@ -59,6 +59,11 @@ pub struct ExperimentArgs {
     /// a finished run not yet evaluated is evaluated).
     #[arg(long)]
     report_only: bool,
+    /// Runs trained side by side, each on the threads its config gives it (`[ppo] threads`,
+    /// `[offpolicy] threads`): with the off-policy learners' single-threaded updates, two runs
+    /// of one thread each do about 1.6x the work of one run on two threads on two cores.
+    #[arg(long, default_value_t = 1, value_parser = count(1..=64))]
+    jobs: usize,
 }
 
 #[derive(Debug, Args)]
@@ -236,14 +241,15 @@ fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
         grid_points: 50,
         eval_episodes: a.eval_episodes,
         report_only: a.report_only,
+        jobs: a.jobs,
     };
     let bar = progress_bar(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
-    let mut seen: Vec<String> = Vec::new();
-    let report = learning::run(&opts, &mut |name, _, s| {
-        if seen.last().is_none_or(|n| n != name) {
-            seen.push(name.to_string());
-        }
-        bar.set_position((seen.len() as u64 - 1) * a.steps + s.global_step.min(a.steps));
+    // Each run's env steps so far (the runs in flight report from their own threads).
+    let steps = std::sync::Mutex::new(std::collections::BTreeMap::<String, u64>::new());
+    let report = learning::run(&opts, &|name, _, s| {
+        let mut steps = steps.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        steps.insert(name.to_string(), s.global_step.min(a.steps));
+        bar.set_position(steps.values().sum());
         bar.set_message(format!("{name}: success {:.2}", s.success_rate));
     })?;
     bar.finish();

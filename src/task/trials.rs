@@ -102,34 +102,12 @@ pub fn run_plan(panda: &Panda, plan: &TrialPlan, progress: &(dyn Fn() + Sync)) -
     let jobs: Vec<(usize, usize, usize)> = (0..plan.objects.len())
         .flat_map(|o| (0..plan.speed_bins.len()).flat_map(move |b| (0..plan.trials_per_cell).map(move |t| (o, b, t))))
         .collect();
-    let threads = plan.threads.max(1);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    /// Each thread's (job, outcome, reached) results.
-    type Done = Result<Vec<(usize, Outcome, bool)>, SceneError>;
-    let results: Vec<Done> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                s.spawn(|| {
-                    let mut out = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&(o, b, t)) = jobs.get(i) else { return Ok(out) };
-                        let seed = trial_seed(plan.seed, o, b, t);
-                        let report = run_trial(panda, plan, plan.objects[o], plan.speed_bins[b], seed)?;
-                        out.push((i, report.outcome, report.reached_s.is_some()));
-                        progress();
-                    }
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().expect("trial thread panicked")).collect()
-    });
-    let mut outcomes = vec![(Outcome::Missed, false); jobs.len()];
-    for r in results {
-        for (i, o, reached) in r? {
-            outcomes[i] = (o, reached);
-        }
-    }
+    let outcomes = crate::util::try_map(&jobs, plan.threads, |&(o, b, t)| {
+        let seed = trial_seed(plan.seed, o, b, t);
+        let report = run_trial(panda, plan, plan.objects[o], plan.speed_bins[b], seed)?;
+        progress();
+        Ok::<_, SceneError>((report.outcome, report.reached_s.is_some()))
+    })?;
     let mut table = Vec::new();
     for (o, &kind) in plan.objects.iter().enumerate() {
         for (b, &bin) in plan.speed_bins.iter().enumerate() {

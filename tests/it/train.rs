@@ -608,6 +608,19 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
     ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
+    // The same runs two at a time (--jobs 2): each run is the same run, so the report is too.
+    let side_by_side = dir.join("side-by-side");
+    let mut jobs: Vec<&str> = args.to_vec();
+    jobs[13] = side_by_side.to_str().unwrap();
+    jobs.extend(["--jobs", "2"]);
+    let (code, stdout, err) = beltgrasp(&jobs);
+    assert_eq!(code, 0, "{err}");
+    let parallel: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
+    for arm in 0..2 {
+        for key in ["seeds", "final_success", "eval_success", "eval_stochastic_success", "by_steps"] {
+            assert_eq!(parallel["arms"][arm][key], report["arms"][arm][key], "arm {arm}, {key}");
+        }
+    }
     // Again: every run is finished, so nothing trains and the report is the same.
     let before = std::fs::metadata(out.join("runs/ddpg-seed1/metrics.csv")).unwrap().modified().unwrap();
     let (code, again, err) = beltgrasp(&args);
