@@ -152,7 +152,8 @@ pub fn fig16_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Resul
 /// evaluated under `base`'s (parity). A setting is "parity" or parts joined
 /// by '-': `itN` (N solver iterations), `dtN` (time step 1/N s, the substeps
 /// rescaled so that the control period stays `base`'s), `resE` (residual
-/// threshold 1e-E).
+/// threshold 1e-E), `kp` (the motors' position gains rescaled to keep
+/// `base`'s response per second, `WorldParams::motor_gain_dt_s`).
 pub fn physics_arms(base: &Config, names: &[String]) -> anyhow::Result<Vec<Arm>> {
     let period = base.env.control_dt_s(base.physics.dt_s);
     let mut arms = Vec::new();
@@ -160,9 +161,12 @@ pub fn physics_arms(base: &Config, names: &[String]) -> anyhow::Result<Vec<Arm>>
         let mut c = base.clone();
         if name != "parity" {
             for part in name.split('-') {
-                let bad = || anyhow::anyhow!("--settings: {name:?}: {part:?} is not itN, dtN or resE (e.g. it10, dt120, res5) or parity");
+                let bad =
+                    || anyhow::anyhow!("--settings: {name:?}: {part:?} is not itN, dtN, resE or kp (e.g. it10, dt120, res5) or parity");
                 let number = |prefix: &str| part.strip_prefix(prefix).and_then(|v| v.parse::<u32>().ok()).filter(|&v| v > 0);
-                if let Some(n) = number("it") {
+                if part == "kp" {
+                    c.physics.motor_gain_dt_s = Some(base.physics.dt_s);
+                } else if let Some(n) = number("it") {
                     c.physics.solver_iterations = n;
                 } else if let Some(n) = number("dt") {
                     c.physics.dt_s = 1.0 / n as f64;

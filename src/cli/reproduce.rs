@@ -104,7 +104,8 @@ pub struct PhysicsArgs {
     #[command(flatten)]
     common: ExperimentArgs,
     /// The settings, comma-separated: parity, or parts joined by '-': itN (solver iterations),
-    /// dtN (time step 1/N s, the control period kept), resE (residual threshold 1e-E).
+    /// dtN (time step 1/N s, the control period kept), resE (residual threshold 1e-E), kp (the
+    /// motors' position gains rescaled to keep parity's response per second at another step).
     #[arg(long, value_delimiter = ',', default_value = "parity,it20,it10,it5,dt120,dt120-it10")]
     settings: Vec<String>,
 }

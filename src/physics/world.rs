@@ -44,6 +44,14 @@ pub struct WorldParams {
     pub restitution_velocity_threshold_mps: f64,
     /// Contact breaking threshold in m (default 0.02). Process-wide in Bullet.
     pub contact_breaking_threshold_m: f64,
+    /// The time step the motors' position gains are meant at, in s (default
+    /// none: PyBullet's). A POSITION_CONTROL gain kp is the fraction of the
+    /// position error a motor corrects in one step (Bullet's joint motor asks
+    /// for the velocity kp * error / dt), so the same kp at a longer step
+    /// makes a slower arm per second. Set, the gains are rescaled to this
+    /// world's step so that the motors correct the same fraction per second
+    /// as at that step ([`WorldParams::position_gain`]).
+    pub motor_gain_dt_s: Option<f64>,
 }
 
 /// A `[physics]` table's starting point.
@@ -77,6 +85,7 @@ impl Default for WorldParams {
             split_impulse_penetration_threshold_m: raw.split_impulse_penetration_threshold,
             restitution_velocity_threshold_mps: raw.restitution_velocity_threshold,
             contact_breaking_threshold_m: raw.contact_breaking_threshold,
+            motor_gain_dt_s: None,
         }
     }
 }
@@ -118,7 +127,23 @@ impl WorldParams {
         if !(self.contact_breaking_threshold_m > 0.0) {
             return Err(PhysicsError::invalid("contact_breaking_threshold_m", "must be > 0"));
         }
+        if let Some(at) = self.motor_gain_dt_s {
+            if !(at > 0.0 && at <= 0.1) {
+                return Err(PhysicsError::invalid("motor_gain_dt_s", format!("{at} s is not in (0, 0.1]")));
+            }
+        }
         Ok(())
+    }
+
+    /// A position gain given per step of `motor_gain_dt_s`, for a step of
+    /// `dt_s`: `1 - (1 - kp)^(dt_s / motor_gain_dt_s)`, the error left after
+    /// one second the same at both steps; `kp` itself, bit for bit, when no
+    /// gain step is set or it is this world's.
+    pub fn position_gain(&self, kp: f64) -> f64 {
+        match self.motor_gain_dt_s {
+            Some(at) if at != self.dt_s => 1.0 - (1.0 - kp).powf(self.dt_s / at),
+            _ => kp,
+        }
     }
 
     fn to_raw(&self) -> sys::bs_world_params {

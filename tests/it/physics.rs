@@ -309,3 +309,41 @@ fn links_of_one_robot_never_collide_unless_self_collision_is_asked() {
     // With self-collision, parent-child pairs stay excluded: only base (-1) vs link 1.
     assert_eq!(self_contacts(true), vec![(-1, 1)]);
 }
+
+/// The arm's joint angles every 0.1 s over 1 s, holding a target from the ready pose.
+fn response_per_second(panda: &Panda, params: &WorldParams) -> Vec<[f64; 7]> {
+    let (mut world, mut scene) = ReferenceScene::new_world(panda, params).unwrap();
+    let target = [0.4, -0.3, 0.2, -1.8, 0.2, 2.0, 0.3];
+    let steps = (1.0 / params.dt_s).round() as usize;
+    let every = steps / 10;
+    let mut out = Vec::new();
+    for k in 1..=steps {
+        scene.panda.command_arm(&mut world, &target).unwrap();
+        world.step().unwrap();
+        if k % every == 0 {
+            out.push(scene.panda.arm_q(&world).unwrap());
+        }
+    }
+    out
+}
+
+#[test]
+fn gains_rescaled_to_a_longer_step_keep_the_arms_response_per_second() {
+    let panda = panda();
+    let parity = WorldParams::default();
+    // Unset, or set to the world's own step, the gain is PyBullet's bit for bit.
+    assert_eq!(parity.position_gain(0.1), 0.1);
+    assert_eq!(WorldParams { motor_gain_dt_s: Some(parity.dt_s), ..parity.clone() }.position_gain(0.1), 0.1);
+    let unscaled = WorldParams { dt_s: 1.0 / 120.0, ..parity.clone() };
+    let scaled = WorldParams { motor_gain_dt_s: Some(parity.dt_s), ..unscaled.clone() };
+    // Two steps of 0.1 leave 0.81 of the error: one step of 0.19 does.
+    assert!((scaled.position_gain(0.1) - 0.19).abs() < 1e-12);
+    let reference = response_per_second(&panda, &parity);
+    let gap = |run: &[[f64; 7]]| -> f64 {
+        run.iter().zip(&reference).flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs())).fold(0.0, f64::max)
+    };
+    let (gap_unscaled, gap_scaled) = (gap(&response_per_second(&panda, &unscaled)), gap(&response_per_second(&panda, &scaled)));
+    eprintln!("largest joint gap to the 1/240 s arm over 1 s: unscaled {gap_unscaled:.4} rad, scaled {gap_scaled:.4} rad");
+    assert!(gap_scaled < 0.3 * gap_unscaled, "unscaled {gap_unscaled} rad, scaled {gap_scaled} rad");
+    assert!(WorldParams { motor_gain_dt_s: Some(0.0), ..parity }.validate().is_err());
+}
