@@ -18,9 +18,16 @@ pub const DEFAULT_TOML: &str = include_str!("../configs/default.toml");
 
 /// `[physics] profile = "fast"`: the settings `reproduce physics` found
 /// cheapest whose Stage 1 policies keep their success under PyBullet's
-/// (results/README.md: a longer time step trains policies that fail under
-/// parity, so the step stays 1/240 s). A key the file sets itself wins.
-pub const FAST_PHYSICS: [(&str, i64); 1] = [("solver_iterations", 10)];
+/// (results/README.md): 10 solver iterations and a 1/120 s step with the
+/// motors' gains rescaled to keep the 1/240 s arm's response per second (the
+/// longer step without them trains policies that fail under parity). A key
+/// the file sets itself wins; unless the file sets `[env] substeps`, they are
+/// set to keep the default control period (60 Hz) at the profile's step.
+pub const FAST_PHYSICS: [(&str, toml::Value); 3] = [
+    ("solver_iterations", toml::Value::Integer(10)),
+    ("dt_s", toml::Value::Float(1.0 / 120.0)),
+    ("motor_gain_dt_s", toml::Value::Float(1.0 / 240.0)),
+];
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -101,7 +108,7 @@ impl Config {
             |e: toml::de::Error| ConfigError::Parse { path: path.to_path_buf(), message: e.to_string().trim_end().to_string() };
         let mut config: Config = toml::from_str(text).map_err(parse_error)?;
         if config.physics.profile == crate::physics::PhysicsProfile::Fast {
-            config = Config::with_fast_physics(text).map_err(parse_error)?;
+            config = Config::with_fast_physics(text).map_err(|message| ConfigError::Parse { path: path.to_path_buf(), message })?;
         }
         config.physics.validate().map_err(|e| ConfigError::Field {
             path: path.to_path_buf(),
@@ -125,14 +132,23 @@ impl Config {
     }
 
     /// `text` (already parsed once) with `FAST_PHYSICS` in the `[physics]`
-    /// keys it leaves unset.
-    fn with_fast_physics(text: &str) -> Result<Config, toml::de::Error> {
-        let mut table: toml::Table = toml::from_str(text)?;
+    /// keys it leaves unset, and `[env] substeps`, when unset, keeping the
+    /// default control period at the resolved step.
+    fn with_fast_physics(text: &str) -> Result<Config, String> {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
         let physics = table.get_mut("physics").and_then(toml::Value::as_table_mut).expect("the fast profile was read from [physics]");
         for (key, value) in FAST_PHYSICS {
-            physics.entry(key).or_insert(toml::Value::Integer(value));
+            physics.entry(key).or_insert(value);
         }
-        toml::Table::try_into(table)
+        let mut config: Config = toml::Table::try_into(table.clone()).map_err(|e| e.to_string())?;
+        let env_sets_substeps = table.get("env").and_then(toml::Value::as_table).is_some_and(|env| env.contains_key("substeps"));
+        if !env_sets_substeps {
+            let defaults = Config::default();
+            let period = defaults.env.control_dt_s(defaults.physics.dt_s);
+            config.env.substeps = crate::env::EnvConfig::substeps_for(period, config.physics.dt_s)
+                .map_err(|e| format!("[physics] profile = \"fast\" with dt_s = {}: {e}; set [env] substeps", config.physics.dt_s))?;
+        }
+        Ok(config)
     }
 
     /// The four sections an environment is made of.
@@ -206,14 +222,29 @@ mod tests {
         let p = Path::new("fast.toml");
         let fast = Config::parse(p, "[physics]\nprofile = \"fast\"\n").unwrap();
         assert_eq!(fast.physics.solver_iterations, 10);
-        let parity = WorldParams::default();
+        assert_eq!((fast.physics.dt_s, fast.physics.motor_gain_dt_s), (1.0 / 120.0, Some(1.0 / 240.0)));
+        let parity = Config::default();
         assert_eq!(
-            WorldParams { solver_iterations: parity.solver_iterations, profile: parity.profile, ..fast.physics.clone() },
-            parity,
+            WorldParams {
+                solver_iterations: parity.physics.solver_iterations,
+                profile: parity.physics.profile,
+                dt_s: parity.physics.dt_s,
+                motor_gain_dt_s: None,
+                ..fast.physics.clone()
+            },
+            parity.physics,
             "the rest stays PyBullet's"
         );
-        let own = Config::parse(p, "[physics]\nprofile = \"fast\"\nsolver_iterations = 20\n").unwrap();
+        // Half the substeps at twice the step: the control period stays 1/60 s.
+        assert_eq!((parity.env.substeps, fast.env.substeps), (4, 2));
+        assert_eq!(fast.env.control_dt_s(fast.physics.dt_s), parity.env.control_dt_s(parity.physics.dt_s));
+        let own = Config::parse(p, "[physics]\nprofile = \"fast\"\nsolver_iterations = 20\ndt_s = 0.004166666666666667\n").unwrap();
         assert_eq!(own.physics.solver_iterations, 20, "the file's own keys win");
+        assert_eq!((own.physics.dt_s, own.env.substeps), (parity.physics.dt_s, 4), "the substeps follow the file's step");
+        let own_substeps = Config::parse(p, "[physics]\nprofile = \"fast\"\n\n[env]\nsubsteps = 6\n").unwrap();
+        assert_eq!(own_substeps.env.substeps, 6, "the file's own substeps win");
+        let err = Config::parse(p, "[physics]\nprofile = \"fast\"\ndt_s = 0.007\n").unwrap_err().to_string();
+        assert!(err.contains("fast.toml") && err.contains("substeps"), "{err}");
         assert_eq!(Config::parse(p, &fast.to_toml()).unwrap(), fast, "the resolved config reads back the same");
         let err = Config::parse(p, "[physics]\nprofile = \"quick\"\n").unwrap_err().to_string();
         assert!(err.contains("fast.toml") && err.contains("quick") && err.contains("parity"), "{err}");
