@@ -108,7 +108,7 @@ def test_a_config_from_a_toml_file_and_from_a_dict_agree(tmp_path):
 def test_the_fast_physics_profile_is_a_config_field():
     fast = gym.make(beltgrasp.ENV_ID, config={"physics": {"profile": "fast"}, "env": {"max_steps": 20}})
     parity = gym.make(beltgrasp.ENV_ID, config={"env": {"max_steps": 20}})
-    # The same episode start; the solver's iterations differ, so the trajectories part.
+    # The same episode start; the physics differs (iterations, time step), so the trajectories part.
     assert np.array_equal(fast.reset(seed=3)[0], parity.reset(seed=3)[0])
     assert not np.array_equal(trace(fast, 3), trace(parity, 3))
 
