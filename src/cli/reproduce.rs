@@ -60,8 +60,8 @@ pub struct ExperimentArgs {
     #[arg(long)]
     report_only: bool,
     /// Runs trained side by side, each on the threads its config gives it (`[ppo] threads`,
-    /// `[offpolicy] threads`): with the off-policy learners' single-threaded updates, two runs
-    /// of one thread each do about 1.6x the work of one run on two threads on two cores.
+    /// `[offpolicy] threads`); the runs and their reports are the same as one at a time. On two
+    /// cores two one-thread TD3 runs side by side took 25 s where one after the other took 47.
     #[arg(long, default_value_t = 1, value_parser = count(1..=64))]
     jobs: usize,
 }
