@@ -140,8 +140,8 @@ impl Config {
         for (key, value) in FAST_PHYSICS {
             physics.entry(key).or_insert(value);
         }
-        let mut config: Config = toml::Table::try_into(table.clone()).map_err(|e| e.to_string())?;
         let env_sets_substeps = table.get("env").and_then(toml::Value::as_table).is_some_and(|env| env.contains_key("substeps"));
+        let mut config: Config = toml::Table::try_into(table).map_err(|e| e.to_string())?;
         if !env_sets_substeps {
             let defaults = Config::default();
             let period = defaults.env.control_dt_s(defaults.physics.dt_s);

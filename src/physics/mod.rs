@@ -17,7 +17,7 @@ mod world;
 
 pub use bodies::{BodyHandle, BodyKind, Material, RigidBodyDesc};
 pub use error::PhysicsError;
-pub use multibody::{ControlMode, JointKind, LinkDesc, MotorCommand, MultiBodyDesc, MultiBodyHandle};
+pub use multibody::{ControlMode, JointKind, LinkDesc, MotorCommand, MultiBodyDesc, MultiBodyHandle, DEFAULT_POSITION_GAIN};
 pub use pose::{pose_from_raw, pose_to_raw};
 pub use queries::{ColliderRef, Contact, RayHit};
 pub use shapes::{ShapeDesc, ShapeHandle};

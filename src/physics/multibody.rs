@@ -89,6 +89,9 @@ pub enum ControlMode {
     Velocity,
 }
 
+/// PyBullet's POSITION_CONTROL gain when none is given (the shim's too).
+pub const DEFAULT_POSITION_GAIN: f64 = 0.1;
+
 /// Motor command for a set of links, as `setJointMotorControlArray`.
 #[derive(Debug, Clone, Copy)]
 pub struct MotorCommand<'a> {
@@ -98,7 +101,9 @@ pub struct MotorCommand<'a> {
     pub target_q: Option<&'a [f64]>,
     /// Target velocities; `None`: zero.
     pub target_qd: Option<&'a [f64]>,
-    /// Position gains; `None`: 0.1 each (PyBullet's default).
+    /// Position gains; `None`: [`DEFAULT_POSITION_GAIN`] each. Meant at the
+    /// world's `motor_gain_dt_s` when its params set one (rescaled to its
+    /// step, `WorldParams::position_gain`), else per step as PyBullet's.
     pub kp: Option<&'a [f64]>,
     /// Velocity gains; `None`: 1.0 each.
     pub kd: Option<&'a [f64]>,
@@ -268,6 +273,13 @@ impl World {
             }
             (ControlMode::Position, None) => std::ptr::null(),
         };
+        // Gains meant at another step than this world's, rescaled to it.
+        let params = self.params();
+        let rescaled: Option<Vec<f64>> = params.gain_ratio().map(|_| match cmd.kp {
+            Some(kp) => kp.iter().map(|&k| params.position_gain(k)).collect(),
+            None => vec![params.position_gain(DEFAULT_POSITION_GAIN); n],
+        });
+        let kp = rescaled.as_deref().or(cmd.kp);
         let opt = |v: Option<&[f64]>| v.map_or(std::ptr::null(), |s| s.as_ptr());
         // SAFETY: world live; every non-null pointer addresses n doubles (checked
         // above) or n ints (links) that outlive the call.
@@ -280,7 +292,7 @@ impl World {
                 n as i32,
                 opt(cmd.target_q),
                 target_qd,
-                opt(cmd.kp),
+                opt(kp),
                 opt(cmd.kd),
                 cmd.max_force.as_ptr(),
             )

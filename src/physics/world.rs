@@ -138,12 +138,15 @@ impl WorldParams {
     /// A position gain given per step of `motor_gain_dt_s`, for a step of
     /// `dt_s`: `1 - (1 - kp)^(dt_s / motor_gain_dt_s)`, the error left after
     /// one second the same at both steps; `kp` itself, bit for bit, when no
-    /// gain step is set or it is this world's.
+    /// gain step is set or it is this world's. `World::motor_control`
+    /// applies it to every gain it is given.
     pub fn position_gain(&self, kp: f64) -> f64 {
-        match self.motor_gain_dt_s {
-            Some(at) if at != self.dt_s => 1.0 - (1.0 - kp).powf(self.dt_s / at),
-            _ => kp,
-        }
+        self.gain_ratio().map_or(kp, |r| 1.0 - (1.0 - kp).powf(r))
+    }
+
+    /// `dt_s / motor_gain_dt_s` when the gains are meant at another step.
+    pub(super) fn gain_ratio(&self) -> Option<f64> {
+        self.motor_gain_dt_s.filter(|&at| at != self.dt_s).map(|at| self.dt_s / at)
     }
 
     fn to_raw(&self) -> sys::bs_world_params {

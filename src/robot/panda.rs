@@ -22,8 +22,9 @@ pub const GRASP_TARGET_LINK: &str = "panda_grasptarget";
 pub const READY_Q: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
 /// Finger opening of the reference scene, m per finger.
 pub const FINGERS_OPEN_M: f64 = 0.04;
-/// PyBullet's default POSITION_CONTROL gains.
-pub const DEFAULT_KP: f64 = 0.1;
+/// PyBullet's default POSITION_CONTROL gains (meant per step of the world's
+/// `motor_gain_dt_s` where it sets one: `World::motor_control` rescales them).
+pub const DEFAULT_KP: f64 = crate::physics::DEFAULT_POSITION_GAIN;
 pub const DEFAULT_KD: f64 = 1.0;
 
 /// Folder holding the project's assets: `$BELTGRASP_ASSETS`, else `assets/`
@@ -168,11 +169,9 @@ impl PandaInstance {
     }
 
     /// POSITION_CONTROL of the seven arm joints with the URDF effort limits
-    /// and PyBullet's default gains (rescaled to the world's step where its
-    /// params say, `WorldParams::position_gain`), in one call.
+    /// and PyBullet's default gains, in one call.
     pub fn command_arm(&self, world: &mut World, targets: &[f64; 7]) -> Result<(), RobotError> {
-        let kp = world.params().position_gain(DEFAULT_KP);
-        self.command_arm_with(world, targets, &[kp; 7], &[DEFAULT_KD; 7], &self.arm_effort)
+        self.command_arm_with(world, targets, &[DEFAULT_KP; 7], &[DEFAULT_KD; 7], &self.arm_effort)
     }
 
     /// POSITION_CONTROL of the arm with explicit gains and forces.
@@ -190,8 +189,7 @@ impl PandaInstance {
     /// POSITION_CONTROL of the arm towards `targets` moving at `target_qd`
     /// (rad/s), so a moving target is followed without lag.
     pub fn command_arm_tracking(&self, world: &mut World, targets: &[f64; 7], target_qd: &[f64; 7]) -> Result<(), RobotError> {
-        let kp = world.params().position_gain(DEFAULT_KP);
-        self.command_arm_position(world, targets, Some(target_qd), &[kp; 7], &[DEFAULT_KD; 7], &self.arm_effort)
+        self.command_arm_position(world, targets, Some(target_qd), &[DEFAULT_KP; 7], &[DEFAULT_KD; 7], &self.arm_effort)
     }
 
     fn command_arm_position(
@@ -220,7 +218,6 @@ impl PandaInstance {
 
     /// POSITION_CONTROL of both fingers to `opening_m` each, with a force limit (N).
     pub fn command_fingers(&self, world: &mut World, opening_m: f64, max_force_n: f64) -> Result<(), RobotError> {
-        let kp = world.params().position_gain(DEFAULT_KP);
         world.motor_control(
             self.spawned.handle,
             &MotorCommand {
@@ -228,7 +225,7 @@ impl PandaInstance {
                 links: &self.finger_links,
                 target_q: Some(&[opening_m; 2]),
                 target_qd: None,
-                kp: Some(&[kp; 2]),
+                kp: Some(&[DEFAULT_KP; 2]),
                 kd: Some(&[DEFAULT_KD; 2]),
                 max_force: &[max_force_n; 2],
             },
