@@ -250,6 +250,10 @@ pub struct ArmReport {
     pub final_success: Vec<f64>,
     pub final_mean: f64,
     pub final_ci: (f64, f64),
+    /// The highest point of each seed's smoothed curve (PAPER.md's baselines
+    /// "peaked below 40 %") and their mean.
+    pub peak_success: Vec<f64>,
+    pub peak_mean: f64,
     /// Each seed's evaluation success over the held-out episodes (`eval`,
     /// deterministic, seed `EVAL_SEED`), their mean and interval.
     pub eval_success: Vec<f64>,
@@ -298,8 +302,7 @@ pub fn run(opts: &ExperimentOptions, on_run: &(dyn Fn(&str, u64, &rl::UpdateStat
     let finished = crate::util::try_map(&planned, opts.jobs, |&(arm, seed)| finish(opts, arm, seed, on_run))?;
     let curves: Vec<RunCurve> = finished.into_iter().flatten().collect();
     if curves.is_empty() {
-        let records = opts.out.join(FINISHED);
-        let runs_dir = opts.out.join("runs");
+        let (runs_dir, records) = (opts.out.join(RUNS), opts.out.join(FINISHED));
         anyhow::bail!("{}: no finished run under {} or {} to report", opts.experiment, runs_dir.display(), records.display());
     }
     let arms = opts
@@ -323,7 +326,7 @@ fn finish(
     seed: u64,
     on_run: &(dyn Fn(&str, u64, &rl::UpdateStats) + Sync),
 ) -> anyhow::Result<Option<RunCurve>> {
-    let runs_dir = opts.out.join("runs");
+    let runs_dir = opts.out.join(RUNS);
     let name = format!("{}-seed{seed}", arm.name);
     let run = runs_dir.join(&name);
     let record = opts.out.join(FINISHED).join(&name);
@@ -376,6 +379,8 @@ fn finish(
 /// to commit beside the figure, so that an experiment whose runs span
 /// machines reports the runs finished elsewhere without their checkpoints.
 pub const FINISHED: &str = "finished";
+/// Under an experiment's `--out`: one resumable run per arm and seed.
+const RUNS: &str = "runs";
 
 /// The files a finished run's record holds (`eval_episodes` held-out
 /// episodes on the policy's mean, and with its noise when `stochastic`).
@@ -432,14 +437,21 @@ impl EvalSummary {
 /// A finished run's evaluation over `episodes` held-out episodes, perceived
 /// as its config says, on the policy's mean or with its exploration noise
 /// (`stochastic`), kept in the run's folder so that a second call reads it
-/// back; None for no episodes.
+/// back (a run's only while it is of the run's latest checkpoint: a run
+/// trained on to more steps is evaluated again); None for no episodes.
 fn evaluate(config: &Config, run: &Path, episodes: usize, stochastic: bool) -> anyhow::Result<Option<EvalSummary>> {
     if episodes == 0 {
         return Ok(None);
     }
     let file = run.join(eval_file_name(episodes, stochastic));
+    // A record has no checkpoints: its evaluation is the one it was recorded with.
+    let latest = rl::resolve_checkpoint(run).ok().and_then(|p| p.file_name().map(ToOwned::to_owned));
+    let of_latest = |v: &serde_json::Value| {
+        latest.as_ref().is_none_or(|name| v["checkpoint"].as_str().and_then(|c| Path::new(c).file_name()) == Some(name.as_os_str()))
+    };
     if let Ok(text) = std::fs::read_to_string(&file) {
-        if let Some(e) = serde_json::from_str::<serde_json::Value>(&text).ok().as_ref().and_then(EvalSummary::from_json) {
+        let saved = serde_json::from_str::<serde_json::Value>(&text).ok().filter(of_latest);
+        if let Some(e) = saved.as_ref().and_then(EvalSummary::from_json) {
             return Ok(Some(e));
         }
     }
@@ -487,6 +499,7 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
     let seed = seeds.iter().fold(0xF16_u64, |a, s| a.wrapping_mul(31).wrapping_add(*s));
     let final_success: Vec<f64> = mine.iter().map(|c| c.points.last().map_or(f64::NAN, |p| p.2)).collect();
     let final_ci = bootstrap_ci(&final_success, 2_000, seed);
+    let peak_success: Vec<f64> = mine.iter().map(|c| c.points.iter().map(|p| p.2).fold(f64::NAN, f64::max)).collect();
     let eval_success: Vec<f64> = mine.iter().filter_map(|c| c.eval_success).collect();
     let eval_ci = bootstrap_ci(&eval_success, 2_000, seed ^ 0xE7A1);
     let eval_stochastic_success: Vec<f64> = mine.iter().filter_map(|c| c.eval_stochastic).collect();
@@ -504,6 +517,8 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
         final_mean: mean(&final_success),
         final_success,
         final_ci,
+        peak_mean: mean(&peak_success),
+        peak_success,
         eval_mean: mean(&eval_success),
         eval_success,
         eval_ci,
@@ -620,7 +635,7 @@ fn write_outputs(r: &ExperimentReport, curves: &[RunCurve], out: &Path) -> anyho
 /// to 80 %, its wall-clock and throughput beside the paper's Table A1.
 pub fn markdown(r: &ExperimentReport) -> String {
     let mut s = format!(
-        "# {}: {} env steps per run, {} held-out evaluation episodes per run (seed {EVAL_SEED})\n\nTraining success: the last point of each run's curve (episodes with exploration noise, smoothed over 10 updates). Evaluation: the held-out episodes on the policy's mean, and again with its exploration noise (none for SAC); the mean over seeds, its 95 % bootstrap interval, then each seed's value. Tilt: the gripper's mean angle from vertical where the policy's mean reached the zone; past the scripted cycle's `max_grasp_tilt_deg` it backs out and re-approaches from above.\n\n| arm | learner | seeds | training success at the end (95 % CI) | evaluation success (95 % CI: seeds) | evaluation with noise (95 % CI: seeds) | tilt entering the zone (deg, seeds) | steps to 80 % | wall-clock per run | env steps/s | paper | paper: wall-clock for ~24M steps | paper env steps/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# {}: {} env steps per run, {} held-out evaluation episodes per run (seed {EVAL_SEED})\n\nTraining success: the last point of each run's curve (episodes with exploration noise, smoothed over 10 updates); its peak: the highest point of each run's curve. Evaluation: the held-out episodes on the policy's mean, and again with its exploration noise (none for SAC); the mean over seeds, its 95 % bootstrap interval, then each seed's value. Tilt: the gripper's mean angle from vertical where the policy's mean reached the zone; past the scripted cycle's `max_grasp_tilt_deg` it backs out and re-approaches from above.\n\n| arm | learner | seeds | training success at the end (95 % CI) | peak training success (seeds) | evaluation success (95 % CI: seeds) | evaluation with noise (95 % CI: seeds) | tilt entering the zone (deg, seeds) | steps to 80 % | wall-clock per run | env steps/s | paper | paper: wall-clock for ~24M steps | paper env steps/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         r.experiment, r.steps, r.eval_episodes
     );
     for a in &r.arms {
@@ -631,8 +646,10 @@ pub fn markdown(r: &ExperimentReport) -> String {
         let noisy = spread(&a.eval_stochastic_success, a.eval_stochastic_mean, a.eval_stochastic_ci);
         let tilts: Vec<String> = a.eval_tilt_deg.iter().map(|t| t.map_or("-".into(), |t| format!("{t:.0}"))).collect();
         let tilts = if tilts.is_empty() { "-".into() } else { tilts.join(", ") };
+        let peaks: Vec<String> = a.peak_success.iter().map(|v| format!("{v:.2}")).collect();
+        let peak = format!("{:.2} ({})", a.peak_mean, peaks.join(", "));
         s += &format!(
-            "| {} | {} | {} | {:.2} ({:.2}-{:.2}) | {eval} | {noisy} | {tilts} | {} | {:.0} s | {:.0} | {} | {paper} | {paper_sps} |\n",
+            "| {} | {} | {} | {:.2} ({:.2}-{:.2}) | {peak} | {eval} | {noisy} | {tilts} | {} | {:.0} s | {:.0} | {} | {paper} | {paper_sps} |\n",
             a.arm,
             a.algo,
             a.seeds.len(),

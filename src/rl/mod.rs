@@ -36,7 +36,7 @@ mod update;
 #[cfg(feature = "torch")]
 mod weights;
 
-pub use checkpoint::{latest_state, CheckpointError, OffPolicyState, TrainState};
+pub use checkpoint::{latest_state, resolve as resolve_checkpoint, CheckpointError, OffPolicyState, TrainState};
 pub use config::{Algo, DeterministicConfig, Gradients, OffPolicyConfig, PpoConfig, SacConfig};
 #[cfg(feature = "torch")]
 pub use logger::{plot_curve, read_curve, read_scalars};

@@ -621,6 +621,17 @@ fn reproduce_fig14_trains_each_learner_over_its_seeds_once_and_draws_their_bands
             assert_eq!(parallel["arms"][arm][key], report["arms"][arm][key], "arm {arm}, {key}");
         }
     }
+    // A finished run trained on to more steps is evaluated again, on its new last checkpoint.
+    let mut longer: Vec<&str> = jobs[..14].to_vec();
+    (longer[5], longer[7], longer[9]) = ("1", "768", "ddpg");
+    let (code, _, err) = beltgrasp(&longer);
+    assert_eq!(code, 0, "{err}");
+    let run = side_by_side.join("runs/ddpg-seed0");
+    let latest = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    for file in ["eval-2-seed1000003.json", "eval-2-seed1000003-stochastic.json"] {
+        let eval: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join(file)).unwrap()).unwrap();
+        assert!(eval["checkpoint"].as_str().unwrap().ends_with(latest.trim()), "{file}: {eval} is not of {latest}");
+    }
     // Again: every run is finished, so nothing trains and the report is the same.
     let before = std::fs::metadata(out.join("runs/ddpg-seed1/metrics.csv")).unwrap().modified().unwrap();
     let (code, again, err) = beltgrasp(&args);
