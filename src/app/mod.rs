@@ -20,6 +20,8 @@ pub mod record;
 pub mod render;
 pub mod reproduce;
 #[cfg(feature = "torch")]
+pub mod tradeoff;
+#[cfg(feature = "torch")]
 pub mod train;
 
 use crate::config::Config;

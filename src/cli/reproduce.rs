@@ -108,6 +108,15 @@ pub struct PhysicsArgs {
     /// motors' position gains rescaled to keep parity's response per second at another step).
     #[arg(long, value_delimiter = ',', default_value = "parity,it20,it10,it5,dt120,dt120-it10")]
     settings: Vec<String>,
+    /// After the report, `bench ppo` (16 envs, 2 threads) of every setting, the settings in turn
+    /// over this many rounds (run it on an otherwise idle machine, e.g. with --report-only), and
+    /// tradeoff.json, .md and .png under --out: each setting's median env steps/s against its
+    /// runs' success under parity. 0: no bench.
+    #[arg(long, default_value_t = 0, value_parser = count(0..=100))]
+    bench_rounds: usize,
+    /// PPO updates per bench (each 2048 env steps by default; the first untimed).
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u64).range(2..=100_000))]
+    bench_updates: u64,
 }
 
 /// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track, weighted to the carton's slow speeds, then to both ends of the belt's range.
@@ -223,11 +232,19 @@ impl ReproduceCommand {
 #[cfg(feature = "torch")]
 fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
     use beltgrasp::app::learning::{self, ExperimentOptions};
+    // The physics experiment's settings, for its trade-off bench after the report.
+    let mut tradeoff = None;
     let (experiment, a, arms) = match command {
         ReproduceCommand::Fig14(f) => ("fig14", &f.common, learning::fig14_arms(&cx.config, &f.algos)),
         ReproduceCommand::Fig15(f) => ("fig15", &f.common, learning::fig15_arms(&cx.config, &f.init, &f.arms)?),
         ReproduceCommand::Fig16(f) => ("fig16", &f.common, learning::fig16_arms(&cx.config, &f.init, &f.arms)?),
-        ReproduceCommand::Physics(f) => ("physics", &f.common, learning::physics_arms(&cx.config, &f.settings)?),
+        ReproduceCommand::Physics(f) => {
+            let arms = learning::physics_arms(&cx.config, &f.settings)?;
+            if f.bench_rounds > 0 {
+                tradeoff = Some((arms.clone(), f.bench_rounds, f.bench_updates));
+            }
+            ("physics", &f.common, arms)
+        }
         _ => unreachable!("a learning experiment"),
     };
     let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
@@ -254,10 +271,26 @@ fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
         bar.set_message(format!("{name}: success {:.2}", s.success_rate));
     })?;
     bar.finish();
+    let tradeoff = match tradeoff {
+        Some((arms, rounds, updates)) => {
+            let opts = beltgrasp::app::bench::PpoBenchOptions { envs: 16, threads: 2, updates, substeps: None };
+            let t = beltgrasp::app::tradeoff::measure(&arms, &report, cx.seed, rounds, &opts)?;
+            beltgrasp::app::tradeoff::write(&t, &report.out)?;
+            Some(t)
+        }
+        None => None,
+    };
     if a.json {
-        return print_json(&report, true);
+        let mut json = serde_json::to_value(&report)?;
+        if let Some(t) = tradeoff {
+            json["tradeoff"] = serde_json::to_value(t)?;
+        }
+        return print_json(&json, true);
     }
     print!("{}", learning::markdown(&report));
+    if let Some(t) = &tradeoff {
+        print!("\n{}", beltgrasp::app::tradeoff::markdown(t));
+    }
     println!("Written: {}", report.out.display());
     Ok(())
 }

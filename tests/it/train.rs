@@ -747,5 +747,26 @@ fn reproduce_physics_trains_under_cheaper_physics_and_evaluates_under_the_config
     let failure = &eval["failures"][0];
     assert_eq!(failure["what"], "truncated", "{eval}");
     assert!((failure["time_s"].as_f64().unwrap() - 40.0 / 60.0).abs() < 1e-9, "{eval}");
+    // The trade-off: each setting benched in turn, against its runs' evaluation under parity.
+    let bench = ["--settings", "parity,dt120-it10", "--out", out.to_str().unwrap(), "--report-only", "--json"];
+    let (code, stdout, err) = beltgrasp(&[&base[..], &bench[..], &["--bench-rounds", "2", "--bench-updates", "2"]].concat());
+    assert_eq!(code, 0, "{err}");
+    let both: serde_json::Value = serde_json::from_str(stdout.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(both["arms"], report["arms"], "--report-only gives the same report");
+    let points = both["tradeoff"]["points"].as_array().unwrap();
+    assert_eq!(points.iter().map(|p| p["setting"].as_str().unwrap()).collect::<Vec<_>>(), ["parity", "dt120-it10"]);
+    for (p, arm) in points.iter().zip(report["arms"].as_array().unwrap()) {
+        let rounds = p["env_steps_per_s"].as_array().unwrap();
+        assert_eq!(rounds.len(), 2, "{p}");
+        assert!(rounds.iter().all(|v| v.as_f64().unwrap() > 0.0), "{p}");
+        assert_eq!(p["eval_success"], arm["eval_success"], "{p}");
+    }
+    assert_eq!(points[0]["over_parity"], 1.0);
+    for f in ["tradeoff.json", "tradeoff.md", "tradeoff.png", "physics.md"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let (code, _, err) = beltgrasp(&[&base[..], &bench[..], &["--bench-rounds", "101"]].concat());
+    assert_ne!(code, 0);
+    assert!(err.contains("--bench-rounds"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
