@@ -666,7 +666,7 @@ pub fn markdown(r: &ExperimentReport) -> String {
 }
 
 /// "mean (lo-hi: v1, v2, ...)", or "-" for no values.
-fn spread(values: &[f64], mean: f64, ci: (f64, f64)) -> String {
+pub(crate) fn spread(values: &[f64], mean: f64, ci: (f64, f64)) -> String {
     if values.is_empty() {
         return "-".into();
     }

@@ -10,7 +10,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::bench::{self, PpoBenchOptions};
-use super::learning::{Arm, ExperimentReport};
+use super::learning::{spread, Arm, ExperimentReport};
 use crate::util::{median, write_file, Commit, StagedDir};
 
 /// One setting: its throughput in every round and their median, against
@@ -100,12 +100,7 @@ pub fn markdown(r: &TradeoffReport) -> String {
     for p in &r.points {
         let rounds: Vec<String> = p.env_steps_per_s.iter().map(|v| format!("{v:.0}")).collect();
         let ratio = p.over_parity.map_or("-".into(), |v| format!("{v:.2}"));
-        let eval = if p.eval_success.is_empty() {
-            "- (no finished run)".into()
-        } else {
-            let each: Vec<String> = p.eval_success.iter().map(|v| format!("{v:.2}")).collect();
-            format!("{:.2} ({:.2}-{:.2}: {})", p.eval_mean, p.eval_ci.0, p.eval_ci.1, each.join(", "))
-        };
+        let eval = spread(&p.eval_success, p.eval_mean, p.eval_ci);
         s += &format!("| {} | {:.0} | {ratio} | {} | {eval} |\n", p.setting, p.median_env_steps_per_s, rounds.join(" / "));
     }
     s
