@@ -232,19 +232,11 @@ impl ReproduceCommand {
 #[cfg(feature = "torch")]
 fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
     use beltgrasp::app::learning::{self, ExperimentOptions};
-    // The physics experiment's settings, for its trade-off bench after the report.
-    let mut tradeoff = None;
     let (experiment, a, arms) = match command {
         ReproduceCommand::Fig14(f) => ("fig14", &f.common, learning::fig14_arms(&cx.config, &f.algos)),
         ReproduceCommand::Fig15(f) => ("fig15", &f.common, learning::fig15_arms(&cx.config, &f.init, &f.arms)?),
         ReproduceCommand::Fig16(f) => ("fig16", &f.common, learning::fig16_arms(&cx.config, &f.init, &f.arms)?),
-        ReproduceCommand::Physics(f) => {
-            let arms = learning::physics_arms(&cx.config, &f.settings)?;
-            if f.bench_rounds > 0 {
-                tradeoff = Some((arms.clone(), f.bench_rounds, f.bench_updates));
-            }
-            ("physics", &f.common, arms)
-        }
+        ReproduceCommand::Physics(f) => ("physics", &f.common, learning::physics_arms(&cx.config, &f.settings)?),
         _ => unreachable!("a learning experiment"),
     };
     let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
@@ -271,14 +263,15 @@ fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
         bar.set_message(format!("{name}: success {:.2}", s.success_rate));
     })?;
     bar.finish();
-    let tradeoff = match tradeoff {
-        Some((arms, rounds, updates)) => {
-            let opts = beltgrasp::app::bench::PpoBenchOptions { envs: 16, threads: 2, updates, substeps: None };
-            let t = beltgrasp::app::tradeoff::measure(&arms, &report, cx.seed, rounds, &opts)?;
+    // The physics experiment's trade-off: its settings benched after the report.
+    let tradeoff = match command {
+        ReproduceCommand::Physics(f) if f.bench_rounds > 0 => {
+            let bench = beltgrasp::app::bench::PpoBenchOptions { envs: 16, threads: 2, updates: f.bench_updates, substeps: None };
+            let t = beltgrasp::app::tradeoff::measure(&opts.arms, &report, cx.seed, f.bench_rounds, &bench)?;
             beltgrasp::app::tradeoff::write(&t, &report.out)?;
             Some(t)
         }
-        None => None,
+        _ => None,
     };
     if a.json {
         let mut json = serde_json::to_value(&report)?;
