@@ -512,8 +512,8 @@ fn arm_report(arm: &Arm, curves: &[RunCurve], opts: &ExperimentOptions) -> ArmRe
         algo: algo.name(),
         paper: arm.paper.clone(),
         seeds,
-        by_steps: band(&steps, opts.grid_points, Spacing::Linear, seed),
-        by_wall_s: band(&walls, opts.grid_points, Spacing::Log, seed),
+        by_steps: band(&steps, opts.grid_points, Spacing::Linear, BandEnd::Shortest, seed),
+        by_wall_s: band(&walls, opts.grid_points, Spacing::Log, BandEnd::LongestHeld, seed),
         final_mean: mean(&final_success),
         final_success,
         final_ci,
@@ -573,11 +573,26 @@ pub enum Spacing {
     Log,
 }
 
+/// Where a band ends among curves that end at different x.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BandEnd {
+    /// At the shortest curve's end.
+    Shortest,
+    /// At the longest curve's end, each shorter curve holding its last value
+    /// past its own (wall-clock: a run that finished sooner keeps its last
+    /// policy).
+    LongestHeld,
+}
+
 /// Curves of several seeds on a common grid of `points` x values from the
-/// latest start to the shortest curve's end: their mean and bootstrap
-/// interval at each.
-pub fn band(curves: &[Vec<(f64, f64)>], points: usize, spacing: Spacing, seed: u64) -> Band {
-    let end = curves.iter().map(|c| c.last().map_or(0.0, |p| p.0)).fold(f64::INFINITY, f64::min);
+/// latest start to the end `ends` says: their mean and bootstrap interval
+/// at each.
+pub fn band(curves: &[Vec<(f64, f64)>], points: usize, spacing: Spacing, ends: BandEnd, seed: u64) -> Band {
+    let last_x = curves.iter().map(|c| c.last().map_or(0.0, |p| p.0));
+    let end = match ends {
+        BandEnd::Shortest => last_x.fold(f64::INFINITY, f64::min),
+        BandEnd::LongestHeld => last_x.fold(f64::NEG_INFINITY, f64::max),
+    };
     let start = curves.iter().map(|c| c.first().map_or(0.0, |p| p.0)).fold(0.0, f64::max);
     let start = if spacing == Spacing::Log { start.max(1.0) } else { start };
     let mut b = Band { x: Vec::new(), mean: Vec::new(), lo: Vec::new(), hi: Vec::new() };
@@ -592,7 +607,11 @@ pub fn band(curves: &[Vec<(f64, f64)>], points: usize, spacing: Spacing, seed: u
             Spacing::Linear => start + (end - start) * t,
             Spacing::Log => start * (end / start).powf(t),
         };
-        let v: Vec<f64> = curves.iter().filter_map(|c| interpolate(c, x)).collect();
+        let held = |c: &Vec<(f64, f64)>| match c.last() {
+            Some(&(at, v)) if ends == BandEnd::LongestHeld && x > at => Some(v),
+            _ => interpolate(c, x),
+        };
+        let v: Vec<f64> = curves.iter().filter_map(held).collect();
         if v.len() < curves.len() {
             continue;
         }
@@ -690,10 +709,19 @@ fn plot(r: &ExperimentReport, path: &Path) -> Result<(), String> {
         let unit = 10f64.powf(s.log10().floor() - 1.0).max(1.0); // two significant digits
         format!("{:.0}", (s / unit).round() * unit)
     };
-    type Axis<'a> = (&'a str, &'a str, &'a dyn Fn(f64) -> f64, &'a dyn Fn(&f64) -> String);
-    let axes: [Axis; 2] =
-        [("env_steps", "environment steps", &steps_x, &steps_label), ("wall_s", "wall-clock (s, log scale)", &wall_x, &wall_label)];
-    for (panel, (axis, label, to_x, x_label)) in panels.iter().zip(axes) {
+    // (axis, caption, the x axis's description, x as drawn, its tick labels)
+    type Axis<'a> = (&'a str, &'a str, &'a str, &'a dyn Fn(f64) -> f64, &'a dyn Fn(&f64) -> String);
+    let axes: [Axis; 2] = [
+        ("env_steps", "environment steps", "environment steps", &steps_x, &steps_label),
+        (
+            "wall_s",
+            "wall-clock (s, log scale)",
+            "wall-clock (s, log scale; a run that ended sooner holds its last value)",
+            &wall_x,
+            &wall_label,
+        ),
+    ];
+    for (panel, (axis, label, desc, to_x, x_label)) in panels.iter().zip(axes) {
         let bands: Vec<&Band> = r.arms.iter().map(|a| if axis == "env_steps" { &a.by_steps } else { &a.by_wall_s }).collect();
         let max_x = bands.iter().filter_map(|b| b.x.last().copied()).fold(10.0, f64::max);
         let mut chart = ChartBuilder::on(panel)
@@ -705,7 +733,7 @@ fn plot(r: &ExperimentReport, path: &Path) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
-            .x_desc(label)
+            .x_desc(desc)
             .x_label_formatter(x_label)
             .y_desc("success rate (mean, 95 % CI)")
             .draw()
@@ -762,16 +790,21 @@ mod tests {
     }
 
     #[test]
-    fn a_band_runs_over_the_shortest_curve_with_the_mean_of_the_seeds() {
+    fn a_band_runs_over_the_shortest_curve_or_holds_the_shorter_ones_to_the_longest() {
         let a = vec![(0.0, 0.0), (100.0, 1.0)];
         let b = vec![(0.0, 0.0), (50.0, 0.0), (80.0, 0.6)];
-        let band = band(&[a, b], 5, Spacing::Linear, 3);
+        let band = band(&[a.clone(), b.clone()], 5, Spacing::Linear, BandEnd::Shortest, 3);
         assert_eq!(band.x, vec![0.0, 20.0, 40.0, 60.0, 80.0]);
+        // Held: on to the longest end, the shorter curve at its last value past its own.
+        let held = super::band(&[a, b], 6, Spacing::Linear, BandEnd::LongestHeld, 3);
+        assert_eq!(held.x, vec![0.0, 20.0, 40.0, 60.0, 80.0, 100.0]);
+        // At 100: (1.0 + 0.6) / 2; at 80, where both curves have points, as unheld.
+        assert!((held.mean[5] - 0.8).abs() < 1e-12 && (held.mean[4] - 0.7).abs() < 1e-12, "{:?}", held.mean);
         // An end that the grid's arithmetic would overshoot is still the last point.
         let c = vec![(0.1, 0.0), (0.7, 1.0)];
-        assert_eq!(super::band(&[c], 7, Spacing::Linear, 1).x.last(), Some(&0.7));
+        assert_eq!(super::band(&[c], 7, Spacing::Linear, BandEnd::Shortest, 1).x.last(), Some(&0.7));
         // Log spacing: from 1 (or the latest start) to the end, evenly in log10.
-        let log = super::band(&[vec![(0.0, 0.0), (1000.0, 1.0)]], 4, Spacing::Log, 1);
+        let log = super::band(&[vec![(0.0, 0.0), (1000.0, 1.0)]], 4, Spacing::Log, BandEnd::Shortest, 1);
         assert!(log.x.iter().zip([1.0, 10.0, 100.0, 1000.0]).all(|(x, e)| (x - e).abs() < 1e-9), "{:?}", log.x);
         // At 80: (0.8 + 0.6) / 2; at 60: (0.6 + 0.2) / 2.
         assert!((band.mean[4] - 0.7).abs() < 1e-12 && (band.mean[3] - 0.4).abs() < 1e-12, "{:?}", band.mean);
