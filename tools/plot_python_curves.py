@@ -12,6 +12,7 @@ Each --curve is a CSV of examples/sb3_ppo.py's or examples/rllib_ppo.py's --curv
 """
 import argparse
 import csv
+import itertools
 
 import matplotlib
 
@@ -35,7 +36,8 @@ def main():
         for seed, pts in sorted(runs.items()):
             ax.plot(*zip(*pts), color="tab:blue", lw=1.2, alpha=0.8,
                     label="beltgrasp train (PPO), seeds " + ", ".join(sorted(runs)) if seed == min(runs) else None)
-    for spec, color in zip(a.curve, ["tab:green", "tab:orange", "tab:red", "tab:purple", "tab:brown"]):
+    palette = ["tab:green", "tab:orange", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
+    for spec, color in zip(a.curve, itertools.cycle(palette)):
         label, path = spec.rsplit("=", 1)
         with open(path) as f:
             pts = [(float(r["env_steps"]), float(r[list(r)[2]])) for r in csv.DictReader(f) if r[list(r)[2]] != ""]
