@@ -10,15 +10,22 @@ as beltgrasp's and SB3's VecNormalize). PPO with beltgrasp's settings
 (configs/default.toml [ppo]) where RLlib has them: 2048 env steps per
 iteration, minibatches of 256, 10 epochs, lr 3e-4, gamma 0.99, lambda 0.95,
 clip 0.2, no KL penalty, no entropy bonus, value coefficient 0.5, gradient
-norm 0.5, separate 2 x 64 ReLU actor and critic.
+norm 0.5, separate 2 x 64 ReLU actor and critic, and a log standard deviation
+of the actions that is a parameter of its own, not an output of the actor (as
+beltgrasp's and SB3's: `free_log_std`; `--log-std observation` is RLlib's
+default, an output of the actor).
 
 Prints one JSON line: env steps, wall-clock, env steps/s (sampling and
 learning together), the success rate of the last 100 episodes (of each env
 runner, averaged) and the env steps at which it first reached 0.8;
-`--curve FILE.csv` writes it after every iteration.
+`--curve FILE.csv` writes, for every iteration, the last 100 episodes'
+success, collision and time-limit rates, the gripper's mean distance to
+the grasp point at their ends, and the entropy of the policy's actions (the
+learner's mean over the iteration's batch).
 """
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -42,13 +49,28 @@ def make_env(env_config):
     return gym.wrappers.TransformReward(env, lambda r: float(np.clip(r, -10.0, 10.0)))
 
 
-class Successes(RLlibCallback):
-    """Logs each ended episode's success (info["success"] at its last step); RLlib
-    reports the mean of each env runner's last 100, averaged over the runners."""
+OUTCOMES = ("success", "collision", "timeout", "final_distance_m")
+COLUMNS = ("success_rate_last_100", "collision_rate_last_100", "timeout_rate_last_100", "final_distance_m_last_100",
+           "policy_entropy")
+
+
+class Outcomes(RLlibCallback):
+    """Logs how each episode ended, from the info at its last step: success,
+    a collision, the time limit, and the gripper's distance to the grasp point
+    then. RLlib reports the mean of each env runner's last 100, averaged over
+    the runners."""
 
     def on_episode_end(self, *, episode, metrics_logger=None, **kwargs):
         info = episode.get_infos(-1)
-        metrics_logger.log_value("success", float(bool(info.get("success", False))), reduce="mean", window=100)
+        success = bool(info.get("success", False))
+        collision = info.get("collision") is not None
+        values = (success, collision, not success and not collision, info.get("distance_m", float("nan")))
+        for key, value in zip(OUTCOMES, values):
+            metrics_logger.log_value(key, float(value), reduce="mean", window=100)
+
+
+def finite_or_none(value):
+    return float(value) if value is not None and np.isfinite(value) else None
 
 
 def main():
@@ -61,6 +83,9 @@ def main():
     p.add_argument("--batch", type=int, default=2048, help="env steps per training iteration")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--config", default=None, help="a beltgrasp TOML config (default: the embedded Stage 1)")
+    p.add_argument("--log-std", choices=["free", "observation"], default="free",
+                   help="the actions' log standard deviation: a parameter of its own (beltgrasp's and SB3's), "
+                   "or an output of the actor (RLlib's default)")
     p.add_argument("--curve", default=None, help="a CSV of the success rate after every iteration")
     a = p.parse_args()
     if a.address:
@@ -78,8 +103,9 @@ def main():
             lambda_=0.95, clip_param=0.2, use_kl_loss=False, entropy_coeff=0.0, vf_loss_coeff=0.5, vf_clip_param=float("inf"),
             grad_clip=0.5, grad_clip_by="global_norm",
         )
-        .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=[64, 64], fcnet_activation="relu", vf_share_layers=False))
-        .callbacks(Successes)
+        .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=[64, 64], fcnet_activation="relu", vf_share_layers=False,
+                                                    free_log_std=a.log_std == "free"))
+        .callbacks(Outcomes)
         .debugging(seed=a.seed)
     )
     algo = config.build_algo()
@@ -91,24 +117,27 @@ def main():
         iteration += 1
         env_runners = result.get("env_runners", {})
         steps = int(env_runners.get("num_env_steps_sampled_lifetime", 0))
-        rate = env_runners.get("success")
-        rate = float(rate) if rate is not None and np.isfinite(rate) else None
-        curve.append((steps, time.perf_counter() - t0, rate))
+        outcomes = [finite_or_none(env_runners.get(key)) for key in OUTCOMES]
+        entropy = finite_or_none(result.get("learners", {}).get("default_policy", {}).get("entropy"))
+        rate = outcomes[0]
+        curve.append((steps, time.perf_counter() - t0, *outcomes, entropy))
         if steps_to_80 is None and rate is not None and rate >= 0.8:
             steps_to_80 = steps
         if iteration % 10 == 0:  # a line a log can read, every 10 iterations
             print(f"[progress] {steps} env steps, success (last 100) {rate}, {curve[-1][1]:.0f} s", file=sys.stderr, flush=True)
     wall = time.perf_counter() - t0
     if a.curve:
-        with open(a.curve, "w") as f:
-            f.write("env_steps,wall_s,success_rate_last_100\n")
-            f.writelines(f"{s},{w:.2f},{'' if r is None else r}\n" for s, w, r in curve)
+        tmp = a.curve + ".tmp"
+        with open(tmp, "w") as f:
+            f.write(",".join(("env_steps", "wall_s", *COLUMNS)) + "\n")
+            f.writelines(f"{s},{w:.2f}," + ",".join("" if v is None else str(v) for v in rest) + "\n" for s, w, *rest in curve)
+        os.replace(tmp, a.curve)
     env_runners = result.get("env_runners", {})
     print(json.dumps({
         "algo": "rllib_ppo", "env_runners": a.env_runners, "envs_per_runner": a.envs_per_runner,
         "env_steps": steps, "wall_s": round(wall, 2), "env_steps_per_s": round(steps / wall, 1) if wall > 0 else None,
         "episode_return_mean": env_runners.get("episode_return_mean"),
-        "success_rate_last_100": curve[-1][2] if curve else None, "steps_to_80": steps_to_80,
+        **dict(zip(COLUMNS, curve[-1][2:] if curve else [None] * len(COLUMNS))), "steps_to_80": steps_to_80,
         "nodes": len(ray.nodes()),
     }))
     algo.stop()

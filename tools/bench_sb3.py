@@ -4,7 +4,7 @@ of `beltgrasp bench ppo` (training env steps per second, updates included).
 
     pip install stable-baselines3==2.7.0 gymnasium==1.2.3 pybullet==3.2.7
     python3 tools/bench_sb3.py [--envs 16] [--vec dummy|subproc] [--updates 5] [--substeps 4]
-    python3 tools/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2]
+    python3 tools/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2] [--config FILE.toml]
 
 `--env null` times it on an env that does nothing (SB3's own cost per step, the
 ceiling of any env). `--env beltgrasp` times the same SB3 PPO on beltgrasp's native vector env
@@ -37,7 +37,8 @@ allows:
 PPO: beltgrasp's [ppo] defaults in SB3 terms: MlpPolicy with separate 2 x 64 ReLU pi / vf,
 n_steps 2048 / envs, batch 256, 10 epochs, lr 3e-4, gamma 0.99, gae_lambda 0.95, clip 0.2,
 ent_coef 0, vf_coef 0.5, max_grad_norm 0.5, VecNormalize (obs and reward, clip 10), CPU,
-torch single-threaded (as beltgrasp's learner).
+torch single-threaded unless `--torch-threads` says otherwise (beltgrasp's rollout forward
+runs on one thread; its update on two).
 
 Timing: one update of warm-up, then `--updates` updates timed. Prints one JSON line:
 {"bench": "sb3_ppo", "env_steps_per_s": ..., ...}.
@@ -227,10 +228,14 @@ def main():
     ap.add_argument("--updates", type=int, default=5)
     ap.add_argument("--substeps", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--config", default=None, help="beltgrasp's env only: a TOML config (e.g. [physics] profile = \"fast\")")
+    ap.add_argument("--torch-threads", type=int, default=1, help="torch's intra-op threads (SB3's rollout forward and update)")
     args = ap.parse_args()
-    if args.envs < 1 or args.updates < 1 or args.substeps < 1 or 2048 % args.envs:
-        sys.exit("bench_sb3: --envs must divide 2048; --updates and --substeps must be positive")
-    torch.set_num_threads(1)
+    if args.envs < 1 or args.updates < 1 or args.substeps < 1 or args.torch_threads < 1 or 2048 % args.envs:
+        sys.exit("bench_sb3: --envs must divide 2048; --updates, --substeps and --torch-threads must be positive")
+    if args.config is not None and args.env != "beltgrasp":
+        sys.exit("bench_sb3: --config is beltgrasp's env's; PyBullet's and the null env have theirs built in")
+    torch.set_num_threads(args.torch_threads)
     if args.env == "pybullet" and p is None:
         sys.exit(f"bench_sb3: {PYBULLET_MISSING}; install with: {INSTALL}")
     if args.env == "beltgrasp":
@@ -240,7 +245,7 @@ def main():
             sys.exit(f"bench_sb3: {e}; bash tools/setup.sh installs the beltgrasp package")
         if args.substeps != 4:
             sys.exit("bench_sb3: --substeps is PyBullet's; beltgrasp's env takes its control rate from its config")
-        venv = BeltgraspVecEnv(num_envs=args.envs, threads=args.threads, seed=args.seed)
+        venv = BeltgraspVecEnv(num_envs=args.envs, config=args.config, threads=args.threads, seed=args.seed)
     elif args.env == "null":
         venv = DummyVecEnv([NullEnv for _ in range(args.envs)])
     else:
@@ -262,7 +267,7 @@ def main():
         "bench": "sb3_ppo", "env": args.env, "env_steps_per_s": steps / wall, "env_steps_timed": steps,
         "updates_timed": args.updates, "wall_s": wall, "envs": args.envs,
         "vec": "beltgrasp native" if args.env == "beltgrasp" else args.vec,
-        "env_threads": args.threads if args.env == "beltgrasp" else 1, "substeps": args.substeps,
+        "env_threads": args.threads if args.env == "beltgrasp" else 1, "config": args.config, "substeps": args.substeps,
         "control_hz": 240.0 / args.substeps, "torch_threads": torch.get_num_threads(),
         "versions": {"stable_baselines3": __import__("stable_baselines3").__version__,
                      "pybullet": p.getAPIVersion() if p else None, "torch": torch.__version__},

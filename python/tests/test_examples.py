@@ -1,4 +1,5 @@
 """The examples run as tests with small budgets (real runs take --steps)."""
+import csv
 import json
 import pathlib
 import subprocess
@@ -23,9 +24,18 @@ def test_an_example_trains_and_reports_json(script, args):
     assert report["env_steps"] >= 2048 and report["env_steps_per_s"] > 0
 
 
-def test_rllib_ppo_trains_with_two_env_runners():
-    args = ["--env-runners", "2", "--envs-per-runner", "1", "--iterations", "1", "--batch", "256"]
+def test_rllib_ppo_trains_with_two_env_runners(tmp_path):
+    # Two iterations of 128 steps per runner: each runner ends its first 200-step episode.
+    curve = tmp_path / "curve.csv"
+    args = ["--env-runners", "2", "--envs-per-runner", "1", "--iterations", "2", "--batch", "256", "--curve", str(curve)]
     out = subprocess.run([sys.executable, str(EXAMPLES / "rllib_ppo.py"), *args], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     report = json.loads(out.stdout.strip().splitlines()[-1])
-    assert report["env_runners"] == 2 and report["env_steps"] >= 256 and report["nodes"] == 1
+    assert report["env_runners"] == 2 and report["env_steps"] >= 512 and report["nodes"] == 1
+    rows = list(csv.DictReader(curve.open()))
+    assert len(rows) == 2 and not (tmp_path / "curve.csv.tmp").exists()
+    ended = rows[-1]
+    rates = [float(ended[k]) for k in ("success_rate_last_100", "collision_rate_last_100", "timeout_rate_last_100")]
+    assert abs(sum(rates) - 1.0) < 1e-9, ended
+    assert 0.0 < float(ended["final_distance_m_last_100"]) < 2.0
+    assert report["timeout_rate_last_100"] == rates[2]
