@@ -23,14 +23,5 @@ for r in $(seq "$rounds"); do
   echo "$r sb3-16 $(python3 tools/bench_sb3.py --env pybullet --envs 16 --updates 3 | tail -1)"
   echo "$r sb3-1 $(python3 tools/bench_sb3.py --env pybullet --envs 1 --updates 3 | tail -1)"
 done | tee "$tmp/lines"
-python3 - "$tmp/lines" <<'PY'
-import json, statistics, sys
-runs = {}
-for line in open(sys.argv[1]):
-    _, name, js = line.split(" ", 2)
-    runs.setdefault(name, []).append(json.loads(js)["env_steps_per_s"])
-m = {k: statistics.median(v) for k, v in runs.items()}
-print(json.dumps({"bench": "fast_profile_window", "median_env_steps_per_s": m,
-                  "fast_over_parity": m["fast"] / m["parity"], "fast_over_sb3_16": m["fast"] / m["sb3-16"],
-                  "fast_over_sb3_1": m["fast"] / m["sb3-1"]}))
-PY
+python3 tools/window_medians.py "$tmp/lines" --bench fast_profile_window --ratio fast_over_parity=fast/parity \
+    --ratio fast_over_sb3_16=fast/sb3-16 --ratio fast_over_sb3_1=fast/sb3-1

@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
 """Stable-Baselines3 PPO on a PyBullet version of beltgrasp's Stage 1 env: the baseline
-of `beltgrasp bench ppo` (training env steps per second, updates included).
+of `beltgrasp bench ppo` (training env steps per second, updates included); with
+`--algo sac|td3|ddpg`, SB3's off-policy learner on it, the baseline of `beltgrasp bench
+offpolicy` (one env, one gradient step per env step).
 
     pip install stable-baselines3==2.7.0 gymnasium==1.2.3 pybullet==3.2.7
     python3 tools/bench_sb3.py [--envs 16] [--vec dummy|subproc] [--updates 5] [--substeps 4]
     python3 tools/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2] [--config FILE.toml]
+    python3 tools/bench_sb3.py --algo sac|td3|ddpg [--steps 2000] [--warmup 1000] [--torch-threads 1]
 
 `--env null` times it on an env that does nothing (SB3's own cost per step, the
 ceiling of any env). `--env beltgrasp` times the same SB3 PPO on beltgrasp's native vector env
@@ -56,7 +59,8 @@ try:
     import gymnasium as gym
     import numpy as np
     import torch
-    from stable_baselines3 import PPO
+    from stable_baselines3 import DDPG, PPO, SAC, TD3
+    from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 except ImportError as e:
     sys.exit(f"bench_sb3: {e}; install with: {INSTALL}")
@@ -222,15 +226,25 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", choices=["pybullet", "beltgrasp", "null"], default="pybullet",
                     help="null: no physics at all, SB3's own cost (the ceiling of any env)")
-    ap.add_argument("--envs", type=int, default=16)
+    ap.add_argument("--envs", type=int, default=None, help="default 16 for ppo, 1 (the only choice) for sac|td3|ddpg")
     ap.add_argument("--vec", choices=["dummy", "subproc"], default="dummy", help="PyBullet's vector env")
     ap.add_argument("--threads", type=int, default=2, help="beltgrasp's env worker threads")
     ap.add_argument("--updates", type=int, default=5)
     ap.add_argument("--substeps", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--algo", choices=["ppo", "sac", "td3", "ddpg"], default="ppo",
+                    help="sac|td3|ddpg: the baseline of `beltgrasp bench offpolicy` (one env, one gradient step per env step)")
+    ap.add_argument("--steps", type=int, default=2000, help="sac|td3|ddpg: env steps timed once learning runs")
+    ap.add_argument("--warmup", type=int, default=1000, help="sac|td3|ddpg: random env steps before learning starts (untimed)")
     ap.add_argument("--config", default=None, help="beltgrasp's env only: a TOML config (e.g. [physics] profile = \"fast\")")
     ap.add_argument("--torch-threads", type=int, default=1, help="torch's intra-op threads (SB3's rollout forward and update)")
     args = ap.parse_args()
+    if args.envs is None:
+        args.envs = 16 if args.algo == "ppo" else 1
+    if args.algo != "ppo" and args.envs != 1:
+        sys.exit("bench_sb3: sac|td3|ddpg run one env, as `beltgrasp bench offpolicy` by default")
+    if args.steps < 1 or args.warmup < 1:
+        sys.exit("bench_sb3: --steps and --warmup must be positive")
     if args.envs < 1 or args.updates < 1 or args.substeps < 1 or args.torch_threads < 1 or 2048 % args.envs:
         sys.exit("bench_sb3: --envs must divide 2048; --updates, --substeps and --torch-threads must be positive")
     if args.config is not None and args.env != "beltgrasp":
@@ -251,6 +265,8 @@ def main():
     else:
         fns = [make(args.seed + i, args.substeps) for i in range(args.envs)]
         venv = SubprocVecEnv(fns) if args.vec == "subproc" else DummyVecEnv(fns)
+    if args.algo != "ppo":
+        return bench_offpolicy(args, venv)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, clip_reward=10.0, gamma=0.99)
     n_steps = 2048 // args.envs
     model = PPO("MlpPolicy", venv, learning_rate=3e-4, n_steps=n_steps, batch_size=256, n_epochs=10, gamma=0.99,
@@ -266,11 +282,52 @@ def main():
     print(json.dumps({
         "bench": "sb3_ppo", "env": args.env, "env_steps_per_s": steps / wall, "env_steps_timed": steps,
         "updates_timed": args.updates, "wall_s": wall, "envs": args.envs,
+        **env_fields(args),
+    }, separators=(",", ":")))
+
+
+def env_fields(args):
+    return {
         "vec": "beltgrasp native" if args.env == "beltgrasp" else args.vec,
         "env_threads": args.threads if args.env == "beltgrasp" else 1, "config": args.config, "substeps": args.substeps,
         "control_hz": 240.0 / args.substeps, "torch_threads": torch.get_num_threads(),
         "versions": {"stable_baselines3": __import__("stable_baselines3").__version__,
                      "pybullet": p.getAPIVersion() if p else None, "torch": torch.__version__},
+    }
+
+
+def bench_offpolicy(args, venv):
+    """SB3's SAC, TD3 or DDPG with beltgrasp's [offpolicy] settings (configs/default.toml):
+    buffer 1e6, batch 256, lr 3e-4, gamma 0.99, tau 0.005, 2 x 256 ReLU networks, one
+    gradient step per env step (train_freq 1, gradient_steps 1), observations normalized
+    (VecNormalize, rewards not: beltgrasp scales them, which costs nothing); SAC's temperature
+    tuned towards -7; TD3's exploration noise 0.1, policy delay 2, target noise 0.2 clipped at
+    0.5; DDPG is SB3's (TD3 with one critic, no delay, no target noise) with the same
+    exploration noise. `--warmup` random steps, a first stretch of learning untimed (as
+    `bench offpolicy` leaves its first metrics row out), then `--steps` timed."""
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=10.0, gamma=0.99)
+    common = dict(learning_rate=3e-4, buffer_size=1_000_000, learning_starts=args.warmup, batch_size=256, tau=0.005,
+                  gamma=0.99, train_freq=1, gradient_steps=1, policy_kwargs=dict(net_arch=[256, 256]), device="cpu",
+                  seed=args.seed, verbose=0)
+    noise = NormalActionNoise(np.zeros(7), 0.1 * np.ones(7))
+    if args.algo == "sac":
+        model = SAC("MlpPolicy", venv, ent_coef="auto", target_entropy=-7.0, **common)
+    elif args.algo == "td3":
+        model = TD3("MlpPolicy", venv, action_noise=noise, policy_delay=2, target_policy_noise=0.2,
+                    target_noise_clip=0.5, **common)
+    else:
+        model = DDPG("MlpPolicy", venv, action_noise=noise, **common)
+    untimed = args.warmup + max(args.steps // 10, 1)  # `bench offpolicy`: warm-up plus one metrics row
+    model.learn(total_timesteps=untimed)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=args.steps, reset_num_timesteps=False)
+    wall = time.perf_counter() - t0
+    venv.close()
+    print(json.dumps({
+        "bench": "sb3_offpolicy", "algo": args.algo, "env": args.env, "env_steps_per_s": args.steps / wall,
+        "ms_per_gradient_step_and_env_step": wall * 1e3 / args.steps, "env_steps_timed": args.steps,
+        "warmup": args.warmup, "wall_s": wall, "envs": 1, "replay_ratio": 1.0, "batch_size": 256, "hidden": 256,
+        **env_fields(args),
     }, separators=(",", ":")))
 
 

@@ -25,13 +25,8 @@ for r in $(seq "$rounds"); do
     echo "$r null-t$t $(bench --env null --torch-threads $t)"
   done
 done | tee "$tmp/lines"
-python3 - "$tmp/lines" <<'PY'
-import json, statistics, sys
-runs = {}
-for line in open(sys.argv[1]):
-    _, name, js = line.split(" ", 2)
-    runs.setdefault(name, []).append(json.loads(js)["env_steps_per_s"])
-m = {k: statistics.median(v) for k, v in runs.items()}
-over = {k: v / m["pybullet-" + k.rsplit("-", 1)[1]] for k, v in m.items() if not k.startswith("pybullet")}
-print(json.dumps({"bench": "sb3_window", "median_env_steps_per_s": m, "over_pybullet_same_torch_threads": over}))
-PY
+ratios=()
+for t in 1 2; do
+  for name in beltgrasp beltgrasp-fast null; do ratios+=(--ratio "$name-t${t}_over_pybullet=$name-t$t/pybullet-t$t"); done
+done
+python3 tools/window_medians.py "$tmp/lines" --bench sb3_window "${ratios[@]}"
