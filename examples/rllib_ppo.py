@@ -10,10 +10,10 @@ as beltgrasp's and SB3's VecNormalize). PPO with beltgrasp's settings
 (configs/default.toml [ppo]) where RLlib has them: 2048 env steps per
 iteration, minibatches of 256, 10 epochs, lr 3e-4, gamma 0.99, lambda 0.95,
 clip 0.2, no KL penalty, no entropy bonus, value coefficient 0.5, gradient
-norm 0.5, separate 2 x 64 ReLU actor and critic, and a log standard deviation
-of the actions that is a parameter of its own, not an output of the actor (as
-beltgrasp's and SB3's: `free_log_std`; `--log-std observation` is RLlib's
-default, an output of the actor).
+norm 0.5, separate 2 x 64 ReLU actor and critic. The actions' log standard
+deviation is RLlib's default, an output of the actor; `--log-std free` makes
+it a parameter of its own, as beltgrasp's and SB3's are (`free_log_std`; on
+Stage 1 it learned no better: results/README.md).
 
 Prints one JSON line: env steps, wall-clock, env steps/s (sampling and
 learning together), the success rate of the last 100 episodes (of each env
@@ -83,9 +83,9 @@ def main():
     p.add_argument("--batch", type=int, default=2048, help="env steps per training iteration")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--config", default=None, help="a beltgrasp TOML config (default: the embedded Stage 1)")
-    p.add_argument("--log-std", choices=["free", "observation"], default="free",
-                   help="the actions' log standard deviation: a parameter of its own (beltgrasp's and SB3's), "
-                   "or an output of the actor (RLlib's default)")
+    p.add_argument("--log-std", choices=["observation", "free"], default="observation",
+                   help="the actions' log standard deviation: an output of the actor (RLlib's default), "
+                   "or a parameter of its own (beltgrasp's and SB3's)")
     p.add_argument("--curve", default=None, help="a CSV of the success rate after every iteration")
     a = p.parse_args()
     if a.address:
