@@ -13,7 +13,9 @@ clip 0.2, no KL penalty, no entropy bonus, value coefficient 0.5, gradient
 norm 0.5, separate 2 x 64 ReLU actor and critic. The actions' log standard
 deviation is RLlib's default, an output of the actor; `--log-std free` makes
 it a parameter of its own, as beltgrasp's and SB3's are (`free_log_std`; on
-Stage 1 it learned no better: results/README.md).
+Stage 1 it learned no better: results/README.md). `--init orthogonal` starts
+the networks as SB3 and beltgrasp do (orthogonal weights, the policy's outputs
+near zero) instead of torch's default.
 
 Prints one JSON line: env steps, wall-clock, env steps/s (sampling and
 learning together), the success rate of the last 100 episodes (of each env
@@ -69,6 +71,26 @@ class Outcomes(RLlibCallback):
             metrics_logger.log_value(key, float(value), reduce="mean", window=100)
 
 
+def orthogonal_init(*, algorithm, **kwargs):
+    """SB3's and beltgrasp's initialization in place of torch's default: orthogonal
+    weights, gain sqrt(2) in the hidden layers, 0.01 on the policy's outputs (its
+    mean action starts near zero in every state), 1 on the value's; zero biases.
+    Applied to the learner's module, then sent to the env runners."""
+    import torch
+
+    def init(learner):
+        for name, layer in learner.module["default_policy"].named_modules():
+            if isinstance(layer, torch.nn.Linear):
+                gain = 0.01 if name.startswith("pi.") else 1.0 if name.startswith("vf.") else 2**0.5
+                torch.nn.init.orthogonal_(layer.weight, gain)
+                torch.nn.init.zeros_(layer.bias)
+
+    algorithm.learner_group.foreach_learner(init)
+    algorithm.env_runner_group.sync_weights(
+        from_worker_or_learner_group=algorithm.learner_group, inference_only=True, timeout_seconds=60.0
+    )
+
+
 def finite_or_none(value):
     return float(value) if value is not None and np.isfinite(value) else None
 
@@ -86,6 +108,8 @@ def main():
     p.add_argument("--log-std", choices=["observation", "free"], default="observation",
                    help="the actions' log standard deviation: an output of the actor (RLlib's default), "
                    "or a parameter of its own (beltgrasp's and SB3's)")
+    p.add_argument("--init", choices=["torch", "orthogonal"], default="torch",
+                   help="the networks' initial weights: torch's default (RLlib's), or SB3's and beltgrasp's orthogonal")
     p.add_argument("--curve", default=None, help="a CSV of the success rate after every iteration")
     a = p.parse_args()
     if a.address:
@@ -105,7 +129,7 @@ def main():
         )
         .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=[64, 64], fcnet_activation="relu", vf_share_layers=False,
                                                     free_log_std=a.log_std == "free"))
-        .callbacks(Outcomes)
+        .callbacks(Outcomes, on_algorithm_init=orthogonal_init if a.init == "orthogonal" else None)
         .debugging(seed=a.seed)
     )
     algo = config.build_algo()

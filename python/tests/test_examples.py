@@ -39,3 +39,33 @@ def test_rllib_ppo_trains_with_two_env_runners(tmp_path):
     assert abs(sum(rates) - 1.0) < 1e-9, ended
     assert 0.0 < float(ended["final_distance_m_last_100"]) < 2.0
     assert report["timeout_rate_last_100"] == rates[2]
+
+
+def test_rllib_ppo_orthogonal_init_reaches_the_env_runners():
+    # The learner's module is initialized in place, then its weights are sent to the env runners:
+    # both must hold the orthogonal policy head (gain 0.01: every weight far below torch's
+    # default bound of 1/sqrt(64)).
+    script = f"""
+import sys; sys.path.insert(0, {str(EXAMPLES)!r})
+import json, ray
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+from ray.tune.registry import register_env
+import rllib_ppo
+ray.init(address="local", num_cpus=2, include_dashboard=False, runtime_env={{"env_vars": {{"PYTHONPATH": {str(EXAMPLES)!r}}}}})
+register_env("beltgrasp", rllib_ppo.make_env)
+config = (PPOConfig().environment("beltgrasp", env_config={{"config": None}}).env_runners(num_env_runners=1)
+    .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=[64, 64], vf_share_layers=False))
+    .callbacks(on_algorithm_init=rllib_ppo.orthogonal_init))
+algo = config.build_algo()
+head = lambda m: m.pi.net.mlp[0].weight.detach().abs().max().item()
+runners = algo.env_runner_group.foreach_env_runner(lambda r: head(r.module), local_env_runner=False)
+learners = [r.get() for r in algo.learner_group.foreach_learner(lambda l: head(l.module["default_policy"]))]
+print(json.dumps({{"runners": runners, "learners": learners}}))
+algo.stop(); ray.shutdown()
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert len(report["runners"]) == 1 and report["runners"] == report["learners"]
+    assert 0.0 < report["learners"][0] < 0.05
