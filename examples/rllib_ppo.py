@@ -58,15 +58,15 @@ COLUMNS = ("success_rate_last_100", "collision_rate_last_100", "timeout_rate_las
 
 class Outcomes(RLlibCallback):
     """Logs how each episode ended, from the info at its last step: success,
-    a collision, the time limit, and the gripper's distance to the grasp point
-    then. RLlib reports the mean of each env runner's last 100, averaged over
+    a collision, the time limit (a truncation), and the gripper's distance to
+    the grasp point then. RLlib reports the mean of each env runner's last 100, averaged over
     the runners."""
 
     def on_episode_end(self, *, episode, metrics_logger=None, **kwargs):
         info = episode.get_infos(-1)
         success = bool(info.get("success", False))
         collision = info.get("collision") is not None
-        values = (success, collision, not success and not collision, info.get("distance_m", float("nan")))
+        values = (success, collision, episode.is_truncated, info.get("distance_m", float("nan")))
         for key, value in zip(OUTCOMES, values):
             metrics_logger.log_value(key, float(value), reduce="mean", window=100)
 
@@ -110,7 +110,7 @@ def main():
                    "or a parameter of its own (beltgrasp's and SB3's)")
     p.add_argument("--init", choices=["torch", "orthogonal"], default="torch",
                    help="the networks' initial weights: torch's default (RLlib's), or SB3's and beltgrasp's orthogonal")
-    p.add_argument("--curve", default=None, help="a CSV of the success rate after every iteration")
+    p.add_argument("--curve", default=None, help="a CSV of the episodes' outcomes and the policy's entropy after every iteration")
     a = p.parse_args()
     if a.address:
         ray.init(address=a.address)
