@@ -273,10 +273,7 @@ def main():
                 gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5,
                 policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=torch.nn.ReLU),
                 device="cpu", seed=args.seed, verbose=0)
-    model.learn(total_timesteps=2048)  # warm-up: one rollout and one update
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=args.updates * 2048, reset_num_timesteps=False)
-    wall = time.perf_counter() - t0
+    wall = timed_learn(model, untimed=2048, timed=args.updates * 2048)  # warm-up: one rollout and one update
     steps = args.updates * 2048
     venv.close()
     print(json.dumps({
@@ -284,6 +281,14 @@ def main():
         "updates_timed": args.updates, "wall_s": wall, "envs": args.envs,
         **env_fields(args),
     }, separators=(",", ":")))
+
+
+def timed_learn(model, untimed: int, timed: int) -> float:
+    """Trains `untimed` env steps, then `timed` more; returns the seconds of the second stretch."""
+    model.learn(total_timesteps=untimed)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timed, reset_num_timesteps=False)
+    return time.perf_counter() - t0
 
 
 def env_fields(args):
@@ -318,10 +323,7 @@ def bench_offpolicy(args, venv):
     else:
         model = DDPG("MlpPolicy", venv, action_noise=noise, **common)
     untimed = args.warmup + max(args.steps // 10, 1)  # `bench offpolicy`: warm-up plus one metrics row
-    model.learn(total_timesteps=untimed)
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=args.steps, reset_num_timesteps=False)
-    wall = time.perf_counter() - t0
+    wall = timed_learn(model, untimed, args.steps)
     venv.close()
     print(json.dumps({
         "bench": "sb3_offpolicy", "algo": args.algo, "env": args.env, "env_steps_per_s": args.steps / wall,

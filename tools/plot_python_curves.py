@@ -36,6 +36,11 @@ def main():
     p.add_argument("--title", default="Stage 1 (soda can, 0.05 m/s): beltgrasp's PPO, SB3 and RLlib on beltgrasp's env")
     a = p.parse_args()
     panels = a.panel or [None]  # None: each CSV's third column, the success rate
+    curves = []
+    for spec in a.curve:
+        label, path = spec.rsplit("=", 1)
+        with open(path) as f:
+            curves.append((label, list(csv.DictReader(f))))
     fig, axes = plt.subplots(1, len(panels), figsize=(8 * len(panels) ** 0.5, 4.5), dpi=110, squeeze=False)
     for ax, column in zip(axes[0], panels):
         if a.beltgrasp and column is None:
@@ -47,10 +52,7 @@ def main():
             for seed, pts in sorted(runs.items()):
                 ax.plot(*zip(*pts), color="tab:blue", lw=1.2, alpha=0.8,
                         label="beltgrasp train (PPO), seeds " + ", ".join(sorted(runs)) if seed == min(runs) else None)
-        for spec, color in zip(a.curve, itertools.cycle(PALETTE)):
-            label, path = spec.rsplit("=", 1)
-            with open(path) as f:
-                rows = list(csv.DictReader(f))
+        for (label, rows), color in zip(curves, itertools.cycle(PALETTE)):
             key = column or (list(rows[0])[2] if rows else None)
             pts = [(float(r["env_steps"]), float(r[key])) for r in rows if r.get(key, "") != ""]
             if pts:
