@@ -52,6 +52,8 @@ pub struct VecEnv {
     autoreset: AutoReset,
     /// With `AutoReset::NextStep`: the env ended at the last step.
     resetting: Vec<bool>,
+    /// Each env's actions since its episode began (steps x `ACT_DIM`).
+    trails: Vec<Vec<f32>>,
     /// Observations after the last step (N x `obs_dim`): after an
     /// auto-reset, the new episode's first observation (`AutoReset::SameStep`).
     pub obs: Vec<f32>,
@@ -84,6 +86,7 @@ impl VecEnv {
             obs_dim,
             autoreset: AutoReset::SameStep,
             resetting: vec![false; n],
+            trails: vec![Vec::new(); n],
             envs,
             seed,
             episodes: vec![0; n],
@@ -136,6 +139,77 @@ impl VecEnv {
         self.episodes.copy_from_slice(counts);
     }
 
+    /// Each env's actions since its episode in flight began, as `step`
+    /// received them (steps x `ACT_DIM`).
+    pub fn episode_actions(&self) -> &[Vec<f32>] {
+        &self.trails
+    }
+
+    /// Brings every env back to where a stopped run left it: episode
+    /// `counts[i] - 1` (the one in flight) started again and stepped through
+    /// `actions[i]`, as `episode_counts` and `episode_actions` gave them.
+    /// Episodes are deterministic, so on the same build and machine the envs
+    /// stand exactly where they stood. Returns how many envs diverged (their
+    /// episode ended during the replay, as on another machine it may): those
+    /// start their next episode, as an autoreset would.
+    pub fn replay(&mut self, counts: &[u64], actions: &[Vec<f32>]) -> Result<usize, EnvError> {
+        let n = self.envs.len();
+        assert!(counts.len() == n && actions.len() == n, "one count and one action trail per env");
+        for (ep, c) in self.episodes.iter_mut().zip(counts) {
+            *ep = c.saturating_sub(1);
+        }
+        self.reset()?;
+        let (seed, d) = (self.seed, self.obs_dim);
+        let episodes = &mut self.episodes;
+        type Replayed = (f64, Option<crate::env::Step>, Option<(Observation, ResetInfo)>);
+        let results: Vec<Result<Replayed, EnvError>> = self.pool.install(|| {
+            self.envs
+                .par_iter_mut()
+                .zip(episodes.par_iter_mut())
+                .zip(self.trails.par_iter_mut())
+                .zip(actions.par_iter())
+                .enumerate()
+                .map(|(i, (((env, ep), trail), actions))| {
+                    let mut return_ = 0.0;
+                    let mut last = None;
+                    for a in actions.chunks_exact(ACT_DIM) {
+                        let step = env.step(a)?;
+                        return_ += step.reward;
+                        if step.terminated || step.truncated {
+                            let s = episode_seed(seed, i, *ep);
+                            *ep += 1;
+                            trail.clear();
+                            return Ok((0.0, None, Some(env.reset(s)?)));
+                        }
+                        trail.extend_from_slice(a);
+                        last = Some(step);
+                    }
+                    Ok((return_, last, None))
+                })
+                .collect()
+        });
+        let mut diverged = 0;
+        for (i, r) in results.into_iter().enumerate() {
+            let rows = i * d..(i + 1) * d;
+            let (return_, last, restart) = r?;
+            self.returns[i] = return_;
+            if let Some(step) = last {
+                step.obs.write(&mut self.obs[rows.clone()]);
+                step.obs.write(&mut self.final_obs[rows.clone()]);
+                self.infos[i] = Some(step.info);
+                self.reset_infos[i] = None;
+            }
+            if let Some((o, info)) = restart {
+                diverged += 1;
+                o.write(&mut self.obs[rows.clone()]);
+                o.write(&mut self.final_obs[rows]);
+                self.infos[i] = None;
+                self.reset_infos[i] = Some(info);
+            }
+        }
+        Ok(diverged)
+    }
+
     /// Starts the episode seeds over from `seed` (each env's count back to 0),
     /// as a new `VecEnv` of that seed would; takes effect at the next `reset`.
     pub fn reseed(&mut self, seed: u64) {
@@ -169,6 +243,7 @@ impl VecEnv {
         self.final_obs.copy_from_slice(&self.obs);
         self.returns.iter_mut().for_each(|r| *r = 0.0);
         self.resetting.iter_mut().for_each(|r| *r = false);
+        self.trails.iter_mut().for_each(Vec::clear);
         Ok(())
     }
 
@@ -199,9 +274,10 @@ impl VecEnv {
                 .par_iter_mut()
                 .zip(episodes.par_iter_mut())
                 .zip(resetting.par_iter_mut())
+                .zip(self.trails.par_iter_mut())
                 .zip(actions.par_chunks(ACT_DIM))
                 .enumerate()
-                .map(|(i, (((env, ep), resetting), a))| {
+                .map(|(i, ((((env, ep), resetting), trail), a))| {
                     let mut next = |env: &mut GraspEnv| {
                         let s = episode_seed(seed, i, *ep);
                         *ep += 1;
@@ -212,6 +288,12 @@ impl VecEnv {
                     }
                     let step = env.step(a)?;
                     let ended = step.terminated || step.truncated;
+                    // The trail holds the episode in flight's actions only.
+                    if ended {
+                        trail.clear();
+                    } else {
+                        trail.extend_from_slice(a);
+                    }
                     let start = match mode {
                         AutoReset::SameStep if ended => Some(next(env)?),
                         _ => {

@@ -74,6 +74,11 @@ pub struct TrainState {
     /// The off-policy learners' counters beyond PPO's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub offpolicy: Option<OffPolicyState>,
+    /// The episodes in flight are in the checkpoint (`episodes.safetensors`,
+    /// PPO's): a resumed run replays them. Without it (older checkpoints) a
+    /// resumed run starts fresh episodes.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub episodes_in_flight: bool,
 }
 
 /// What an off-policy checkpoint holds beside `TrainState`'s common fields

@@ -15,6 +15,8 @@ mod config;
 #[cfg(feature = "torch")]
 mod gae;
 #[cfg(feature = "torch")]
+mod in_flight;
+#[cfg(feature = "torch")]
 mod logger;
 #[cfg(feature = "torch")]
 mod loss;

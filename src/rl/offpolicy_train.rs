@@ -218,6 +218,8 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
                         alpha_adam_step: nets.alpha_group.as_ref().map_or(0, |g| g.adam.step),
                         has_replay: cfg.save_replay,
                     }),
+                    // Ended at every checkpoint instead (below).
+                    episodes_in_flight: false,
                 };
                 let replay = cfg.save_replay.then_some(&buffer);
                 last_checkpoint = save(&ckpt_dir, &format!("step-{:010}", c.global_step), &nets, replay, &state)?;

@@ -19,6 +19,7 @@ use super::agent::{self, Agent, AgentShape};
 use super::checkpoint::{self, CheckpointError, RngState, TrainState, FORMAT_VERSION};
 use super::config::{Gradients, PpoConfig};
 use super::gae::gae;
+use super::in_flight;
 use super::logger::RunLogger;
 use super::loss::{self, to_vec};
 use super::normalize::{RewardScaler, RunningMeanStd};
@@ -124,6 +125,9 @@ struct Start {
     update: u64,
     global_step: u64,
     wall_s: f64,
+    /// The envs stand where the checkpoint left them (its episodes in
+    /// flight replayed); otherwise they start with a reset.
+    replayed: bool,
 }
 
 /// Everything of the learner a checkpoint holds.
@@ -144,8 +148,9 @@ struct Init<'a> {
 }
 
 /// Restores a run's state in place: everything from the latest checkpoint
-/// of `ckpt_dir` with `resume`, the weights and observation statistics of
-/// `init` otherwise (if given); a fresh start leaves all as it is.
+/// of `ckpt_dir` with `resume` (the envs' episodes in flight included, with
+/// `max_steps` actions at most per episode), the weights and observation
+/// statistics of `init` otherwise (if given); a fresh start leaves all as it is.
 fn restore(
     l: &mut Learner,
     vec: &mut VecEnv,
@@ -153,9 +158,10 @@ fn restore(
     resume: bool,
     init: Option<Init>,
     config_toml: &str,
+    max_steps: usize,
 ) -> Result<Start, TrainError> {
     let Learner { agent, adam, norm, rng } = l;
-    let fresh = Start { update: 0, global_step: 0, wall_s: 0.0 };
+    let fresh = Start { update: 0, global_step: 0, wall_s: 0.0, replayed: false };
     if resume {
         let dir = checkpoint::resolve(ckpt_dir)?;
         let state = checkpoint::read_state(&dir)?;
@@ -174,8 +180,26 @@ fn restore(
         norm.obs = state.obs_rms.clone();
         norm.reward = state.reward_scaler.clone();
         *rng = state.rng.restore();
-        vec.set_episode_counts(&state.episode_counts);
-        return Ok(Start { update: state.update, global_step: state.global_step, wall_s: state.wall_s });
+        if state.episodes_in_flight {
+            let p = dir.join(in_flight::EPISODES);
+            let bytes = std::fs::read(&p).map_err(|error| CheckpointError::Io { path: p.clone(), what: "read", error })?;
+            let actions = in_flight::from_bytes(&bytes, n, max_steps, &p)?;
+            let diverged = vec.replay(&state.episode_counts, &actions)?;
+            if diverged > 0 {
+                eprintln!(
+                    "warning: {}: {diverged} of {n} episodes in flight ended during their replay (a checkpoint of another build or machine?); they start afresh",
+                    dir.display()
+                );
+            }
+        } else {
+            vec.set_episode_counts(&state.episode_counts);
+        }
+        return Ok(Start {
+            update: state.update,
+            global_step: state.global_step,
+            wall_s: state.wall_s,
+            replayed: state.episodes_in_flight,
+        });
     }
     if let Some(Init { path: init, speed_prior, obs_count }) = init {
         let (loaded, rms, _, _) = load_policy(init)?;
@@ -224,7 +248,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let speeds = spec.scene.speed_mps;
     let speed_prior = ((speeds.min + speeds.max) / 2.0, ((speeds.max - speeds.min).powi(2) / 12.0).max(1e-4));
     let init = init.as_deref().map(|path| Init { path, speed_prior, obs_count: ppo.init_obs_count });
-    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init, &config_toml)?;
+    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init, &config_toml, spec.env.max_steps as usize)?;
     let Learner { mut agent, mut adam, mut norm, mut rng } = learner;
     let mut global_step = start.global_step;
 
@@ -238,7 +262,9 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
         .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot open metrics: {e}") })?;
     let num_updates = ppo.num_updates();
     let mut last_checkpoint = ckpt_dir.clone();
-    vec.reset()?;
+    if !start.replayed {
+        vec.reset()?;
+    }
     let mut rollout = Rollout::new(ppo.steps_per_update / n, n, obs_dim);
     let settings = update::Settings {
         coefs: loss::Coefs { clip: ppo.clip_coef, ent: ppo.ent_coef, vf: ppo.vf_coef },
@@ -342,8 +368,10 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 config_toml: config_toml.clone(),
                 algo: super::Algo::Ppo,
                 offpolicy: None,
+                episodes_in_flight: true,
             };
-            last_checkpoint = weights::save(&ckpt_dir, &format!("update-{:06}", update + 1), &agent, &adam, &state)?;
+            let episodes = [(in_flight::EPISODES, in_flight::to_bytes(vec.episode_actions()))];
+            last_checkpoint = weights::save(&ckpt_dir, &format!("update-{:06}", update + 1), &agent, &adam, &episodes, &state)?;
         }
     }
     Ok(TrainSummary { updates: num_updates, global_step, wall_s: start.wall_s + wall.elapsed().as_secs_f64(), last_checkpoint })

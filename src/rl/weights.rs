@@ -13,10 +13,17 @@ use super::checkpoint::{CheckpointError, TrainState, MODEL, OPTIM, STATE};
 use super::loss::to_vec;
 
 /// Writes a checkpoint into `dir/<name>` (staged beside it and renamed into
-/// place) and then points `dir/latest` at it.
-pub fn save(dir: &Path, name: &str, agent: &Agent, adam: &Adam, state: &TrainState) -> Result<PathBuf, CheckpointError> {
+/// place) with `extra` files by name, and then points `dir/latest` at it.
+pub fn save(
+    dir: &Path,
+    name: &str,
+    agent: &Agent,
+    adam: &Adam,
+    extra: &[(&str, Vec<u8>)],
+    state: &TrainState,
+) -> Result<PathBuf, CheckpointError> {
     let (m, v) = (Tensor::from_slice(&adam.m), Tensor::from_slice(&adam.v));
-    save_files(dir, name, &agent.vs, &[("m".to_string(), m), ("v".to_string(), v)], &[], state)
+    save_files(dir, name, &agent.vs, &[("m".to_string(), m), ("v".to_string(), v)], extra, state)
 }
 
 /// The checkpoint writer of every learner: `vs` as model.safetensors, the

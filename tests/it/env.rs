@@ -221,6 +221,44 @@ fn vec_env_is_deterministic_for_a_seed_and_n_whatever_the_threads() {
 }
 
 #[test]
+fn a_fresh_vec_env_replays_the_episodes_in_flight_and_goes_on_as_the_first() {
+    let panda = panda();
+    let spec = EnvSpec { env: EnvConfig { max_steps: 30, ..EnvConfig::default() }, ..EnvSpec::default() };
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let mut actions = || -> Vec<f32> { (0..3 * ACT_DIM).map(|_| rng.random_range(-1.0..=1.0)).collect() };
+    let mut first = VecEnv::new(panda.clone(), &spec, 3, 2, 4).unwrap();
+    first.reset().unwrap();
+    // 50 steps: each env is 20 steps into its second episode.
+    for _ in 0..50 {
+        first.step(&actions()).unwrap();
+    }
+    assert_eq!(first.episode_counts(), [2, 2, 2]);
+    assert!(first.episode_actions().iter().all(|t| t.len() == 20 * ACT_DIM));
+    let mut second = VecEnv::new(panda.clone(), &spec, 3, 1, 4).unwrap();
+    let diverged = second.replay(first.episode_counts(), first.episode_actions()).unwrap();
+    assert_eq!(diverged, 0);
+    assert_eq!((second.obs.clone(), second.episode_counts()), (first.obs.clone(), first.episode_counts()));
+    // Both go on alike, to the bit, through the ends of these episodes and the next ones.
+    for _ in 0..40 {
+        let a = actions();
+        first.step(&a).unwrap();
+        second.step(&a).unwrap();
+        assert_eq!((&first.obs, &first.rewards, &first.terminated), (&second.obs, &second.rewards, &second.terminated));
+        let returns = |v: &VecEnv| v.finished.iter().map(|e| (e.env, e.return_.to_bits(), e.length)).collect::<Vec<_>>();
+        assert_eq!(returns(&first), returns(&second));
+    }
+    // A trail that ends its episode (here a whole episode's worth, which
+    // the time limit cuts) diverged: that env starts its next episode.
+    let mut long = first.episode_actions().to_vec();
+    long[1] = (0..30 * ACT_DIM).map(|_| 0.0).collect();
+    let mut third = VecEnv::new(panda.clone(), &spec, 3, 1, 4).unwrap();
+    assert_eq!(third.replay(first.episode_counts(), &long).unwrap(), 1);
+    let counts = first.episode_counts();
+    assert_eq!(third.episode_counts(), [counts[0], counts[1] + 1, counts[2]]);
+    assert!(third.episode_actions()[1].is_empty() && third.reset_infos[1].is_some());
+}
+
+#[test]
 fn next_step_autoreset_plays_the_same_episodes_one_step_later_at_each_end() {
     // Zero actions: the episodes do not depend on which step an action
     // came at, only on their seeds, so the two modes must play the same ones.

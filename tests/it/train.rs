@@ -1,6 +1,7 @@
 //! The trainer end to end through the binary: a short run writes its config,
 //! checkpoints, CSV and TensorBoard metrics and a learning curve; a killed
-//! run resumes without losing or repeating updates; eval reads the
+//! run resumes without losing or repeating updates, into the same run as
+//! one never killed; eval reads the
 //! checkpoint; corrupt or mismatched checkpoints are refused.
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -68,6 +69,8 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     assert_eq!(tb.len(), 1);
     assert!(std::fs::metadata(tb[0].as_ref().unwrap().path()).unwrap().len() > 100);
     assert_eq!(column(&run, "update"), vec![1.0, 2.0, 3.0, 4.0]);
+    let uninterrupted = learning_columns(&run);
+    assert!(run.join("checkpoints/update-000002/episodes.safetensors").exists());
 
     // A second start without --resume refuses to overwrite the run.
     let (code, _, err) = beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "t", "--runs-dir", runs.to_str().unwrap()]);
@@ -107,6 +110,10 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     // No update lost or repeated: updates 1..4 exactly once, steps continuous.
     assert_eq!(column(&run, "update"), vec![1.0, 2.0, 3.0, 4.0]);
     assert_eq!(column(&run, "global_step"), vec![128.0, 256.0, 384.0, 512.0]);
+    // And the same run: the episodes in flight at update 2 (24 of their 40
+    // steps taken) were replayed, so updates 3 and 4 repeat the killed run's
+    // rows to the bit, its episodes ending where they ended.
+    assert!(same_rows(&learning_columns(&run), &uninterrupted), "{:?}\n{:?}", learning_columns(&run), uninterrupted);
     // TensorBoard holds each step once too: the killed run's steps past the
     // checkpoint were dropped from its event file.
     let tb = beltgrasp::rl::read_scalars(&run.join("tb")).unwrap();
@@ -223,6 +230,29 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     assert_ne!(code, 0);
     assert!(err.contains("state.json") && err.contains("corrupt"), "{err}");
     std::fs::write(&state_path, &state).unwrap();
+
+    // A torn record of the episodes in flight stops the resume, naming it.
+    let episodes = ck.join("episodes.safetensors");
+    let bytes = std::fs::read(&episodes).unwrap();
+    std::fs::write(&episodes, &bytes[..bytes.len() / 2]).unwrap();
+    let resume = [
+        "--config",
+        cfg.to_str().unwrap(),
+        "train",
+        "--name",
+        "c",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+        "--total-steps",
+        "256",
+        "--resume",
+    ];
+    let (code, _, err) = beltgrasp(&resume);
+    assert_ne!(code, 0);
+    assert!(err.contains("episodes.safetensors") && err.contains("episodes in flight") && !err.contains("panicked"), "{err}");
+    std::fs::write(&episodes, &bytes).unwrap();
+    let (code, _, err) = beltgrasp(&resume);
+    assert_eq!(code, 0, "{err}");
 
     // Resuming with a config that disagrees with the run's.
     let other = dir.join("other.toml");
@@ -374,6 +404,12 @@ fn twenty_kills_at_random_moments_lose_and_repeat_no_update() {
     let tb = beltgrasp::rl::read_scalars(&run.join("tb")).unwrap();
     let steps: Vec<i64> = tb.iter().filter(|(tag, _, _)| tag == "charts/episodes").map(|(_, s, _)| *s).collect();
     assert_eq!(steps, (1..=200).map(|u| u * 256).collect::<Vec<i64>>());
+    // And it is the run that was never killed, row for row: the weights,
+    // statistics, RNG and episodes in flight all came back.
+    let (code, _, err) =
+        beltgrasp(&["--config", cfg.to_str().unwrap(), "train", "--name", "straight", "--runs-dir", runs.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(same_rows(&learning_columns(&run), &learning_columns(&runs.join("straight"))), "the killed run differs from the straight one");
     // Every checkpoint loads; no temporary is left behind.
     for entry in std::fs::read_dir(run.join("checkpoints")).unwrap() {
         let path = entry.unwrap().path();
