@@ -151,7 +151,9 @@ impl VecEnv {
     /// Episodes are deterministic, so on the same build and machine the envs
     /// stand exactly where they stood. Returns how many envs diverged (their
     /// episode ended during the replay, as on another machine it may): those
-    /// start their next episode, as an autoreset would.
+    /// start their next episode, as an autoreset would. For
+    /// `AutoReset::SameStep` (the learners' mode): under `NextStep` an env
+    /// waiting for its reset is not told apart from one at its episode's start.
     pub fn replay(&mut self, counts: &[u64], actions: &[Vec<f32>]) -> Result<usize, EnvError> {
         let n = self.envs.len();
         assert!(counts.len() == n && actions.len() == n, "one count and one action trail per env");
