@@ -79,6 +79,24 @@ pub struct TrainState {
     /// resumed run starts fresh episodes.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub episodes_in_flight: bool,
+    /// The run's `--seed` (its envs' episode seeds derive from it); older
+    /// checkpoints lack it and are not checked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+impl TrainState {
+    /// Why a run of `config_toml` and `seed` may not resume from this state
+    /// (None: it may).
+    pub fn refuses_resume(&self, config_toml: &str, seed: u64) -> Option<String> {
+        if self.config_toml != config_toml {
+            return Some("the run's saved config differs from this one; resume with the run's own config (its config.toml)".into());
+        }
+        match self.seed {
+            Some(s) if s != seed => Some(format!("the run was started with --seed {s}, this one has {seed}: resume it with --seed {s}")),
+            _ => None,
+        }
+    }
 }
 
 /// What an off-policy checkpoint holds beside `TrainState`'s common fields

@@ -104,6 +104,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn statistics_come_back_from_json_to_the_bit() {
+        // A checkpoint's state.json holds them; a resumed run must read the
+        // very values it saved (serde_json's `float_roundtrip`).
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut s = RunningMeanStd::new(500);
+        s.mean.iter_mut().for_each(|m| *m = rng.random_range(-3.0..3.0) * 10f64.powi(rng.random_range(-6..4)));
+        s.var.iter_mut().for_each(|v| *v = rng.random_range(0.0..1.0) * 10f64.powi(rng.random_range(-12..4)));
+        s.count = 1e6 + 1e-4;
+        let back: RunningMeanStd = serde_json::from_str(&serde_json::to_string_pretty(&s).unwrap()).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!((bits(&back.mean), bits(&back.var), back.count.to_bits()), (bits(&s.mean), bits(&s.var), s.count.to_bits()));
+    }
+
+    #[test]
     fn running_stats_match_the_batch_statistics() {
         let mut s = RunningMeanStd::new(2);
         let data: Vec<f64> = (0..100).flat_map(|i| [i as f64, 2.0 * i as f64 + 1.0]).collect();

@@ -83,7 +83,7 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
     let mut vec = VecEnv::new(panda, &spec, n, cfg.threads, seed)?;
     let ckpt_dir = run_dir.join("checkpoints");
     let (mut c, start_wall) = if resume {
-        restore(&ckpt_dir, &config_toml, algo, &mut nets, &mut rng, &mut rms, &mut buffer, &mut vec)?
+        restore(&ckpt_dir, &config_toml, seed, algo, &mut nets, &mut rng, &mut rms, &mut buffer, &mut vec)?
     } else {
         (Counters { global_step: 0, row: 0, critic_updates: 0, owed_updates: 0.0 }, 0.0)
     };
@@ -220,6 +220,7 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
                     }),
                     // Ended at every checkpoint instead (below).
                     episodes_in_flight: false,
+                    seed: Some(seed),
                 };
                 let replay = cfg.save_replay.then_some(&buffer);
                 last_checkpoint = save(&ckpt_dir, &format!("step-{:010}", c.global_step), &nets, replay, &state)?;
@@ -388,6 +389,7 @@ fn save(
 fn restore(
     ckpt_dir: &Path,
     config_toml: &str,
+    seed: u64,
     algo: Algo,
     nets: &mut Nets,
     rng: &mut ChaCha8Rng,
@@ -398,8 +400,8 @@ fn restore(
     let dir = checkpoint::resolve(ckpt_dir)?;
     let state = checkpoint::read_state(&dir)?;
     let run = |reason: String| TrainError::Run { path: dir.clone(), reason };
-    if state.config_toml != config_toml {
-        return Err(run("the run's saved config differs from this one; resume with the run's own config (its config.toml)".into()));
+    if let Some(reason) = state.refuses_resume(config_toml, seed) {
+        return Err(run(reason));
     }
     let off = state.offpolicy.clone().filter(|_| state.algo == algo).ok_or_else(|| run(format!("not a {} checkpoint", algo.name())))?;
     let invalid = |path: &Path, reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason };

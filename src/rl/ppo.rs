@@ -147,6 +147,14 @@ struct Init<'a> {
     obs_count: Option<f64>,
 }
 
+/// What a checkpoint must match to be resumed (the config, the seed), and
+/// the most actions an episode takes.
+struct ThisRun<'a> {
+    config_toml: &'a str,
+    seed: u64,
+    max_steps: usize,
+}
+
 /// Restores a run's state in place: everything from the latest checkpoint
 /// of `ckpt_dir` with `resume` (the envs' episodes in flight included, with
 /// `max_steps` actions at most per episode), the weights and observation
@@ -157,19 +165,16 @@ fn restore(
     ckpt_dir: &Path,
     resume: bool,
     init: Option<Init>,
-    config_toml: &str,
-    max_steps: usize,
+    this: ThisRun,
 ) -> Result<Start, TrainError> {
+    let ThisRun { config_toml, seed, max_steps } = this;
     let Learner { agent, adam, norm, rng } = l;
     let fresh = Start { update: 0, global_step: 0, wall_s: 0.0, replayed: false };
     if resume {
         let dir = checkpoint::resolve(ckpt_dir)?;
         let state = checkpoint::read_state(&dir)?;
-        if state.config_toml != config_toml {
-            return Err(TrainError::Run {
-                path: dir,
-                reason: "the run's saved config differs from this one; resume with the run's own config (its config.toml)".into(),
-            });
+        if let Some(reason) = state.refuses_resume(config_toml, seed) {
+            return Err(TrainError::Run { path: dir, reason });
         }
         weights::load_weights(&dir, agent, &state)?;
         weights::load_optimizer(&dir, adam, &state)?;
@@ -183,11 +188,18 @@ fn restore(
         if state.episodes_in_flight {
             let p = dir.join(in_flight::EPISODES);
             let bytes = std::fs::read(&p).map_err(|error| CheckpointError::Io { path: p.clone(), what: "read", error })?;
-            let actions = in_flight::from_bytes(&bytes, n, max_steps, &p)?;
-            let diverged = vec.replay(&state.episode_counts, &actions)?;
-            if diverged > 0 {
+            let saved = in_flight::from_bytes(&bytes, n, vec.obs_dim(), max_steps, &p)?;
+            vec.replay(&state.episode_counts, &saved.actions)?;
+            // An env that ended during its replay, or stands elsewhere, drifted.
+            let d = vec.obs_dim();
+            let drifted = (0..n)
+                .filter(|&e| {
+                    vec.obs[e * d..(e + 1) * d].iter().zip(&saved.obs[e * d..(e + 1) * d]).any(|(a, b)| a.to_bits() != b.to_bits())
+                })
+                .count();
+            if drifted > 0 {
                 eprintln!(
-                    "warning: {}: {diverged} of {n} episodes in flight ended during their replay (a checkpoint of another build or machine?); they start afresh",
+                    "warning: {}: {drifted} of {n} episodes in flight did not replay to where they stood (a checkpoint of another build or machine?); the run goes on from where their replay left them",
                     dir.display()
                 );
             }
@@ -248,7 +260,14 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
     let speeds = spec.scene.speed_mps;
     let speed_prior = ((speeds.min + speeds.max) / 2.0, ((speeds.max - speeds.min).powi(2) / 12.0).max(1e-4));
     let init = init.as_deref().map(|path| Init { path, speed_prior, obs_count: ppo.init_obs_count });
-    let start = restore(&mut learner, &mut vec, &ckpt_dir, resume, init, &config_toml, spec.env.max_steps as usize)?;
+    let start = restore(
+        &mut learner,
+        &mut vec,
+        &ckpt_dir,
+        resume,
+        init,
+        ThisRun { config_toml: &config_toml, seed, max_steps: spec.env.max_steps as usize },
+    )?;
     let Learner { mut agent, mut adam, mut norm, mut rng } = learner;
     let mut global_step = start.global_step;
 
@@ -369,8 +388,9 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 algo: super::Algo::Ppo,
                 offpolicy: None,
                 episodes_in_flight: true,
+                seed: Some(seed),
             };
-            let episodes = [(in_flight::EPISODES, in_flight::to_bytes(vec.episode_actions()))];
+            let episodes = [(in_flight::EPISODES, in_flight::to_bytes(vec.episode_actions(), &vec.obs, vec.obs_dim()))];
             last_checkpoint = weights::save(&ckpt_dir, &format!("update-{:06}", update + 1), &agent, &adam, &episodes, &state)?;
         }
     }

@@ -228,18 +228,19 @@ fn a_fresh_vec_env_replays_the_episodes_in_flight_and_goes_on_as_the_first() {
     let mut actions = || -> Vec<f32> { (0..3 * ACT_DIM).map(|_| rng.random_range(-1.0..=1.0)).collect() };
     let mut first = VecEnv::new(panda.clone(), &spec, 3, 2, 4).unwrap();
     first.reset().unwrap();
-    // 50 steps: each env is 20 steps into its second episode.
-    for _ in 0..50 {
+    // 260 steps: each env has played eight episodes in its world and is inside the next.
+    for _ in 0..260 {
         first.step(&actions()).unwrap();
     }
-    assert_eq!(first.episode_counts(), [2, 2, 2]);
-    assert!(first.episode_actions().iter().all(|t| t.len() == 20 * ACT_DIM));
+    assert!(first.episode_counts().iter().all(|&c| c >= 9), "{:?}", first.episode_counts());
+    assert!(first.episode_actions().iter().all(|t| !t.is_empty()));
     let mut second = VecEnv::new(panda.clone(), &spec, 3, 1, 4).unwrap();
     let diverged = second.replay(first.episode_counts(), first.episode_actions()).unwrap();
     assert_eq!(diverged, 0);
     assert_eq!((second.obs.clone(), second.episode_counts()), (first.obs.clone(), first.episode_counts()));
-    // Both go on alike, to the bit, through the ends of these episodes and the next ones.
-    for _ in 0..40 {
+    // Both go on alike, to the bit, through the ends of these episodes and
+    // the next ones, the fresh worlds as the ones with a history.
+    for _ in 0..60 {
         let a = actions();
         first.step(&a).unwrap();
         second.step(&a).unwrap();

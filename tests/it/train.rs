@@ -250,9 +250,35 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     let (code, _, err) = beltgrasp(&resume);
     assert_ne!(code, 0);
     assert!(err.contains("episodes.safetensors") && err.contains("episodes in flight") && !err.contains("panicked"), "{err}");
+    // One action changed (as another machine's physics would take the
+    // episode elsewhere): the replay ends elsewhere, is warned of, and the run goes on.
+    let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let mut tensors: Vec<(String, Vec<usize>, Vec<u8>)> =
+        file.tensors().into_iter().map(|(name, t)| (name, t.shape().to_vec(), t.data().to_vec())).collect();
+    let env0 = tensors.iter_mut().find(|(name, _, _)| name == "env0").unwrap();
+    assert!(env0.1[0] > 0, "env 0 is inside an episode at the checkpoint");
+    env0.2[..4].copy_from_slice(&(-0.9f32).to_le_bytes());
+    let views: Vec<(String, safetensors::tensor::TensorView)> = tensors
+        .iter()
+        .map(|(name, shape, data)| {
+            (name.clone(), safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), data).unwrap())
+        })
+        .collect();
+    std::fs::write(&episodes, safetensors::serialize(views, &None).unwrap()).unwrap();
+    let (code, _, err) = beltgrasp(&resume);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("1 of 4 episodes in flight did not replay to where they stood"), "{err}");
     std::fs::write(&episodes, &bytes).unwrap();
     let (code, _, err) = beltgrasp(&resume);
     assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("warning"), "{err}");
+
+    // Resuming with another seed than the run's.
+    let mut other_seed = resume.to_vec();
+    other_seed.splice(0..0, ["--seed", "99"]);
+    let (code, _, err) = beltgrasp(&other_seed);
+    assert_ne!(code, 0);
+    assert!(err.contains("started with --seed") && err.contains("resume it with --seed"), "{err}");
 
     // Resuming with a config that disagrees with the run's.
     let other = dir.join("other.toml");
