@@ -191,17 +191,8 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     let dir = scratch("bad");
     let cfg = tiny_config(&dir);
     let runs = dir.join("runs");
-    let (code, _, err) = beltgrasp(&[
-        "--config",
-        cfg.to_str().unwrap(),
-        "train",
-        "--name",
-        "c",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-        "--total-steps",
-        "256",
-    ]);
+    let train = ["--config", cfg.to_str().unwrap(), "train", "--name", "c", "--runs-dir", runs.to_str().unwrap(), "--total-steps", "256"];
+    let (code, _, err) = beltgrasp(&train);
     assert_eq!(code, 0, "{err}");
     let ck = runs.join("c/checkpoints/update-000002");
 
@@ -235,18 +226,7 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     let episodes = ck.join("episodes.safetensors");
     let bytes = std::fs::read(&episodes).unwrap();
     std::fs::write(&episodes, &bytes[..bytes.len() / 2]).unwrap();
-    let resume = [
-        "--config",
-        cfg.to_str().unwrap(),
-        "train",
-        "--name",
-        "c",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-        "--total-steps",
-        "256",
-        "--resume",
-    ];
+    let resume = [&train[..], &["--resume"]].concat();
     let (code, _, err) = beltgrasp(&resume);
     assert_ne!(code, 0);
     assert!(err.contains("episodes.safetensors") && err.contains("episodes in flight") && !err.contains("panicked"), "{err}");
