@@ -18,6 +18,14 @@ pub fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
     mix_seed(mix_seed(seed ^ ((env as u64) << 32)) ^ episode)
 }
 
+/// Starts env `i`'s next episode, number `*episode` (then counted up),
+/// with its seed from the run's `seed`.
+fn start_next(env: &mut GraspEnv, seed: u64, i: usize, episode: &mut u64) -> Result<(Observation, ResetInfo), EnvError> {
+    let s = episode_seed(seed, i, *episode);
+    *episode += 1;
+    env.reset(s)
+}
+
 /// One finished episode, reported when an env auto-resets.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeEnd {
@@ -178,10 +186,8 @@ impl VecEnv {
                         let step = env.step(a)?;
                         return_ += step.reward;
                         if step.terminated || step.truncated {
-                            let s = episode_seed(seed, i, *ep);
-                            *ep += 1;
                             trail.clear();
-                            return Ok((0.0, None, Some(env.reset(s)?)));
+                            return Ok((0.0, None, Some(start_next(env, seed, i, ep)?)));
                         }
                         trail.extend_from_slice(a);
                         last = Some(step);
@@ -224,16 +230,7 @@ impl VecEnv {
         let seed = self.seed;
         let episodes = &mut self.episodes;
         let results: Vec<Result<(Observation, ResetInfo), EnvError>> = self.pool.install(|| {
-            self.envs
-                .par_iter_mut()
-                .zip(episodes.par_iter_mut())
-                .enumerate()
-                .map(|(i, (env, ep))| {
-                    let s = episode_seed(seed, i, *ep);
-                    *ep += 1;
-                    env.reset(s)
-                })
-                .collect()
+            self.envs.par_iter_mut().zip(episodes.par_iter_mut()).enumerate().map(|(i, (env, ep))| start_next(env, seed, i, ep)).collect()
         });
         let d = self.obs_dim;
         for (i, r) in results.into_iter().enumerate() {
@@ -280,13 +277,8 @@ impl VecEnv {
                 .zip(actions.par_chunks(ACT_DIM))
                 .enumerate()
                 .map(|(i, ((((env, ep), resetting), trail), a))| {
-                    let mut next = |env: &mut GraspEnv| {
-                        let s = episode_seed(seed, i, *ep);
-                        *ep += 1;
-                        env.reset(s)
-                    };
                     if std::mem::take(resetting) {
-                        return Ok((None, Some(next(env)?)));
+                        return Ok((None, Some(start_next(env, seed, i, ep)?)));
                     }
                     let step = env.step(a)?;
                     let ended = step.terminated || step.truncated;
@@ -297,7 +289,7 @@ impl VecEnv {
                         trail.extend_from_slice(a);
                     }
                     let start = match mode {
-                        AutoReset::SameStep if ended => Some(next(env)?),
+                        AutoReset::SameStep if ended => Some(start_next(env, seed, i, ep)?),
                         _ => {
                             *resetting = ended;
                             None

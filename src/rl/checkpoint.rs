@@ -119,6 +119,16 @@ pub(crate) const MODEL: &str = "model.safetensors";
 pub(crate) const OPTIM: &str = "optim.safetensors";
 pub(crate) const STATE: &str = "state.json";
 
+/// f32s as the little-endian bytes of a safetensors F32 tensor.
+pub(crate) fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// The f32s of a safetensors F32 tensor's little-endian bytes.
+pub(crate) fn f32s(bytes: &[u8]) -> impl Iterator<Item = f32> + '_ {
+    bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+}
+
 /// Resolves a checkpoint path: a checkpoint folder, a run's `checkpoints/`
 /// folder (its `latest`), or a run folder.
 pub fn resolve(path: &Path) -> Result<PathBuf, CheckpointError> {

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use safetensors::tensor::{Dtype, TensorView};
 
-use super::checkpoint::CheckpointError;
+use super::checkpoint::{f32_bytes, f32s, CheckpointError};
 use crate::env::ACT_DIM;
 
 /// The file's name in a checkpoint folder.
@@ -23,16 +23,12 @@ pub struct InFlight {
     pub obs: Vec<f32>,
 }
 
-fn le_bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
-}
-
 /// The trails (one per env, steps x `ACT_DIM`) and the envs' observations
 /// (envs x `obs_dim`) as a safetensors file's bytes.
 pub fn to_bytes(trails: &[Vec<f32>], obs: &[f32], obs_dim: usize) -> Vec<u8> {
     let mut data: Vec<(String, Vec<u8>, Vec<usize>)> =
-        trails.iter().enumerate().map(|(i, t)| (format!("env{i}"), le_bytes(t), vec![t.len() / ACT_DIM, ACT_DIM])).collect();
-    data.push(("obs".into(), le_bytes(obs), vec![obs.len() / obs_dim, obs_dim]));
+        trails.iter().enumerate().map(|(i, t)| (format!("env{i}"), f32_bytes(t), vec![t.len() / ACT_DIM, ACT_DIM])).collect();
+    data.push(("obs".into(), f32_bytes(obs), vec![obs.len() / obs_dim, obs_dim]));
     let views: Vec<(&str, TensorView)> = data
         .iter()
         .map(|(name, bytes, shape)| (name.as_str(), TensorView::new(Dtype::F32, shape.clone(), bytes).expect("the shape matches the data")))
@@ -49,7 +45,6 @@ pub fn from_bytes(bytes: &[u8], envs: usize, obs_dim: usize, max_steps: usize, p
     if file.len() != envs + 1 {
         return Err(bad(format!("{} envs, this run has {envs}", file.len().saturating_sub(1))));
     }
-    let floats = |data: &[u8]| -> Vec<f32> { data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect() };
     let obs = file.tensor("obs").map_err(|e| bad(format!("obs: {e}")))?;
     if obs.dtype() != Dtype::F32 || obs.shape() != [envs, obs_dim] {
         return Err(bad(format!("obs is {:?} {:?}, expected F32 [{envs}, {obs_dim}]", obs.dtype(), obs.shape())));
@@ -62,14 +57,14 @@ pub fn from_bytes(bytes: &[u8], envs: usize, obs_dim: usize, max_steps: usize, p
             if t.dtype() != Dtype::F32 || t.shape() != [steps, ACT_DIM] || steps >= max_steps {
                 return Err(bad(format!("{name} is {:?} {:?}, expected F32 [steps < {max_steps}, {ACT_DIM}]", t.dtype(), t.shape())));
             }
-            let actions = floats(t.data());
+            let actions: Vec<f32> = f32s(t.data()).collect();
             if let Some(a) = actions.iter().find(|a| !(-1.0..=1.0).contains(*a)) {
                 return Err(bad(format!("{name} holds the action {a}, outside [-1, 1]")));
             }
             Ok(actions)
         })
         .collect::<Result<_, _>>()?;
-    Ok(InFlight { actions, obs: floats(obs.data()) })
+    Ok(InFlight { actions, obs: f32s(obs.data()).collect() })
 }
 
 #[cfg(test)]

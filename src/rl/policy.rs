@@ -133,7 +133,7 @@ impl Policy {
             if t.dtype() != safetensors::Dtype::F32 || t.shape() != shape {
                 return Err(invalid(format!("{name} is {:?} of shape {:?}, expected F32 of shape {shape:?}", t.dtype(), t.shape())));
             }
-            Ok(t.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+            Ok(checkpoint::f32s(t.data()).collect())
         };
         let (h, o, a) = (state.shape.hidden as usize, state.shape.obs_dim as usize, ACT_DIM);
         let dense = |name: String, inputs: usize, outputs: usize| -> Result<Dense, CheckpointError> {

@@ -192,10 +192,11 @@ fn restore(
             vec.replay(&state.episode_counts, &saved.actions)?;
             // An env that ended during its replay, or stands elsewhere, drifted.
             let d = vec.obs_dim();
-            let drifted = (0..n)
-                .filter(|&e| {
-                    vec.obs[e * d..(e + 1) * d].iter().zip(&saved.obs[e * d..(e + 1) * d]).any(|(a, b)| a.to_bits() != b.to_bits())
-                })
+            let drifted = vec
+                .obs
+                .chunks_exact(d)
+                .zip(saved.obs.chunks_exact(d))
+                .filter(|(now, then)| now.iter().zip(*then).any(|(a, b)| a.to_bits() != b.to_bits()))
                 .count();
             if drifted > 0 {
                 eprintln!(

@@ -15,7 +15,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use safetensors::tensor::{Dtype, TensorView};
 
-use super::checkpoint::CheckpointError;
+use super::checkpoint::{self, CheckpointError};
 
 /// One minibatch, row-major (`batch` rows of each field).
 #[derive(Debug, Clone, PartialEq)]
@@ -122,9 +122,8 @@ impl ReplayBuffer {
     /// field, and `capacity`, `pos` and `len` in the metadata.
     pub fn to_bytes(&self) -> Vec<u8> {
         let rows = self.len;
-        let le = |data: &[f32], width: usize| -> (Vec<u8>, Vec<usize>) {
-            (data[..rows * width].iter().flat_map(|v| v.to_le_bytes()).collect(), vec![rows, width])
-        };
+        let le =
+            |data: &[f32], width: usize| -> (Vec<u8>, Vec<usize>) { (checkpoint::f32_bytes(&data[..rows * width]), vec![rows, width]) };
         let fields = [
             ("obs", le(&self.obs, self.obs_dim)),
             ("actions", le(&self.actions, self.act_dim)),
@@ -172,8 +171,8 @@ impl ReplayBuffer {
             if t.dtype() != Dtype::F32 || t.shape() != [len, width] {
                 return Err(bad(format!("{name} is {:?} {:?}, expected F32 [{len}, {width}]", t.dtype(), t.shape())));
             }
-            for (d, c) in dst.iter_mut().zip(t.data().chunks_exact(4)) {
-                *d = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+            for (d, v) in dst.iter_mut().zip(checkpoint::f32s(t.data())) {
+                *d = v;
             }
         }
         buffer.pos = pos;
