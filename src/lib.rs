@@ -5,10 +5,14 @@
 //! [`physics`] (safe Bullet), [`robot`] (URDF, Panda, kinematics), [`scene`]
 //! (the reference cell and the conveyor cell), [`render`] (the OSMesa RGB-D
 //! camera), [`dataset`] (the detector's labelled, augmented dataset),
-//! [`task`] (the scripted grasp-lift-place), [`perception`] (detector,
-//! localization, calibration), [`env`] (the Gymnasium-style env), [`rl`]
-//! (PPO), [`vision`] (the camera in the loop, a perception model of the env),
-//! [`app`] (the orchestrators behind the commands). See
+//! [`task`] (the scripted grasp-lift-place), [`detect`] (the detector:
+//! frames to boxes), [`track`] (the belt's line through the located points),
+//! [`localize`] (boxes and depth to points, calibration), [`env`] (the
+//! Gymnasium-style env and what the policy is told about the object),
+//! [`pipeline`] (the camera in the loop, a perception model of the env),
+//! [`rl`] (the torch-free half of the learner: config, checkpoints, the
+//! policy in plain Rust), `learn` (PPO, SAC, TD3, DDPG in tch; the `torch`
+//! feature), [`app`] (the orchestrators behind the commands). See
 //! ARCHITECTURE.md for the map.
 #![deny(unsafe_code)]
 // `!(x >= 0.0)` is how the config checks refuse NaN along with the values out
@@ -21,12 +25,16 @@ pub mod physics;
 pub mod app;
 pub mod config;
 pub mod dataset;
+pub mod detect;
 pub mod env;
-pub mod perception;
+#[cfg(feature = "torch")]
+pub mod learn;
+pub mod localize;
+pub mod pipeline;
 pub mod render;
 pub mod rl;
 pub mod robot;
 pub mod scene;
 pub mod task;
+pub mod track;
 pub mod util;
-pub mod vision;

@@ -29,11 +29,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::detect::{Detection, Detector};
 use crate::env::PerceptionConfig;
-use crate::perception::{axis_stats, rmse};
-use crate::perception::{kabsch, pose_error};
-use crate::perception::{AxisStats, BiasCorrection, Detection, Detector, Localizer, Method};
-use crate::perception::{Calibration, ErrorModel, CALIBRATION_VERSION};
+use crate::localize::{axis_stats, rmse};
+use crate::localize::{kabsch, pose_error};
+use crate::localize::{AxisStats, BiasCorrection, Localizer, Method};
+use crate::localize::{Calibration, ErrorModel, CALIBRATION_VERSION};
 use crate::render::sphere_mesh;
 use crate::render::{cell_scene, Frame, Renderer, RobotVisuals};
 use crate::render::{DrawSpec, Material, PoseSource};
@@ -529,8 +530,8 @@ fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationRepo
     w("table1.md", table1(report))?;
     w("noise_model.toml", noise_model_toml(&calibration.error_model))?;
     let val: Vec<[[f64; 3]; 3]> = study.iter().filter(|s| !s.fit_set).map(|s| [s.truth, s.raw, s.corrected]).collect();
-    crate::perception::figure4(&val, &tmp.join("fig4.png")).map_err(|e| anyhow::anyhow!("fig4.png: {e}"))?;
-    crate::perception::figure5(&val, &tmp.join("fig5.png")).map_err(|e| anyhow::anyhow!("fig5.png: {e}"))?;
+    crate::localize::figure4(&val, &tmp.join("fig4.png")).map_err(|e| anyhow::anyhow!("fig4.png: {e}"))?;
+    crate::localize::figure5(&val, &tmp.join("fig5.png")).map_err(|e| anyhow::anyhow!("fig5.png: {e}"))?;
     staged.commit(Commit::Replace)?;
     Ok(())
 }

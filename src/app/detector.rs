@@ -6,7 +6,7 @@ use std::process::Command as Process;
 use anyhow::{bail, Context};
 
 use crate::dataset::{read_tree, LabelFormat, Split, TreeCounts};
-use crate::perception::Detector;
+use crate::detect::Detector;
 use crate::scene::DETECTOR_LABELS;
 
 /// The Python interpreter with Ultralytics (BELTGRASP_PYTHON, else python3).

@@ -15,13 +15,13 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::env::{EnvSpec, GraspEnv, PerceptionConfig, ACT_DIM};
-use crate::perception::Calibration;
+use crate::localize::Calibration;
+use crate::pipeline::PipelineStats;
 use crate::rl;
 use crate::scene::{ObjectKind, Range};
 use crate::task::MissReason;
 use crate::task::Outcome;
 use crate::util::Validate;
-use crate::vision::PipelineStats;
 
 /// How the policy sees the object in evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -214,7 +214,7 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
             let cal = Calibration::load(&opts.calibration)?;
             env_cfg.perception = PerceptionConfig::from_error_model(&cal.error_model);
         }
-        PerceptionMode::Full => camera = Some(camera_pipeline(config, opts, &panda, run_config.pick_place)?),
+        PerceptionMode::Full => camera = Some(super::camera::pipeline(config, opts, &panda, run_config.pick_place)?),
     }
     let layout = env_cfg.observation;
     if policy.obs_dim() != layout.dim() {
@@ -343,56 +343,13 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         truncated_rate: truncated as f64 / n,
         physics_blowups: blowups,
         perception: opts.perception,
-        pipeline: pipeline_stats(env.perception()),
+        pipeline: super::camera::stats(env.perception()),
         first_episode: opts.first_episode,
         failed: opts.episodes - succeeded,
         failures,
         wall_s: wall.elapsed().as_secs_f64(),
     };
     Ok(report)
-}
-
-/// The camera -> detector -> localization -> correction pipeline of `--perception full`.
-#[cfg(feature = "torch")]
-fn camera_pipeline(
-    config: &Config,
-    opts: &EvalOptions,
-    panda: &Arc<crate::robot::Panda>,
-    pick: crate::task::PickPlaceParams,
-) -> anyhow::Result<Box<dyn crate::env::Perception>> {
-    let mut cal = Calibration::load(&opts.calibration)?;
-    if opts.raw_localization {
-        cal.correction = crate::perception::BiasCorrection::default();
-    }
-    let det = crate::perception::Detector::load(&opts.detector, &crate::scene::DETECTOR_LABELS)?;
-    let options = crate::vision::PipelineOptions {
-        occlusion: opts.occlusion,
-        track: opts.track.then(crate::perception::TrackParams::default),
-        latency_s: opts.latency_s,
-        hidden_s: opts.hidden_s.map(|r| (r.min, r.max)),
-        detect_every: opts.detect_every,
-    };
-    Ok(Box::new(crate::vision::CameraPipeline::new(&config.render, panda, cal, det, pick, options)?))
-}
-
-#[cfg(not(feature = "torch"))]
-fn camera_pipeline(
-    _: &Config,
-    _: &EvalOptions,
-    _: &Arc<crate::robot::Panda>,
-    _: crate::task::PickPlaceParams,
-) -> anyhow::Result<Box<dyn crate::env::Perception>> {
-    bail!("--perception full needs the detector, which this build has not: build with the `torch` feature (the default)")
-}
-
-/// The camera pipeline's figures, if the env sees through it.
-fn pipeline_stats(perception: &dyn crate::env::Perception) -> Option<PipelineStats> {
-    #[cfg(feature = "torch")]
-    if let Some(p) = perception.as_any().downcast_ref::<crate::vision::CameraPipeline>() {
-        return Some(p.stats.clone());
-    }
-    let _ = perception;
-    None
 }
 
 /// A unit-like enum value as its serialized word ("belt", "not_lifted").

@@ -17,6 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::learn;
 use crate::physics::WorldParams;
 use crate::rl::{self, Algo};
 use crate::scene::{ObjectKind, Range};
@@ -290,7 +291,7 @@ pub struct ExperimentReport {
 /// aggregates and writes `<experiment>.csv`, `.png`, `.json` and `.md`.
 /// `on_run` sees every update of every run (from the worker threads when
 /// `jobs` > 1).
-pub fn run(opts: &ExperimentOptions, on_run: &(dyn Fn(&str, u64, &rl::UpdateStats) + Sync)) -> anyhow::Result<ExperimentReport> {
+pub fn run(opts: &ExperimentOptions, on_run: &(dyn Fn(&str, u64, &learn::UpdateStats) + Sync)) -> anyhow::Result<ExperimentReport> {
     if opts.seeds.is_empty() || opts.arms.is_empty() {
         anyhow::bail!("{}: no seeds or no arms to run", opts.experiment);
     }
@@ -324,7 +325,7 @@ fn finish(
     opts: &ExperimentOptions,
     arm: &Arm,
     seed: u64,
-    on_run: &(dyn Fn(&str, u64, &rl::UpdateStats) + Sync),
+    on_run: &(dyn Fn(&str, u64, &learn::UpdateStats) + Sync),
 ) -> anyhow::Result<Option<RunCurve>> {
     let runs_dir = opts.out.join(RUNS);
     let name = format!("{}-seed{seed}", arm.name);
@@ -334,7 +335,7 @@ fn finish(
     let stochastic_eval = arm.config.algo != Algo::Sac;
     let files = record_files(opts.eval_episodes, stochastic_eval);
     let recorded = is_recorded(&record, opts.steps, &files);
-    let done = recorded || rl::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
+    let done = recorded || rl::checkpoint::latest_state(&run).is_ok_and(|s| s.global_step >= opts.steps);
     if !done && opts.report_only {
         return Ok(None);
     }
@@ -445,7 +446,7 @@ fn evaluate(config: &Config, run: &Path, episodes: usize, stochastic: bool) -> a
     }
     let file = run.join(eval_file_name(episodes, stochastic));
     // A record has no checkpoints: its evaluation is the one it was recorded with.
-    let latest = rl::resolve_checkpoint(run).ok().and_then(|p| p.file_name().map(ToOwned::to_owned));
+    let latest = rl::checkpoint::resolve(run).ok().and_then(|p| p.file_name().map(ToOwned::to_owned));
     let of_latest = |v: &serde_json::Value| {
         latest.as_ref().is_none_or(|name| v["checkpoint"].as_str().and_then(|c| Path::new(c).file_name()) == Some(name.as_os_str()))
     };
@@ -483,8 +484,8 @@ fn evaluate(config: &Config, run: &Path, episodes: usize, stochastic: bool) -> a
 /// A run's smoothed success curve with its wall-clock, from metrics.csv.
 fn read_run(run: &Path, arm: &str, seed: u64) -> anyhow::Result<RunCurve> {
     let csv = run.join("metrics.csv");
-    let success = rl::read_curve(&csv, "charts/success_rate").with_context(|| format!("reading {}", csv.display()))?;
-    let wall = rl::read_curve(&csv, "time/wall_s").with_context(|| format!("reading {}", csv.display()))?;
+    let success = learn::read_curve(&csv, "charts/success_rate").with_context(|| format!("reading {}", csv.display()))?;
+    let wall = learn::read_curve(&csv, "time/wall_s").with_context(|| format!("reading {}", csv.display()))?;
     let smoothed = super::train::smooth(&success, 10);
     let points = smoothed.iter().map(|&(step, v)| (step, interpolate(&wall, step).unwrap_or(f64::NAN), v)).collect();
     Ok(RunCurve { arm: arm.to_string(), seed, points, eval_success: None, eval_stochastic: None, eval_tilt_deg: None })

@@ -9,6 +9,10 @@
 pub mod bench;
 #[cfg(feature = "torch")]
 pub mod calibrate;
+// The camera in the loop (eval, record): with the detector, or its stand-in without.
+#[cfg_attr(feature = "torch", path = "camera.rs")]
+#[cfg_attr(not(feature = "torch"), path = "camera_absent.rs")]
+mod camera;
 pub mod demo;
 #[cfg(feature = "torch")]
 pub mod detector;

@@ -109,7 +109,7 @@ struct Overlay<'a> {
     obs: Option<&'a Observation>,
     truth: Option<Point3<f64>>,
     /// The pipeline's last box in its own frame's pixels, and that frame's size.
-    detection: Option<(crate::perception::Detection, (u32, u32))>,
+    detection: Option<(crate::detect::Detection, (u32, u32))>,
 }
 
 impl Recorder {
@@ -201,17 +201,7 @@ pub fn record(config: &Config, opts: &RecordOptions) -> anyhow::Result<RecordRep
     let label = format!("{} {:.3} m/s", info.object.name(), info.speed_mps);
     let dt = env.config().control_dt_s(config.physics.dt_s);
     let every = ((1.0 / (opts.fps * dt)).round() as usize).max(1);
-    let pipeline = |env: &crate::env::GraspEnv| {
-        #[cfg(feature = "torch")]
-        {
-            env.perception().as_any().downcast_ref::<crate::vision::CameraPipeline>().and_then(|p| p.last_box())
-        }
-        #[cfg(not(feature = "torch"))]
-        {
-            let _ = env;
-            None
-        }
-    };
+    let pipeline = |env: &crate::env::GraspEnv| super::camera::last_box(env.perception());
     let mut step = 0usize;
     let last = loop {
         if step % every == 0 {

@@ -16,10 +16,10 @@ use serde::Serialize;
 
 use super::eval::{evaluate, word, EvalOptions, EvalReport, Failure, PerceptionMode};
 use crate::config::Config;
+use crate::pipeline::PipelineStats;
 use crate::scene::{Axis, ObjectKind, Range, Vibration, VibrationMode};
 use crate::task::paper_table4_pct;
 use crate::util::{Commit, StagedDir};
-use crate::vision::PipelineStats;
 
 /// PAPER.md Table 5 (soda can unless stated, 0.05-0.07 m/s, success %).
 pub const PAPER_TABLE5: [(&str, f64); 12] = [
@@ -284,7 +284,7 @@ pub fn run_rows(
         crate::rl::Policy::load(c).with_context(|| format!("the {} policy", object.name()))?;
     }
     if !matches!(opts.perception, PerceptionMode::Oracle | PerceptionMode::Config) {
-        crate::perception::Calibration::load(&opts.calibration)?;
+        crate::localize::Calibration::load(&opts.calibration)?;
     }
     if opts.perception == PerceptionMode::Full && !opts.detector.is_file() {
         anyhow::bail!("the detector {} is not there (train-detector makes one; models/detector/ is committed)", opts.detector.display());

@@ -11,8 +11,9 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::env::PerceptionConfig;
-use crate::perception::Calibration;
-use crate::rl::{self, TrainSetup, UpdateStats};
+use crate::learn::{self, TrainSetup, UpdateStats};
+use crate::localize::Calibration;
+use crate::rl;
 use crate::util::write_file;
 
 /// Where a run goes and how it starts.
@@ -160,14 +161,14 @@ pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&Up
     let started = Instant::now();
     let setup = setup(&config, panda, opts.seed, run_dir.clone(), opts.resume, opts.init.clone(), on_update);
     let summary = match config.algo {
-        rl::Algo::Ppo => rl::train(setup)?,
-        algo => rl::train_offpolicy(setup, algo, &config.offpolicy)?,
+        rl::Algo::Ppo => learn::train(setup)?,
+        algo => learn::train_offpolicy(setup, algo, &config.offpolicy)?,
     };
-    let curve = rl::read_curve(&run_dir.join("metrics.csv"), "charts/success_rate").context("reading metrics.csv")?;
+    let curve = learn::read_curve(&run_dir.join("metrics.csv"), "charts/success_rate").context("reading metrics.csv")?;
     let smoothed = smooth(&curve, 10);
     let png = run_dir.join("learning_curve.png");
     let title = format!("{name} ({}): success rate (10-row mean)", config.algo.name());
-    rl::plot_curve(&smoothed, &title, &png).map_err(|e| anyhow::anyhow!("plotting {}: {e}", png.display()))?;
+    learn::plot_curve(&smoothed, &title, &png).map_err(|e| anyhow::anyhow!("plotting {}: {e}", png.display()))?;
     Ok(TrainReport {
         run: run_dir,
         updates: summary.updates,

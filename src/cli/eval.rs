@@ -57,8 +57,8 @@ pub(super) struct PolicyArgs {
     /// Share of the object hidden from the camera by an occluder (--perception full), e.g. 0.2 or 0.5.
     #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, 0.95, true, ""))]
     occlusion: f64,
-    /// Pass the located points through the track (perception/track.rs: the belt's line fitted
-    /// over the last second) and show the policy its prediction for each step (--perception full).
+    /// Pass the located points through the track (the belt's line fitted over the last
+    /// second) and show the policy its prediction for each step (--perception full).
     #[arg(long)]
     track: bool,
     /// Time from a camera frame to its result reaching the policy (--perception full), ms.

@@ -20,7 +20,7 @@ mod eval;
 // Without torch these commands' flags are parsed and checked, then the
 // command line goes to the torch build: their handlers are not built.
 #[cfg_attr(not(feature = "torch"), allow(dead_code))]
-mod perception;
+mod camera;
 mod record;
 mod render;
 mod reproduce;
@@ -64,11 +64,11 @@ pub enum Command {
     /// (Ultralytics layout, plus a detect tree).
     GenDataset(dataset::GenDatasetArgs),
     /// Run the YOLOv8n-OBB detector (TorchScript) on images; one JSON line per image.
-    Detect(perception::DetectArgs),
+    Detect(camera::DetectArgs),
     /// Train the detector with Ultralytics on a gen-dataset output and export TorchScript.
-    TrainDetector(perception::TrainDetectorArgs),
+    TrainDetector(camera::TrainDetectorArgs),
     /// Hand-eye calibration and the localization bias regression (PAPER.md Table 1, Figures 4-5).
-    Calibrate(perception::CalibrateArgs),
+    Calibrate(camera::CalibrateArgs),
     /// PAPER.md's evaluation tables (4 and 5) through the camera pipeline, beside the paper's.
     #[command(subcommand)]
     Reproduce(reproduce::ReproduceCommand),
@@ -125,11 +125,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         #[cfg(feature = "torch")]
         Command::Train(a) => train::run(&cx, &a),
         #[cfg(feature = "torch")]
-        Command::Detect(a) => perception::detect(&a),
+        Command::Detect(a) => camera::detect(&a),
         #[cfg(feature = "torch")]
-        Command::TrainDetector(a) => perception::train_detector(&cx, &a),
+        Command::TrainDetector(a) => camera::train_detector(&cx, &a),
         #[cfg(feature = "torch")]
-        Command::Calibrate(a) => perception::calibrate(&cx, &a),
+        Command::Calibrate(a) => camera::calibrate(&cx, &a),
         #[cfg(not(feature = "torch"))]
         Command::Train(_) | Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => {
             unreachable!("handed to the torch build above")

@@ -6,7 +6,7 @@ use clap::Args;
 #[cfg(feature = "torch")]
 use beltgrasp::app::train::{train, TrainOptions};
 #[cfg(feature = "torch")]
-use beltgrasp::rl::UpdateStats;
+use beltgrasp::learn::UpdateStats;
 
 use super::values::number_in;
 #[cfg(feature = "torch")]

@@ -112,7 +112,7 @@ impl PerceptionConfig {
     /// The training-time model of what the real pipeline gets wrong
     /// (`calibrate`'s fit): its bias and noise per axis at 20 Hz, and its
     /// missed frames as one-frame dropouts.
-    pub fn from_error_model(e: &crate::perception::ErrorModel) -> PerceptionConfig {
+    pub fn from_error_model(e: &crate::localize::ErrorModel) -> PerceptionConfig {
         PerceptionConfig {
             bias_m: e.bias_m,
             noise_std_m: e.std_m,

@@ -16,8 +16,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::config::{EnvConfig, EnvSpec};
+use super::error::EnvError;
 use super::observation::{Observation, SPEED_BOUND_MPS};
 use super::perception::{self, Percept, Perception};
+use super::space::{BoxSpace, ACT_DIM};
 use crate::physics::{Contact, WorldParams};
 use crate::robot::Panda;
 use crate::robot::READY_Q;
@@ -25,9 +27,6 @@ use crate::robot::{classify, Collision};
 use crate::scene::{Cell, ObjectKind, ObjectState, SceneConfig, SceneError};
 use crate::task::{grasp_point, gripper_yaw, tilt_deg, yaw_error_deg, MissReason};
 use crate::task::{Outcome, PickPlace, PickPlaceParams};
-
-/// Action size.
-pub const ACT_DIM: usize = 7;
 
 /// The object's largest sane speed (m/s): the belt runs at most 1 m/s and a
 /// dropped or pushed object moves a few m/s; faster is the solver blowing up.
@@ -60,43 +59,6 @@ fn blowup(state: &ObjectState, q: &[f64; 7], qd: &[f64; 7]) -> Option<Blowup> {
     }
     let (joint, speed) = qd.iter().map(|v| v.abs()).enumerate().fold((0, 0.0), |m, (k, v)| if v > m.1 { (k, v) } else { m });
     (speed > MAX_JOINT_SPEED_RAD_S).then_some(Blowup::JointTooFast { joint, speed_rad_s: speed })
-}
-
-/// A box space: per-component bounds.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BoxSpace {
-    pub low: Vec<f32>,
-    pub high: Vec<f32>,
-}
-
-impl BoxSpace {
-    pub fn contains(&self, x: &[f32]) -> bool {
-        x.len() == self.low.len()
-            && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
-    }
-}
-
-/// Errors of the environment.
-#[derive(Debug, thiserror::Error)]
-pub enum EnvError {
-    #[error(transparent)]
-    Scene(#[from] SceneError),
-    #[error("action has {got} values, expected {ACT_DIM}")]
-    ActionSize { got: usize },
-    #[error("action component {index} is not a number")]
-    ActionNotFinite { index: usize },
-    #[error("step() after the episode ended: call reset()")]
-    StepAfterDone,
-    /// The perception model failed (a camera frame that could not be
-    /// rendered, a detector error).
-    #[error("perception: {0}")]
-    Perception(Box<dyn std::error::Error + Send + Sync>),
-}
-
-impl From<crate::robot::RobotError> for EnvError {
-    fn from(e: crate::robot::RobotError) -> Self {
-        EnvError::Scene(SceneError::Robot(e))
-    }
 }
 
 /// Typed `info` of every step.

@@ -3,7 +3,7 @@
 //! conversion to and from the flat vector the learner stores.
 use serde::{Deserialize, Serialize};
 
-use super::grasp_env::BoxSpace;
+use super::space::BoxSpace;
 
 /// Length of PAPER.md's flat observation vector.
 pub const OBS_DIM: usize = 15;

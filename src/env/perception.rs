@@ -2,7 +2,7 @@
 //! component the env owns. Here, for training: the oracle (truth) and the
 //! oracle with an error model (bias and Gaussian noise per axis, camera
 //! frames at a fixed rate held between frames, occlusion dropouts). The
-//! camera in the loop (`crate::vision::CameraPipeline`) implements the same
+//! camera in the loop (`crate::pipeline::CameraPipeline`) implements the same
 //! trait, so evaluation, training and the bindings get it the same way.
 use std::any::Any;
 use std::collections::VecDeque;
@@ -13,9 +13,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::config::PerceptionConfig;
-use super::grasp_env::EnvError;
-use crate::perception::{Track, TrackParams};
+use super::error::EnvError;
 use crate::scene::Cell;
+use crate::track::{Track, TrackParams};
 
 /// What perception reports about the object.
 #[derive(Debug, Clone, Copy, PartialEq)]

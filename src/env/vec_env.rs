@@ -8,8 +8,10 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use super::config::EnvSpec;
-use super::grasp_env::{EnvError, GraspEnv, ResetInfo, StepInfo, ACT_DIM};
+use super::error::EnvError;
+use super::grasp_env::{GraspEnv, ResetInfo, StepInfo};
 use super::observation::Observation;
+use super::space::ACT_DIM;
 use crate::robot::Panda;
 use crate::task::mix_seed;
 

@@ -13,7 +13,6 @@ use crate::env::{ObsLayout, ACT_DIM};
 use crate::util::WriteError;
 
 use super::normalize::{RewardScaler, RunningMeanStd};
-use super::policy::AgentShape;
 
 /// Version of the checkpoint layout.
 pub const FORMAT_VERSION: u32 = 1;
@@ -26,9 +25,17 @@ pub enum CheckpointError {
     Io { path: PathBuf, what: &'static str, error: std::io::Error },
     #[error(transparent)]
     Write(#[from] WriteError),
-    #[cfg(feature = "torch")]
+    /// The learner's tensor library could not write or read a file (its message).
     #[error("checkpoint {path}: {error}")]
-    Torch { path: PathBuf, error: tch::TchError },
+    Torch { path: PathBuf, error: String },
+}
+
+/// Network sizes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AgentShape {
+    pub obs_dim: i64,
+    pub act_dim: i64,
+    pub hidden: i64,
 }
 
 /// The RNG's exact position.
@@ -114,18 +121,17 @@ pub struct OffPolicyState {
 }
 
 /// The files of a checkpoint folder: the networks, Adam's moments, the rest.
-pub(crate) const MODEL: &str = "model.safetensors";
-#[cfg(feature = "torch")]
-pub(crate) const OPTIM: &str = "optim.safetensors";
-pub(crate) const STATE: &str = "state.json";
+pub const MODEL: &str = "model.safetensors";
+pub const OPTIM: &str = "optim.safetensors";
+pub const STATE: &str = "state.json";
 
 /// f32s as the little-endian bytes of a safetensors F32 tensor.
-pub(crate) fn f32_bytes(v: &[f32]) -> Vec<u8> {
+pub fn f32_bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
 /// The f32s of a safetensors F32 tensor's little-endian bytes.
-pub(crate) fn f32s(bytes: &[u8]) -> impl Iterator<Item = f32> + '_ {
+pub fn f32s(bytes: &[u8]) -> impl Iterator<Item = f32> + '_ {
     bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
 }
 

@@ -6,24 +6,14 @@
 //! build act through `Policy`, so every build takes the same actions.
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use crate::env::ACT_DIM;
 
 use super::checkpoint::{self, CheckpointError, TrainState};
 use super::normalize::RunningMeanStd;
 
-/// Network sizes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct AgentShape {
-    pub obs_dim: i64,
-    pub act_dim: i64,
-    pub hidden: i64,
-}
-
 /// One linear layer's parameters as plain vectors, the weight transposed
 /// ([in][out]) so that the inner loop runs over the outputs.
-pub(crate) struct Dense {
+pub struct Dense {
     inputs: usize,
     outputs: usize,
     w_t: Vec<f32>,
@@ -32,7 +22,7 @@ pub(crate) struct Dense {
 
 impl Dense {
     /// From torch's layout: `w` row-major [outputs][inputs], `b` [outputs].
-    pub(crate) fn new(inputs: usize, outputs: usize, w: &[f32], b: Vec<f32>) -> Dense {
+    pub fn new(inputs: usize, outputs: usize, w: &[f32], b: Vec<f32>) -> Dense {
         assert_eq!((w.len(), b.len()), (inputs * outputs, outputs), "a {outputs} x {inputs} layer");
         let w_t = (0..inputs * outputs).map(|i| w[(i % outputs) * inputs + i / outputs]).collect();
         Dense { inputs, outputs, w_t, b }

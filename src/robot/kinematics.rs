@@ -4,7 +4,7 @@
 //! the tests.
 use nalgebra::{DMatrix, DVector, Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
-use super::urdf::{JointType, RobotModel};
+use super::model::{JointType, RobotModel};
 
 /// URDF link frames of every link (index 0 = root) for joint positions `q`
 /// (one value per joint, ignored for fixed joints), with the root at `base`.

@@ -7,7 +7,8 @@ use nalgebra::{Isometry3, Point3};
 
 use super::error::RobotError;
 use super::kinematics::{link_frames, solve_ik, IkParams, IkSolution, IkTarget};
-use super::urdf::{RobotModel, SpawnOptions, SpawnedRobot};
+use super::model::RobotModel;
+use super::spawn::{SpawnOptions, SpawnedRobot};
 use crate::physics::{ControlMode, MotorCommand, World};
 
 /// The seven arm joints, in order.

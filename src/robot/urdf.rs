@@ -13,135 +13,8 @@ use std::sync::Arc;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use super::error::RobotError;
-use crate::physics::{JointKind, LinkDesc, Material, MultiBodyDesc, MultiBodyHandle, ShapeDesc, ShapeHandle, World};
-
-/// URDF joint types that beltgrasp imports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum JointType {
-    Revolute,
-    /// Revolute without limits.
-    Continuous,
-    Prismatic,
-    Fixed,
-}
-
-/// Geometry of a collision or visual element, with resolved mesh paths.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Geometry {
-    Box { size_m: Vector3<f64> },
-    Cylinder { radius_m: f64, length_m: f64 },
-    Capsule { radius_m: f64, length_m: f64 },
-    Sphere { radius_m: f64 },
-    Mesh { path: PathBuf, scale: Vector3<f64> },
-}
-
-/// A visual element, kept for the renderer.
-#[derive(Debug, Clone, PartialEq)]
-pub struct VisualModel {
-    /// Pose in the URDF link frame.
-    pub origin: Isometry3<f64>,
-    pub geometry: Geometry,
-    /// RGBA from the material (white when none, as PyBullet).
-    pub rgba: [f64; 4],
-    /// Texture file of the material, if any.
-    pub texture: Option<PathBuf>,
-}
-
-/// A collision element.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CollisionModel {
-    /// Pose in the URDF link frame.
-    pub origin: Isometry3<f64>,
-    pub geometry: Geometry,
-    /// For meshes: the points of one convex hull per OBJ group, read once at
-    /// load so that spawning into many worlds does not touch the disk.
-    pub hull_points: Option<Arc<Vec<Vec<Point3<f64>>>>>,
-}
-
-/// One link of the model, in Bullet order (index 0 = the root).
-#[derive(Debug, Clone)]
-pub struct LinkModel {
-    pub name: String,
-    /// Mass in kg (1 when `<inertial>` is missing, as PyBullet).
-    pub mass_kg: f64,
-    /// Inertial (COM) frame in the URDF link frame, from `<inertial><origin>`.
-    pub inertial: Isometry3<f64>,
-    pub collisions: Vec<CollisionModel>,
-    pub visuals: Vec<VisualModel>,
-    /// Contact material: PyBullet's `<contact>` block or its defaults.
-    pub material: Material,
-}
-
-/// One joint; joint `j` moves link `j + 1`.
-#[derive(Debug, Clone)]
-pub struct JointModel {
-    pub name: String,
-    pub kind: JointType,
-    /// Index of the parent link in [`RobotModel::links`].
-    pub parent: usize,
-    /// Index of the child link (always this joint's index + 1).
-    pub child: usize,
-    /// Joint frame in the parent's URDF link frame.
-    pub origin: Isometry3<f64>,
-    /// Axis in the joint frame (not normalised, as PyBullet).
-    pub axis: Vector3<f64>,
-    /// Limits (rad or m). `lower > upper` means unlimited (PyBullet: 0, -1 when absent).
-    pub lower: f64,
-    pub upper: f64,
-    /// Effort limit (N or N m) and velocity limit from `<limit>`.
-    pub effort: f64,
-    pub velocity: f64,
-    pub damping: f64,
-    pub friction: f64,
-}
-
-impl JointModel {
-    /// True when the joint has one degree of freedom.
-    pub fn is_movable(&self) -> bool {
-        self.kind != JointType::Fixed
-    }
-
-    /// True when `lower <= upper`, i.e. Bullet gets a limit constraint.
-    pub fn has_limits(&self) -> bool {
-        self.kind != JointType::Continuous && self.lower <= self.upper
-    }
-}
-
-/// A parsed robot, ready to be added to any number of worlds.
-#[derive(Debug, Clone)]
-pub struct RobotModel {
-    pub name: String,
-    /// Links in Bullet order: the root first, then depth-first pre-order with
-    /// children in the order their joints are declared.
-    pub links: Vec<LinkModel>,
-    /// `joints[j]` joins `links[joints[j].parent]` to `links[j + 1]`.
-    pub joints: Vec<JointModel>,
-    /// The file the model came from.
-    pub source: PathBuf,
-}
-
-/// How to add a model to a world (PyBullet's loadURDF arguments).
-#[derive(Debug, Clone, Copy)]
-pub struct SpawnOptions {
-    /// Pose of the root's URDF link frame in the world.
-    pub base_pose: Isometry3<f64>,
-    /// Fix the base (base mass becomes 0).
-    pub fixed_base: bool,
-    /// URDF_USE_SELF_COLLISION.
-    pub self_collision: bool,
-}
-
-/// A model added to a world: its handle and what is needed to read link frames.
-#[derive(Debug, Clone)]
-pub struct SpawnedRobot {
-    pub handle: MultiBodyHandle,
-    /// Inertial frame of each link (index 0 = base), to turn Bullet's COM
-    /// frames into URDF link frames: `link = com * inertial^-1`.
-    pub inertials: Vec<Isometry3<f64>>,
-    /// Mass and inertia diagonal Bullet uses for each link (index 0 = base).
-    pub masses_kg: Vec<f64>,
-    pub inertias_kgm2: Vec<Vector3<f64>>,
-}
+use super::model::{CollisionModel, Geometry, JointModel, JointType, LinkModel, RobotModel, VisualModel};
+use crate::physics::Material;
 
 /// Pose from URDF xyz + rpy (fixed-axis roll, pitch, yaw: R = Rz Ry Rx).
 pub fn urdf_pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
@@ -415,98 +288,6 @@ impl RobotModel {
         }
         Ok(RobotModel { name: robot.name, links, joints, source: path.to_path_buf() })
     }
-
-    /// Index of the joint with this name.
-    pub fn joint_index(&self, name: &str) -> Result<usize, RobotError> {
-        self.joints.iter().position(|j| j.name == name).ok_or_else(|| RobotError::UnknownName {
-            robot: self.name.clone(),
-            kind: "joint",
-            name: name.to_string(),
-        })
-    }
-
-    /// Index of the link with this name (0 = root).
-    pub fn link_index(&self, name: &str) -> Result<usize, RobotError> {
-        self.links.iter().position(|l| l.name == name).ok_or_else(|| RobotError::UnknownName {
-            robot: self.name.clone(),
-            kind: "link",
-            name: name.to_string(),
-        })
-    }
-
-    /// Adds the model to a world as one multibody, the way loadURDF does.
-    pub fn spawn(&self, world: &mut World, opts: &SpawnOptions) -> Result<SpawnedRobot, RobotError> {
-        let mut shapes = Vec::with_capacity(self.links.len());
-        let mut masses = Vec::with_capacity(self.links.len());
-        let mut inertias = Vec::with_capacity(self.links.len());
-        for (i, link) in self.links.iter().enumerate() {
-            let shape = link_shape(world, link)?;
-            let mass = if i == 0 && opts.fixed_base { 0.0 } else { link.mass_kg };
-            let inertia = if mass != 0.0 { world.shape_local_inertia(shape, mass)? } else { Vector3::zeros() };
-            shapes.push(shape);
-            masses.push(mass);
-            inertias.push(inertia);
-        }
-        // URDF2Bullet inserts each collider at the link frame for q = 0.
-        let zero_frames = super::kinematics::link_frames(self, &opts.base_pose, &vec![0.0; self.joints.len()]);
-        let mut links = Vec::with_capacity(self.joints.len());
-        for (j, joint) in self.joints.iter().enumerate() {
-            let child = j + 1;
-            let parent_inertial = &self.links[joint.parent].inertial;
-            let child_inertial = &self.links[child].inertial;
-            let offset_in_a = parent_inertial.inverse() * joint.origin;
-            let offset_in_b = child_inertial.inverse();
-            let rot = offset_in_b.rotation * offset_in_a.rotation.inverse();
-            links.push(LinkDesc {
-                joint: match joint.kind {
-                    JointType::Revolute | JointType::Continuous => JointKind::Revolute,
-                    JointType::Prismatic => JointKind::Prismatic,
-                    JointType::Fixed => JointKind::Fixed,
-                },
-                parent: joint.parent as i32 - 1,
-                mass_kg: masses[child],
-                inertia_kgm2: inertias[child],
-                rot_parent_to_this: rot,
-                axis: offset_in_b.rotation * joint.axis,
-                parent_com_to_pivot_m: offset_in_a.translation.vector,
-                pivot_to_com_m: -offset_in_b.translation.vector,
-                disable_parent_collision: true,
-                joint_damping: joint.damping,
-                joint_friction: joint.friction,
-                lower: if joint.has_limits() { joint.lower } else { 0.0 },
-                upper: if joint.has_limits() { joint.upper } else { -1.0 },
-                max_force: joint.effort,
-                max_velocity: joint.velocity,
-                collider: Some((shapes[child], self.links[child].material)),
-                collider_initial_pose: zero_frames[child],
-            });
-        }
-        let desc = MultiBodyDesc {
-            fixed_base: masses[0] == 0.0,
-            base_mass_kg: masses[0],
-            base_inertia_kgm2: inertias[0],
-            base_com_pose: opts.base_pose * self.links[0].inertial,
-            base_collider: Some((shapes[0], self.links[0].material)),
-            base_collider_initial_pose: zero_frames[0],
-            links,
-            self_collision: opts.self_collision,
-        };
-        let handle = world.add_multibody(&desc)?;
-        Ok(SpawnedRobot { handle, inertials: self.links.iter().map(|l| l.inertial).collect(), masses_kg: masses, inertias_kgm2: inertias })
-    }
-}
-
-/// PyBullet's hull of a URDF cylinder: 32 points on each cap.
-fn cylinder_hull_points(radius: f64, length: f64) -> Vec<Point3<f64>> {
-    let half = 0.5 * length;
-    (0..32)
-        .flat_map(|i| {
-            // The angle fraction is computed in f32 in BulletUrdfImporter.
-            let a = std::f64::consts::TAU * f64::from(i as f32 / 32.0f32);
-            let (x, y) = (radius * a.sin(), radius * a.cos());
-            [Point3::new(x, y, half), Point3::new(x, y, -half)]
-        })
-        .collect()
 }
 
 /// One convex hull per OBJ group, points in face order. Bullet's tinyobj reads
@@ -537,7 +318,7 @@ fn obj_hull_point_sets(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Poin
 }
 
 /// Hull point sets of an OBJ collision mesh, checked.
-fn mesh_hulls(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Point3<f64>>>, RobotError> {
+pub(super) fn mesh_hulls(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Point3<f64>>>, RobotError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext != "obj" {
         return Err(RobotError::Mesh { path: path.to_path_buf(), reason: format!("only OBJ collision meshes are supported, not .{ext}") });
@@ -554,52 +335,11 @@ fn mesh_hulls(path: &Path, scale: &Vector3<f64>) -> Result<Vec<Vec<Point3<f64>>>
     Ok(sets)
 }
 
-/// The collision shape of one element, as BulletUrdfImporter builds it.
-fn element_shape(world: &mut World, element: &CollisionModel) -> Result<ShapeHandle, RobotError> {
-    Ok(match &element.geometry {
-        Geometry::Box { size_m } => world.add_shape(&ShapeDesc::Box { half_extents_m: size_m * 0.5 })?,
-        Geometry::Sphere { radius_m } => world.add_shape(&ShapeDesc::Sphere { radius_m: *radius_m })?,
-        Geometry::Capsule { radius_m, length_m } => world.add_shape(&ShapeDesc::CapsuleZ { radius_m: *radius_m, height_m: *length_m })?,
-        Geometry::Cylinder { radius_m, length_m } => {
-            world.add_shape(&ShapeDesc::ConvexHull { points_m: cylinder_hull_points(*radius_m, *length_m) })?
-        }
-        Geometry::Mesh { path, scale } => {
-            let sets = match &element.hull_points {
-                Some(sets) => sets.clone(),
-                None => Arc::new(mesh_hulls(path, scale)?),
-            };
-            let mut hulls = Vec::with_capacity(sets.len());
-            for points in sets.iter() {
-                hulls.push((world.add_shape(&ShapeDesc::ConvexHull { points_m: points.clone() })?, Isometry3::identity()));
-            }
-            world.add_compound(&hulls)?
-        }
-    })
-}
-
-/// The link's collider: a compound of its elements at inertial^-1 * origin,
-/// or the single element itself when it sits at the identity (URDF2Bullet).
-fn link_shape(world: &mut World, link: &LinkModel) -> Result<ShapeHandle, RobotError> {
-    let inv = link.inertial.inverse();
-    let mut children = Vec::with_capacity(link.collisions.len());
-    for c in &link.collisions {
-        children.push((element_shape(world, c)?, inv * c.origin));
-    }
-    if children.len() == 1 && is_identity(&children[0].1) {
-        return Ok(children[0].0);
-    }
-    Ok(world.add_compound(&children)?)
-}
-
-fn is_identity(p: &Isometry3<f64>) -> bool {
-    p.translation.vector == Vector3::zeros() && p.rotation == UnitQuaternion::identity()
-}
-
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    const TWO_LINK: &str = r#"<robot name="two">
+    pub(crate) const TWO_LINK: &str = r#"<robot name="two">
       <link name="base"><inertial><origin xyz="0 0 0.1"/><mass value="2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
         <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision></link>
       <link name="arm"><contact><lateral_friction value="0.9"/><stiffness value="100"/></contact>
@@ -631,14 +371,6 @@ mod tests {
     }
 
     #[test]
-    fn urdf_cylinder_is_a_64_point_hull() {
-        let pts = cylinder_hull_points(0.05, 0.5);
-        assert_eq!(pts.len(), 64);
-        assert!(pts.iter().all(|p| ((p.x * p.x + p.y * p.y).sqrt() - 0.05).abs() < 1e-12));
-        assert_eq!(pts[0], Point3::new(0.0, 0.05, 0.25));
-    }
-
-    #[test]
     fn malformed_and_unknown_structures_are_typed_errors() {
         let p = Path::new("bad.urdf");
         assert!(matches!(RobotModel::from_str(p, "<robot name='x'><link"), Err(RobotError::Parse { .. })));
@@ -653,18 +385,5 @@ mod tests {
         assert!(matches!(RobotModel::from_str(p, missing_mesh), Err(RobotError::MeshNotFound { .. })));
         let negative = r#"<robot name="x"><link name="a"><collision><geometry><sphere radius="-1"/></geometry></collision></link></robot>"#;
         assert!(matches!(RobotModel::from_str(p, negative), Err(RobotError::Value { .. })));
-    }
-
-    #[test]
-    fn spawned_model_gets_inertia_from_its_shapes() {
-        let m = RobotModel::from_str(Path::new("two.urdf"), TWO_LINK).unwrap();
-        let mut world = World::with_defaults().unwrap();
-        let opts = SpawnOptions { base_pose: Isometry3::identity(), fixed_base: true, self_collision: false };
-        let r = m.spawn(&mut world, &opts).unwrap();
-        assert_eq!(world.num_links(r.handle).unwrap(), 2);
-        assert_eq!(r.masses_kg[0], 0.0);
-        // Link "arm": the file has no inertia; Bullet's box formula on the hull's AABB.
-        assert!(r.inertias_kgm2[1].x > 0.0 && r.inertias_kgm2[1].x < 1.0);
-        assert_eq!(r.inertias_kgm2[2], Vector3::zeros());
     }
 }

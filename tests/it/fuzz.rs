@@ -307,7 +307,7 @@ fn fuzzed_calibrations_load_or_name_the_file() {
         "calibration",
         "calibration.json",
         |case, m| write(&file, &m.any(&seeds[case % 2])),
-        || beltgrasp::perception::Calibration::load(&dir).map(drop).map_err(|e| e.to_string()),
+        || beltgrasp::localize::Calibration::load(&dir).map(drop).map_err(|e| e.to_string()),
     );
 }
 
@@ -339,7 +339,7 @@ fn fuzzed_checkpoints_load_or_name_the_file() {
         || {
             // What eval reads (plain Rust), then what train --init / --resume reads (libtorch).
             beltgrasp::rl::Policy::load(&dir).map_err(|e| e.to_string())?;
-            beltgrasp::rl::load_policy(&dir).map(drop).map_err(|e| e.to_string())
+            beltgrasp::learn::load_policy(&dir).map(drop).map_err(|e| e.to_string())
         },
     );
 }
@@ -393,7 +393,7 @@ fn fuzzed_torchscript_detectors_load_or_name_the_file() {
         "torchscript",
         "detector.torchscript",
         |case, m| write(&file, &if case % 2 == 0 { m.bytes(&seed) } else { mutate_member(&seed, m) }),
-        || beltgrasp::perception::Detector::load(&file, &beltgrasp::scene::DETECTOR_LABELS).map(drop).map_err(|e| e.to_string()),
+        || beltgrasp::detect::Detector::load(&file, &beltgrasp::scene::DETECTOR_LABELS).map(drop).map_err(|e| e.to_string()),
     );
 }
 

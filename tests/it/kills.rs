@@ -167,7 +167,7 @@ fn epochs(results: &Path) -> Vec<u32> {
 
 #[test]
 fn train_detector_killed_at_random_moments_resumes_into_one_whole_run() {
-    use beltgrasp::perception::Detector;
+    use beltgrasp::detect::Detector;
     use beltgrasp::scene::DETECTOR_LABELS;
     let dir = scratch("train-detector");
     let dataset = dir.join("ds");

@@ -7,7 +7,6 @@ mod dataset;
 mod env;
 mod fuzz;
 mod kills;
-mod layers;
 mod parity;
 mod perception;
 mod physics;

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use beltgrasp::perception::Detector;
-use beltgrasp::perception::Letterbox;
+use beltgrasp::detect::Detector;
+use beltgrasp::detect::Letterbox;
 use beltgrasp::scene::DETECTOR_LABELS;
 
 const MODEL: &str = "models/detector/detector.torchscript";
@@ -51,7 +51,7 @@ fn letterbox_resize_is_bit_identical_to_opencv() {
     for img in imgs.iter().take(2) {
         let rgb = image::open(img).unwrap().to_rgb8();
         let lb = Letterbox::new(rgb.width(), rgb.height(), 416);
-        let ours = beltgrasp::perception::resize_linear_u8c3(
+        let ours = beltgrasp::detect::resize_linear_u8c3(
             rgb.as_raw(),
             rgb.width() as usize,
             rgb.height() as usize,
@@ -206,14 +206,14 @@ fn calibrate_finds_the_camera_and_the_regression_beats_raw() {
     assert_eq!(std::fs::read_to_string(out.join("instances.csv")).unwrap().lines().count(), 41);
     assert!(std::fs::read_to_string(out.join("table1.md")).unwrap().contains("-3.90e-4"));
     // The written calibration loads; a second run refuses to overwrite.
-    beltgrasp::perception::Calibration::load(&out).expect("loads");
+    beltgrasp::localize::Calibration::load(&out).expect("loads");
     let (code, _, err) = beltgrasp(&["calibrate", "--out", out.to_str().unwrap(), "--instances", "40", "--fit", "20"]);
     assert_ne!(code, 0);
     assert!(err.contains("exists"), "{err}");
     // A corrupt calibration names its file.
     let bad = dir.join("bad.json");
     std::fs::write(&bad, "{\"version\": 1}").unwrap();
-    let e = beltgrasp::perception::Calibration::load(&bad).unwrap_err().to_string();
+    let e = beltgrasp::localize::Calibration::load(&bad).unwrap_err().to_string();
     assert!(e.contains("bad.json") && e.contains("not a calibration file"), "{e}");
 }
 

@@ -116,7 +116,7 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
     assert!(same_rows(&learning_columns(&run), &uninterrupted), "{:?}\n{:?}", learning_columns(&run), uninterrupted);
     // TensorBoard holds each step once too: the killed run's steps past the
     // checkpoint were dropped from its event file.
-    let tb = beltgrasp::rl::read_scalars(&run.join("tb")).unwrap();
+    let tb = beltgrasp::learn::read_scalars(&run.join("tb")).unwrap();
     let steps: Vec<i64> = tb.iter().filter(|(tag, _, _)| tag == "charts/episodes").map(|(_, s, _)| *s).collect();
     assert_eq!(steps, vec![128, 256, 384, 512]);
     // The torn write is gone and its update was written whole.
@@ -124,7 +124,7 @@ fn a_short_run_writes_everything_and_a_killed_run_resumes() {
         std::fs::read_dir(run.join("checkpoints")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     left.sort();
     assert_eq!(left, ["latest", "update-000002", "update-000004"]);
-    beltgrasp::rl::load_policy(&run.join("checkpoints/update-000004")).unwrap();
+    beltgrasp::learn::load_policy(&run.join("checkpoints/update-000004")).unwrap();
 
     // Eval reads the checkpoint and reports every rate.
     let (code, out, err) = beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "2", "--json"]);
@@ -394,7 +394,7 @@ fn twenty_kills_at_random_moments_lose_and_repeat_no_update() {
                 kills += 1;
                 // The checkpoint `latest` names is whole and loads.
                 if let Ok(name) = std::fs::read_to_string(run.join("checkpoints/latest")) {
-                    beltgrasp::rl::load_policy(&run.join("checkpoints").join(name.trim())).expect("latest loads after a kill");
+                    beltgrasp::learn::load_policy(&run.join("checkpoints").join(name.trim())).expect("latest loads after a kill");
                 }
                 continue;
             }
@@ -407,7 +407,7 @@ fn twenty_kills_at_random_moments_lose_and_repeat_no_update() {
     // Every update once, in order, in the CSV and in TensorBoard.
     let updates: Vec<f64> = (1..=200).map(f64::from).collect();
     assert_eq!(column(&run, "update"), updates);
-    let tb = beltgrasp::rl::read_scalars(&run.join("tb")).unwrap();
+    let tb = beltgrasp::learn::read_scalars(&run.join("tb")).unwrap();
     let steps: Vec<i64> = tb.iter().filter(|(tag, _, _)| tag == "charts/episodes").map(|(_, s, _)| *s).collect();
     assert_eq!(steps, (1..=200).map(|u| u * 256).collect::<Vec<i64>>());
     // And it is the run that was never killed, row for row: the weights,
@@ -422,7 +422,7 @@ fn twenty_kills_at_random_moments_lose_and_repeat_no_update() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         assert!(name == "latest" || name.starts_with("update-"), "left behind: {name}");
         if name != "latest" {
-            beltgrasp::rl::load_policy(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+            beltgrasp::learn::load_policy(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
     }
     std::fs::remove_dir_all(&dir).ok();
@@ -470,7 +470,7 @@ fn a_full_disk_stops_the_run_with_a_clear_error_and_keeps_the_last_checkpoint() 
     assert!(err.contains("safetensors") && err.contains(run.to_str().unwrap()), "one error naming the file: {err}");
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(std::fs::read_to_string(run.join("checkpoints/latest")).unwrap(), latest, "latest unchanged");
-    beltgrasp::rl::load_policy(&run.join("checkpoints").join(latest.trim())).expect("the last good checkpoint loads");
+    beltgrasp::learn::load_policy(&run.join("checkpoints").join(latest.trim())).expect("the last good checkpoint loads");
     // With room again the run resumes from it and finishes, its log one run.
     let (code, _, err) = beltgrasp(&args);
     assert_eq!(code, 0, "{err}");

@@ -11,7 +11,8 @@ use serde::Serialize;
 
 use crate::config::Config;
 use crate::env::{EnvSpec, VecEnv};
-use crate::rl::{self, UpdateStats};
+use crate::learn::{self, UpdateStats};
+use crate::rl;
 use crate::util::Validate;
 
 /// `bench env`'s settings.
@@ -137,7 +138,7 @@ pub fn ppo(config: &Config, seed: u64, a: &PpoBenchOptions) -> anyhow::Result<Pp
         first = false;
     };
     let wall = Instant::now();
-    rl::train(crate::app::train::setup(&config, panda, seed, dir.clone(), false, None, &mut on_update))?;
+    learn::train(crate::app::train::setup(&config, panda, seed, dir.clone(), false, None, &mut on_update))?;
     let _ = std::fs::remove_dir_all(&dir);
     if steps == 0 {
         bail!("--updates must be at least 2 (the first one is a warm-up)");
@@ -239,7 +240,7 @@ pub fn offpolicy(config: &Config, seed: u64, a: &OffPolicyBenchOptions) -> anyho
             last_step = s.global_step;
         };
         let setup = crate::app::train::setup(&config, panda.clone(), seed, dir.clone(), false, None, &mut on_update);
-        rl::train_offpolicy(setup, algo, &config.offpolicy)?;
+        learn::train_offpolicy(setup, algo, &config.offpolicy)?;
         let _ = std::fs::remove_dir_all(&dir);
         let gradient_steps = steps as f64 * config.offpolicy.replay_ratio;
         rows.push(OffPolicyBenchRow {

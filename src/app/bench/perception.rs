@@ -3,7 +3,7 @@
 //! the policy's decision).
 use std::path::PathBuf;
 
-use crate::perception::Detector;
+use crate::detect::Detector;
 use crate::scene::DETECTOR_LABELS;
 
 /// `bench perception`'s settings.
@@ -98,7 +98,7 @@ fn summary(v: &mut [f64]) -> serde_json::Value {
 
 /// `bench perception`: per-frame latency of each stage of the camera loop.
 pub fn perception(config: &crate::config::Config, seed: u64, a: &PerceptionBenchOptions) -> anyhow::Result<serde_json::Value> {
-    use crate::perception::Calibration;
+    use crate::localize::Calibration;
     use crate::render::{cell_scene, Frame, Renderer, RobotVisuals};
     use rand::SeedableRng;
     use std::time::Instant;

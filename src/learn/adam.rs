@@ -192,7 +192,7 @@ mod tests {
 
     #[test]
     fn the_native_step_matches_the_tensor_expression_to_rounding_on_any_cpu() {
-        let _rng = crate::rl::agent::torch_rng();
+        let _rng = crate::learn::agent::torch_rng();
         tch::manual_seed(7);
         let n = 10_895;
         let f = (tch::Kind::Float, tch::Device::Cpu);

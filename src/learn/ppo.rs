@@ -15,18 +15,19 @@ use serde::Serialize;
 use tch::Tensor;
 
 use super::adam::Adam;
-use super::agent::{self, Agent, AgentShape};
-use super::checkpoint::{self, CheckpointError, RngState, TrainState, FORMAT_VERSION};
-use super::config::{Gradients, PpoConfig};
+use super::agent::{self, Agent};
 use super::gae::gae;
 use super::in_flight;
-use super::logger::RunLogger;
+use super::logger::{RunLogger, UpdateStats};
 use super::loss::{self, to_vec};
-use super::normalize::{RewardScaler, RunningMeanStd};
 use super::rollout::{Forward, Normalization, Rollout};
 use super::update;
 use super::weights;
 use crate::env::{EnvError, EnvSpec, VecEnv, ACT_DIM};
+use crate::rl::checkpoint::AgentShape;
+use crate::rl::checkpoint::{self, CheckpointError, RngState, TrainState, FORMAT_VERSION};
+use crate::rl::{Gradients, PpoConfig};
+use crate::rl::{RewardScaler, RunningMeanStd};
 use crate::robot::Panda;
 
 #[derive(Debug, thiserror::Error)]
@@ -57,43 +58,6 @@ pub struct TrainSetup<'a> {
     pub init: Option<PathBuf>,
     /// Called after every update.
     pub on_update: &'a mut dyn FnMut(&UpdateStats),
-}
-
-/// What one update did.
-#[derive(Debug, Clone, Serialize)]
-pub struct UpdateStats {
-    pub update: u64,
-    pub num_updates: u64,
-    pub global_step: u64,
-    pub sps: f64,
-    /// Over the episodes that ended in this update's rollout (NaN if none).
-    pub success_rate: f64,
-    pub collision_rate: f64,
-    pub episodic_return: f64,
-    pub episodic_length: f64,
-    pub episodes: usize,
-    /// Episodes truncated because the physics blew up.
-    pub physics_blowups: usize,
-    pub value_loss: f64,
-    pub policy_loss: f64,
-    pub entropy: f64,
-    pub approx_kl: f64,
-    pub clipfrac: f64,
-    pub explained_variance: f64,
-    /// Seconds spent in the rollout (of which `physics_s` inside the
-    /// vectorized env's step) and in the update.
-    pub env_s: f64,
-    pub physics_s: f64,
-    /// Seconds of the rollout's policy forward passes (actions, values, bootstrap values).
-    pub forward_s: f64,
-    pub update_s: f64,
-    /// The off-policy learners' mean Q1 of the sampled batches, SAC's
-    /// temperature and its loss (NaN for PPO).
-    pub qf1_value: f64,
-    pub alpha: f64,
-    pub alpha_loss: f64,
-    /// Seconds of training up to this update, over every session of the run.
-    pub wall_s: f64,
 }
 
 /// The result of a run.
@@ -386,7 +350,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
                 episode_counts: vec.episode_counts().to_vec(),
                 wall_s: elapsed,
                 config_toml: config_toml.clone(),
-                algo: super::Algo::Ppo,
+                algo: crate::rl::Algo::Ppo,
                 offpolicy: None,
                 episodes_in_flight: true,
                 seed: Some(seed),

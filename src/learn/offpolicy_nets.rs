@@ -11,9 +11,9 @@ use tch::{Kind, Tensor};
 
 use super::adam::Adam;
 use super::agent::alias_flat;
-use super::config::Algo;
 use super::loss::to_vec;
 use super::offpolicy;
+use crate::rl::Algo;
 
 /// cleanrl's bounds on SAC's log-std.
 const LOG_STD_MIN: f64 = -5.0;

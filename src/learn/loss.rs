@@ -230,8 +230,8 @@ fn normalized_rows(adv: &[f32]) -> Vec<f64> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::rl::adam::Adam;
-    use crate::rl::agent::AgentShape;
+    use crate::learn::adam::Adam;
+    use crate::rl::checkpoint::AgentShape;
 
     /// Moves every parameter by N(0, scale), off SB3's near-zero actor head,
     /// so that every layer's gradient is non-trivial (the caller holds
@@ -284,7 +284,7 @@ pub(crate) mod tests {
 
     #[test]
     fn analytic_gradient_equals_autograd() {
-        let _rng = crate::rl::agent::torch_rng();
+        let _rng = crate::learn::agent::torch_rng();
         tch::manual_seed(3);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.3);
         perturb(&agent, 0.3);
@@ -315,7 +315,7 @@ pub(crate) mod tests {
 
     #[test]
     fn a_single_row_minibatch_skips_advantage_normalization() {
-        let _rng = crate::rl::agent::torch_rng();
+        let _rng = crate::learn::agent::torch_rng();
         tch::manual_seed(4);
         let agent = Agent::new(AgentShape { obs_dim: 3, act_dim: 2, hidden: 8 }, 0.0);
         let mb = minibatch(1, 3, 2, &agent, 0.1);

@@ -8,7 +8,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use super::correction::BiasCorrection;
-use super::localize::{Localizer, Method};
+use super::pinhole::{Localizer, Method};
 use crate::render::Intrinsics;
 
 pub const CALIBRATION_VERSION: u32 = 1;

@@ -10,9 +10,9 @@ use tch::Tensor;
 use super::agent::Agent;
 use super::gae::Transitions;
 use super::loss::to_vec;
-use super::normalize::{RewardScaler, RunningMeanStd};
-use super::policy::PolicySnapshot;
 use crate::env::{EnvError, VecEnv, ACT_DIM};
+use crate::rl::PolicySnapshot;
+use crate::rl::{RewardScaler, RunningMeanStd};
 
 /// The rollout's transitions. Row `t * envs + e` is env `e` at step `t`.
 pub struct Rollout {

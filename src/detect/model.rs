@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 use tch::{CModule, Device, Kind, Tensor};
 
-use super::detection::{decode, Detection, DEFAULT_CONF, DEFAULT_IOU};
+use super::decode::{decode, Detection, DEFAULT_CONF, DEFAULT_IOU};
 use super::letterbox::Letterbox;
 
 #[derive(Debug, thiserror::Error)]

@@ -19,17 +19,19 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use tch::{Kind, Tensor};
 
-use super::agent::{self, AgentShape};
-use super::checkpoint::{self, CheckpointError, OffPolicyState, RngState, TrainState, FORMAT_VERSION, MODEL, OPTIM};
-use super::config::{Algo, OffPolicyConfig};
+use super::agent;
 use super::logger::RunLogger;
-use super::normalize::RunningMeanStd;
+use super::logger::UpdateStats;
 use super::offpolicy::{clipped_double_q, policy_update_due, smoothed_target_action, td_target, temperature_loss};
 use super::offpolicy_nets::Nets;
-use super::ppo::{unix_time, TrainError, TrainSetup, TrainSummary, UpdateStats};
-use super::replay::{Batch, ReplayBuffer};
+use super::ppo::{unix_time, TrainError, TrainSetup, TrainSummary};
 use super::rollout::Ended;
 use crate::env::{VecEnv, ACT_DIM};
+use crate::rl::checkpoint::AgentShape;
+use crate::rl::checkpoint::{self, CheckpointError, OffPolicyState, RngState, TrainState, FORMAT_VERSION, MODEL, OPTIM};
+use crate::rl::RunningMeanStd;
+use crate::rl::{Algo, OffPolicyConfig};
+use crate::rl::{Batch, ReplayBuffer};
 
 const REPLAY: &str = "replay.safetensors";
 
@@ -406,9 +408,10 @@ fn restore(
     let off = state.offpolicy.clone().filter(|_| state.algo == algo).ok_or_else(|| run(format!("not a {} checkpoint", algo.name())))?;
     let invalid = |path: &Path, reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason };
     let model = dir.join(MODEL);
-    nets.vs.load(&model).map_err(|error| CheckpointError::Torch { path: model.clone(), error })?;
+    nets.vs.load(&model).map_err(|error| CheckpointError::Torch { path: model.clone(), error: error.to_string() })?;
     let optim = dir.join(OPTIM);
-    let moments = Tensor::read_safetensors(&optim).map_err(|error| CheckpointError::Torch { path: optim.clone(), error })?;
+    let moments =
+        Tensor::read_safetensors(&optim).map_err(|error| CheckpointError::Torch { path: optim.clone(), error: error.to_string() })?;
     nets.actor_group.set_moments("actor", &moments, off.actor_adam_step).map_err(|r| invalid(&optim, r))?;
     nets.critic_group.set_moments("critic", &moments, state.adam_step).map_err(|r| invalid(&optim, r))?;
     if let Some(g) = &mut nets.alpha_group {

@@ -8,8 +8,8 @@ use std::path::Path;
 
 use safetensors::tensor::{Dtype, TensorView};
 
-use super::checkpoint::{f32_bytes, f32s, CheckpointError};
 use crate::env::ACT_DIM;
+use crate::rl::checkpoint::{f32_bytes, f32s, CheckpointError};
 
 /// The file's name in a checkpoint folder.
 pub(crate) const EPISODES: &str = "episodes.safetensors";

@@ -20,8 +20,8 @@ use super::agent::{Agent, Mlp};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
-use super::config::Gradients;
 use super::loss::{actor_gradient, autograd, critic_gradient, gather_rows, to_vec, ActorGradient, Coefs, LossTerms, Minibatch};
+use crate::rl::Gradients;
 
 /// The rollout, flat, as the update reads it.
 pub struct Batch<'a> {
@@ -364,15 +364,15 @@ impl Exchange {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rl::agent::AgentShape;
-    use crate::rl::loss::tests::{minibatch, perturb};
-    use crate::rl::loss::{analytic as analytic_loss, Minibatch};
+    use crate::learn::loss::tests::{minibatch, perturb};
+    use crate::learn::loss::{analytic as analytic_loss, Minibatch};
+    use crate::rl::checkpoint::AgentShape;
 
     /// An agent off its initial weights and a rollout for it. Torch's RNG is
     /// global and tests run in parallel: the draws hold a lock, and every run
     /// starts from a copy of these.
     fn setup() -> (Agent, Minibatch) {
-        let _rng = crate::rl::agent::torch_rng();
+        let _rng = crate::learn::agent::torch_rng();
         tch::manual_seed(9);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.3);
         perturb(&agent, 0.3);
@@ -382,7 +382,7 @@ mod tests {
 
     fn copy_of(agent: &Agent) -> Agent {
         let mut a = {
-            let _rng = crate::rl::agent::torch_rng();
+            let _rng = crate::learn::agent::torch_rng();
             Agent::new(agent.shape, 0.0)
         };
         a.vs.copy(&agent.vs).unwrap();

@@ -9,8 +9,8 @@ use crate::util::{write_file, Commit, StagedDir};
 
 use super::adam::Adam;
 use super::agent::Agent;
-use super::checkpoint::{CheckpointError, TrainState, MODEL, OPTIM, STATE};
 use super::loss::to_vec;
+use crate::rl::checkpoint::{CheckpointError, TrainState, MODEL, OPTIM, STATE};
 
 /// Writes a checkpoint into `dir/<name>` (staged beside it and renamed into
 /// place) with `extra` files by name, and then points `dir/latest` at it.
@@ -41,7 +41,7 @@ pub(crate) fn save_files(
     // Dropped on an error, the staged folder is removed.
     let staged = StagedDir::new(&fin)?;
     let tmp = staged.path();
-    let torch = |error| CheckpointError::Torch { path: fin.clone(), error };
+    let torch = |error: tch::TchError| CheckpointError::Torch { path: fin.clone(), error: error.to_string() };
     vs.save(tmp.join(MODEL)).map_err(torch)?;
     Tensor::write_safetensors(optim, tmp.join(OPTIM)).map_err(torch)?;
     let json = serde_json::to_string_pretty(state).expect("state serializes");
@@ -61,13 +61,13 @@ pub fn load_weights(dir: &Path, agent: &mut Agent, state: &TrainState) -> Result
             reason: format!("network shape {:?} does not match this run's {:?}", state.shape, agent.shape),
         });
     }
-    agent.vs.load(dir.join(MODEL)).map_err(|error| CheckpointError::Torch { path: dir.join(MODEL), error })
+    agent.vs.load(dir.join(MODEL)).map_err(|error| CheckpointError::Torch { path: dir.join(MODEL), error: error.to_string() })
 }
 
 /// Loads the Adam state saved with the weights.
 pub fn load_optimizer(dir: &Path, adam: &mut Adam, state: &TrainState) -> Result<(), CheckpointError> {
     let p = dir.join(OPTIM);
-    let tensors = Tensor::read_safetensors(&p).map_err(|error| CheckpointError::Torch { path: p.clone(), error })?;
+    let tensors = Tensor::read_safetensors(&p).map_err(|error| CheckpointError::Torch { path: p.clone(), error: error.to_string() })?;
     if tensors.len() != 2 {
         return Err(CheckpointError::Invalid { path: p, reason: format!("{} optimizer tensors, expected 2 (m, v)", tensors.len()) });
     }

@@ -7,8 +7,8 @@
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
-pub use super::policy::AgentShape;
-use super::policy::{Dense, PolicySnapshot};
+use crate::rl::checkpoint::AgentShape;
+use crate::rl::{Dense, PolicySnapshot};
 
 /// Torch's random generator is global to the process. Whoever seeds it and
 /// draws from it (weight initialisation, tests) holds this lock, so that
@@ -251,7 +251,7 @@ mod tests {
         tch::manual_seed(5);
         let agent = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, 0.0);
         // Weights and biases off their initial values, so every term counts.
-        crate::rl::loss::tests::perturb(&agent, 0.2);
+        crate::learn::loss::tests::perturb(&agent, 0.2);
         let snap = agent.snapshot();
         for rows in [1i64, 3, 16, 256] {
             let obs = Tensor::randn([rows, 15], (Kind::Float, tch::Device::Cpu)) * 2.0;
@@ -280,7 +280,7 @@ mod tests {
         let _rng = torch_rng();
         tch::manual_seed(6);
         let small = Agent::new(AgentShape { obs_dim: 15, act_dim: 7, hidden: 64 }, -0.5);
-        crate::rl::loss::tests::perturb(&small, 0.2);
+        crate::learn::loss::tests::perturb(&small, 0.2);
         let mut wide = Agent::new(AgentShape { obs_dim: 16, act_dim: 7, hidden: 64 }, 0.0);
         wide.copy_widened(&small).unwrap();
         let obs = Tensor::randn([8, 15], (Kind::Float, tch::Device::Cpu));
@@ -307,7 +307,7 @@ mod tests {
     #[test]
     fn a_checkpoint_read_without_torch_acts_as_its_torch_agent() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/stage1");
-        let (agent, rms, _, _) = crate::rl::load_policy(&dir).unwrap();
+        let (agent, rms, _, _) = crate::learn::load_policy(&dir).unwrap();
         let policy = crate::rl::Policy::load(&dir).unwrap().policy;
         assert_eq!(policy.obs_rms, rms);
         let std = Vec::<f32>::try_from(agent.log_std.exp()).unwrap();

@@ -1,4 +1,5 @@
-//! The perception commands: `detect`, `train-detector` and `calibrate`.
+//! The camera chain's commands: `detect` (the detector on image files), `train-detector`
+//! (Ultralytics on a dataset) and `calibrate` (hand-eye and the localization study).
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
@@ -8,7 +9,7 @@ use beltgrasp::app::calibrate::{calibrate as run_calibration, CalibrateOptions};
 #[cfg(feature = "torch")]
 use beltgrasp::app::detector::{detect_images, train_detector as run_training, DetectorTask, TrainDetectorOptions};
 #[cfg(feature = "torch")]
-use beltgrasp::perception::Method;
+use beltgrasp::localize::Method;
 
 use super::values::{count, image_size, number_in};
 #[cfg(feature = "torch")]
@@ -20,10 +21,10 @@ pub struct DetectArgs {
     #[arg(long, default_value = "models/detector/detector.torchscript")]
     model: PathBuf,
     /// Confidence threshold (Ultralytics' predict default 0.25).
-    #[arg(long, default_value_t = beltgrasp::perception::DEFAULT_CONF, value_parser = unit_f32(true))]
+    #[arg(long, default_value_t = beltgrasp::detect::DEFAULT_CONF, value_parser = unit_f32(true))]
     conf: f32,
     /// NMS ProbIoU threshold (Ultralytics' predict default 0.7).
-    #[arg(long, default_value_t = beltgrasp::perception::DEFAULT_IOU, value_parser = unit_f32(false))]
+    #[arg(long, default_value_t = beltgrasp::detect::DEFAULT_IOU, value_parser = unit_f32(false))]
     iou: f32,
     /// PNG or JPEG images.
     #[arg(required = true)]

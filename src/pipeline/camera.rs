@@ -20,7 +20,7 @@
 //! was taken (the pipeline's processing time; frames are taken at the
 //! camera's rate all the same, several in flight).
 //!
-//! With a track (`perception::track`: the belt's constant-velocity line
+//! With a track (`track`: the belt's constant-velocity line
 //! fitted robustly over the last second of located points), the policy sees
 //! the track's prediction for the current step, not the held point: it
 //! makes up for the latency and carries the object through missed frames
@@ -38,21 +38,44 @@ use std::time::Instant;
 use nalgebra::{Point3, Vector3};
 use rand_chacha::ChaCha8Rng;
 
-use super::{PipelineStats, VisionError};
+use super::PipelineStats;
+use crate::detect::{Detection, Detector, DetectorError};
 use crate::env::EnvError;
 use crate::env::{FrameClock, Percept, Perception, SeenSpeed};
-use crate::perception::{Calibration, Detection, Detector, Localizer, Plan, Track, TrackParams};
+use crate::localize::{Calibration, Localizer, Plan};
 use crate::physics::{BodyHandle, ColliderRef};
 use crate::render::box_mesh;
 use crate::render::BoxUv;
+use crate::render::RenderError;
 use crate::render::{cell_scene, Frame, RenderConfig, Renderer, RobotVisuals};
 use crate::render::{DrawSpec, Material, PoseSource};
 use crate::robot::Panda;
+use crate::scene::SceneError;
 use crate::scene::DETECTOR_LABELS;
 use crate::scene::{belt_to_world, BELT_TOP_Z_M};
 use crate::scene::{Cell, ObjectKind, ObjectSpec};
 use crate::task::grasp_point;
 use crate::task::PickPlaceParams;
+use crate::track::{Track, TrackParams};
+
+/// What can go wrong between a frame and a percept.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    Detector(#[from] DetectorError),
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Physics(#[from] crate::physics::PhysicsError),
+    #[error(transparent)]
+    Robot(#[from] crate::robot::RobotError),
+    /// The pipeline's pieces do not fit together (a calibration for another
+    /// camera, an occlusion out of range).
+    #[error("{0}")]
+    Setup(String),
+}
 
 pub struct CameraPipeline {
     renderer: Renderer,
@@ -173,20 +196,20 @@ impl CameraPipeline {
         detector: Detector,
         pick: PickPlaceParams,
         options: PipelineOptions,
-    ) -> Result<CameraPipeline, VisionError> {
+    ) -> Result<CameraPipeline, PipelineError> {
         let PipelineOptions { occlusion, track, latency_s, hidden_s, detect_every } = options;
         if detect_every == 0 {
-            return Err(VisionError::Setup("detect_every 0: the detector must run on one frame in N >= 1".into()));
+            return Err(PipelineError::Setup("detect_every 0: the detector must run on one frame in N >= 1".into()));
         }
         if !(0.0..0.95).contains(&occlusion) {
-            return Err(VisionError::Setup(format!("occlusion {occlusion}: the hidden share must be in [0, 0.95)")));
+            return Err(PipelineError::Setup(format!("occlusion {occlusion}: the hidden share must be in [0, 0.95)")));
         }
         if !(0.0..=1.0).contains(&latency_s) {
-            return Err(VisionError::Setup(format!("latency {latency_s} s: must be in [0, 1] s")));
+            return Err(PipelineError::Setup(format!("latency {latency_s} s: must be in [0, 1] s")));
         }
         let camera = render.camera()?;
         if camera.intrinsics != calibration.intrinsics {
-            return Err(VisionError::Setup(format!(
+            return Err(PipelineError::Setup(format!(
                 "the calibration holds for intrinsics {:?}, the [render] camera has {:?}: run `beltgrasp calibrate` for this camera",
                 calibration.intrinsics, camera.intrinsics
             )));
@@ -237,7 +260,7 @@ impl CameraPipeline {
     }
 
     /// The scene to draw: the cell, plus the occluding plate if asked for.
-    fn scene(&self, cell: &Cell, plate_height_m: f64) -> Result<crate::render::SceneSpec, VisionError> {
+    fn scene(&self, cell: &Cell, plate_height_m: f64) -> Result<crate::render::SceneSpec, PipelineError> {
         let mut spec = cell_scene(cell, &self.visuals)?;
         if self.occlusion > 0.0 {
             if let Some(obj) = cell.object() {
@@ -269,7 +292,7 @@ impl CameraPipeline {
     }
 
     /// Object pixels in the current render (segmentation).
-    fn object_pixels(&mut self, cell: &Cell, plate_height_m: f64) -> Result<usize, VisionError> {
+    fn object_pixels(&mut self, cell: &Cell, plate_height_m: f64) -> Result<usize, PipelineError> {
         let spec = self.scene(cell, plate_height_m)?;
         self.renderer.set_scene(&spec)?;
         self.renderer.render(&cell.world, cell.conveyor.travel_m(), &mut self.frame)?;
@@ -279,7 +302,7 @@ impl CameraPipeline {
     }
 
     /// Sets the plate's height for this episode's object by bisection on the hidden share.
-    fn fit_occluder(&mut self, cell: &Cell) -> Result<(), VisionError> {
+    fn fit_occluder(&mut self, cell: &Cell) -> Result<(), PipelineError> {
         let full = self.object_pixels(cell, 0.0)? as f64;
         if full == 0.0 {
             self.plate_height_m = 0.0;
@@ -303,7 +326,7 @@ impl CameraPipeline {
 
     /// What the camera sees now: a frame when one is due, the held
     /// detection between frames, the prior before the first one.
-    fn see(&mut self, cell: &Cell) -> Result<Percept, VisionError> {
+    fn see(&mut self, cell: &Cell) -> Result<Percept, PipelineError> {
         let t = cell.time_s();
         let current = cell.object().map(|o| o.body);
         if self.new_episode || current != self.object || t == 0.0 {
@@ -402,7 +425,7 @@ impl CameraPipeline {
         kind: ObjectKind,
         hand: Option<&nalgebra::Isometry3<f64>>,
         noise_ms: &mut f64,
-    ) -> Option<(Detection, ObjectKind, crate::perception::Localization)> {
+    ) -> Option<(Detection, ObjectKind, crate::localize::Localization)> {
         let t = Instant::now();
         let (w, h) = (self.frame.width as usize, self.frame.height as usize);
         let k = self.calibration.intrinsics;
@@ -424,7 +447,7 @@ impl CameraPipeline {
         Some((*det, kind, loc))
     }
 
-    fn capture(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>) -> Result<(), VisionError> {
+    fn capture(&mut self, cell: &Cell, truth_grasp: Option<Point3<f64>>) -> Result<(), PipelineError> {
         let t0 = Instant::now();
         let t = cell.time_s();
         let hand = cell.panda.link_frames(&cell.world)?.get(self.grasp_link).copied();

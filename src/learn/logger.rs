@@ -6,7 +6,8 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use super::ppo::UpdateStats;
+use serde::Serialize;
+
 use crate::util::{write_file, WriteError};
 
 /// Encodes a protobuf varint.
@@ -92,6 +93,43 @@ impl EventWriter {
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.out.flush()
     }
+}
+
+/// What one update did.
+#[derive(Debug, Clone, Serialize)]
+pub struct UpdateStats {
+    pub update: u64,
+    pub num_updates: u64,
+    pub global_step: u64,
+    pub sps: f64,
+    /// Over the episodes that ended in this update's rollout (NaN if none).
+    pub success_rate: f64,
+    pub collision_rate: f64,
+    pub episodic_return: f64,
+    pub episodic_length: f64,
+    pub episodes: usize,
+    /// Episodes truncated because the physics blew up.
+    pub physics_blowups: usize,
+    pub value_loss: f64,
+    pub policy_loss: f64,
+    pub entropy: f64,
+    pub approx_kl: f64,
+    pub clipfrac: f64,
+    pub explained_variance: f64,
+    /// Seconds spent in the rollout (of which `physics_s` inside the
+    /// vectorized env's step) and in the update.
+    pub env_s: f64,
+    pub physics_s: f64,
+    /// Seconds of the rollout's policy forward passes (actions, values, bootstrap values).
+    pub forward_s: f64,
+    pub update_s: f64,
+    /// The off-policy learners' mean Q1 of the sampled batches, SAC's
+    /// temperature and its loss (NaN for PPO).
+    pub qf1_value: f64,
+    pub alpha: f64,
+    pub alpha_loss: f64,
+    /// Seconds of training up to this update, over every session of the run.
+    pub wall_s: f64,
 }
 
 /// Metrics of one update, in cleanrl's key names.

@@ -23,7 +23,7 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::detection::Detection;
+use crate::detect::Detection;
 use crate::render::Intrinsics;
 
 /// Share of each box side whose pixels give the depth (the inner part).

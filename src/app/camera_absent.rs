@@ -1,0 +1,26 @@
+//! camera.rs's stand-in in a build without the detector (no `torch`
+//! feature): no env sees through the camera, and asking for it is refused.
+use std::sync::Arc;
+
+use super::eval::EvalOptions;
+use crate::config::Config;
+use crate::detect::Detection;
+use crate::env::Perception;
+use crate::pipeline::PipelineStats;
+use crate::robot::Panda;
+use crate::task::PickPlaceParams;
+
+/// Refused: the camera pipeline runs the detector, which this build leaves out.
+pub fn pipeline(_: &Config, _: &EvalOptions, _: &Arc<Panda>, _: PickPlaceParams) -> anyhow::Result<Box<dyn Perception>> {
+    anyhow::bail!("the camera pipeline needs the detector, which this build leaves out: build with the `torch` feature (the default)")
+}
+
+/// None: without the detector no env sees through the camera.
+pub fn stats(_: &dyn Perception) -> Option<PipelineStats> {
+    None
+}
+
+/// None: without the detector no env sees through the camera.
+pub fn last_box(_: &dyn Perception) -> Option<(Detection, (u32, u32))> {
+    None
+}
