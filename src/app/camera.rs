@@ -4,32 +4,28 @@
 //! camera_absent.rs stands in for it without.
 use std::sync::Arc;
 
-use super::eval::EvalOptions;
 use crate::config::Config;
 use crate::detect::{Detection, Detector};
 use crate::env::Perception;
 use crate::localize::{BiasCorrection, Calibration};
-use crate::pipeline::{CameraPipeline, PipelineOptions, PipelineStats};
+use crate::pipeline::{CameraFiles, CameraPipeline, PipelineOptions, PipelineStats};
 use crate::robot::Panda;
 use crate::scene::DETECTOR_LABELS;
 use crate::task::PickPlaceParams;
-use crate::track::TrackParams;
 
-/// The camera -> detector -> localization -> correction pipeline an
-/// evaluation's options describe.
-pub fn pipeline(config: &Config, opts: &EvalOptions, panda: &Arc<Panda>, pick: PickPlaceParams) -> anyhow::Result<Box<dyn Perception>> {
-    let mut cal = Calibration::load(&opts.calibration)?;
-    if opts.raw_localization {
+/// The camera -> detector -> localization -> correction pipeline.
+pub fn pipeline(
+    config: &Config,
+    panda: &Arc<Panda>,
+    pick: PickPlaceParams,
+    files: &CameraFiles<'_>,
+    options: PipelineOptions,
+) -> anyhow::Result<Box<dyn Perception>> {
+    let mut cal = Calibration::load(files.calibration)?;
+    if files.raw_localization {
         cal.correction = BiasCorrection::default();
     }
-    let det = Detector::load(&opts.detector, &DETECTOR_LABELS)?;
-    let options = PipelineOptions {
-        occlusion: opts.occlusion,
-        track: opts.track.then(TrackParams::default),
-        latency_s: opts.latency_s,
-        hidden_s: opts.hidden_s.map(|r| (r.min, r.max)),
-        detect_every: opts.detect_every,
-    };
+    let det = Detector::load(files.detector, &DETECTOR_LABELS)?;
     Ok(Box::new(CameraPipeline::new(&config.render, panda, cal, det, pick, options)?))
 }
 

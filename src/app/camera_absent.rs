@@ -2,16 +2,21 @@
 //! feature): no env sees through the camera, and asking for it is refused.
 use std::sync::Arc;
 
-use super::eval::EvalOptions;
 use crate::config::Config;
 use crate::detect::Detection;
 use crate::env::Perception;
-use crate::pipeline::PipelineStats;
+use crate::pipeline::{CameraFiles, PipelineOptions, PipelineStats};
 use crate::robot::Panda;
 use crate::task::PickPlaceParams;
 
 /// Refused: the camera pipeline runs the detector, which this build leaves out.
-pub fn pipeline(_: &Config, _: &EvalOptions, _: &Arc<Panda>, _: PickPlaceParams) -> anyhow::Result<Box<dyn Perception>> {
+pub fn pipeline(
+    _: &Config,
+    _: &Arc<Panda>,
+    _: PickPlaceParams,
+    _: &CameraFiles<'_>,
+    _: PipelineOptions,
+) -> anyhow::Result<Box<dyn Perception>> {
     anyhow::bail!("the camera pipeline needs the detector, which this build leaves out: build with the `torch` feature (the default)")
 }
 

@@ -214,7 +214,21 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
             let cal = Calibration::load(&opts.calibration)?;
             env_cfg.perception = PerceptionConfig::from_error_model(&cal.error_model);
         }
-        PerceptionMode::Full => camera = Some(super::camera::pipeline(config, opts, &panda, run_config.pick_place)?),
+        PerceptionMode::Full => {
+            let files = crate::pipeline::CameraFiles {
+                calibration: &opts.calibration,
+                detector: &opts.detector,
+                raw_localization: opts.raw_localization,
+            };
+            let options = crate::pipeline::PipelineOptions {
+                occlusion: opts.occlusion,
+                track: opts.track.then(crate::track::TrackParams::default),
+                latency_s: opts.latency_s,
+                hidden_s: opts.hidden_s.map(|r| (r.min, r.max)),
+                detect_every: opts.detect_every,
+            };
+            camera = Some(super::camera::pipeline(config, &panda, run_config.pick_place, &files, options)?)
+        }
     }
     let layout = env_cfg.observation;
     if policy.obs_dim() != layout.dim() {

@@ -38,7 +38,9 @@ use std::time::Instant;
 use nalgebra::{Point3, Vector3};
 use rand_chacha::ChaCha8Rng;
 
-use super::PipelineStats;
+use super::options::PipelineOptions;
+use super::stats::PipelineStats;
+use super::tally::Tally;
 use crate::detect::{Detection, Detector, DetectorError};
 use crate::env::EnvError;
 use crate::env::{FrameClock, Percept, Perception, SeenSpeed};
@@ -56,7 +58,7 @@ use crate::scene::{belt_to_world, BELT_TOP_Z_M};
 use crate::scene::{Cell, ObjectKind, ObjectSpec};
 use crate::task::grasp_point;
 use crate::task::PickPlaceParams;
-use crate::track::{Track, TrackParams};
+use crate::track::Track;
 
 /// What can go wrong between a frame and a percept.
 #[derive(Debug, thiserror::Error)]
@@ -108,22 +110,12 @@ pub struct CameraPipeline {
     /// not each frame's (a frame's apple seen as a can is localized, and
     /// told the policy, as an apple).
     class_votes: [f32; DETECTOR_LABELS.len()],
-    /// Observations with a detection behind them (the error statistics' count).
-    observed: usize,
-    located_error_sum: f64,
-    speed_error_sum: f64,
-    speed_offset_sum: f64,
     plate_height_m: f64,
-    occlusion_sum: f64,
-    episodes: usize,
-    error_sum: f64,
-    yaw_error_sum: f64,
-    yaw_frames: usize,
-    located_offset_sum: Vector3<f64>,
-    ms: [f64; 3],
     depth_noise: crate::render::DepthNoise,
     noise_rng: rand_chacha::ChaCha8Rng,
     pub stats: PipelineStats,
+    /// The running sums behind `stats`' means.
+    tally: Tally,
 }
 
 /// A frame's result on its way to the policy.
@@ -134,24 +126,6 @@ struct Pending {
     seen_s: f64,
     /// Kind, grasp point and yaw located, if the object was.
     located: Option<(ObjectKind, Point3<f64>, f64)>,
-}
-
-/// How the pipeline runs besides its parts.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PipelineOptions {
-    /// Share of the object hidden by a plate on the camera's side, in [0, 0.95).
-    pub occlusion: f64,
-    /// The track's settings, or None to pass each located point on as it is.
-    pub track: Option<TrackParams>,
-    /// Run the detector on one frame in this many (1: every frame) while the
-    /// track holds a fit; the frames between localize the last box carried
-    /// along the track's motion (the detector runs whenever that fails).
-    pub detect_every: usize,
-    /// Time from taking a frame to its result reaching the policy (s).
-    pub latency_s: f64,
-    /// Frames taken in this window of each episode (s) see nothing: the
-    /// object fully hidden, for tests of what carries it through.
-    pub hidden_s: Option<(f64, f64)>,
 }
 
 fn kind_of_label(class: usize) -> Option<ObjectKind> {
@@ -241,20 +215,10 @@ impl CameraPipeline {
             last_box: None,
             since_detector: 0,
             class_votes: [0.0; DETECTOR_LABELS.len()],
-            observed: 0,
-            located_error_sum: 0.0,
-            speed_error_sum: 0.0,
-            speed_offset_sum: 0.0,
             plate_height_m: 0.0,
-            occlusion_sum: 0.0,
-            episodes: 0,
-            error_sum: 0.0,
-            yaw_error_sum: 0.0,
-            yaw_frames: 0,
-            located_offset_sum: Vector3::zeros(),
-            ms: [0.0; 3],
             depth_noise,
             noise_rng: rand::SeedableRng::seed_from_u64(0xD435),
+            tally: Tally::default(),
             stats: PipelineStats { occlusion_asked: occlusion, latency_ms: latency_s * 1e3, ..Default::default() },
         })
     }
@@ -320,7 +284,7 @@ impl CameraPipeline {
         }
         self.plate_height_m = hi;
         let hidden = 1.0 - self.object_pixels(cell, hi)? as f64 / full;
-        self.occlusion_sum += hidden;
+        self.tally.add_occlusion(hidden);
         Ok(())
     }
 
@@ -341,10 +305,10 @@ impl CameraPipeline {
             if let Some(track) = &mut self.track {
                 track.reset();
             }
-            self.episodes += 1;
+            self.tally.add_episode();
             if self.occlusion > 0.0 {
                 self.fit_occluder(cell)?;
-                self.stats.occlusion_achieved = self.occlusion_sum / self.episodes as f64;
+                self.tally.update_occlusion(&mut self.stats);
             }
             let spec = self.scene(cell, self.plate_height_m)?;
             self.renderer.set_scene(&spec)?;
@@ -362,16 +326,8 @@ impl CameraPipeline {
         }
         let seen = self.held_or_prior(cell);
         if let (Some(truth), true) = (truth, self.held.is_some()) {
-            self.observed += 1;
             let dv = seen.speed_mps - cell.conveyor.speed_mps();
-            self.speed_error_sum += dv.abs();
-            self.speed_offset_sum += dv;
-            self.stats.mean_speed_error_mps = self.speed_error_sum / self.observed as f64;
-            self.stats.mean_speed_offset_mps = self.speed_offset_sum / self.observed as f64;
-            let e = (seen.position - truth).norm();
-            self.error_sum += e;
-            self.stats.mean_error_m = self.error_sum / self.observed as f64;
-            self.stats.max_error_m = self.stats.max_error_m.max(e);
+            self.tally.add_observation(&mut self.stats, dv, (seen.position - truth).norm());
         }
         Ok(seen)
     }
@@ -498,28 +454,17 @@ impl CameraPipeline {
             localized = Some((kind, p, loc.yaw_rad));
         }
         let t3 = Instant::now();
-        self.ms[0] += render_ms;
-        self.ms[1] += detector_ms;
-        self.ms[2] += (t3 - t0).as_secs_f64() * 1e3 - render_ms - detector_ms;
-        let n = self.stats.frames as f64;
-        (self.stats.render_ms, self.stats.detect_ms, self.stats.localize_ms) = (self.ms[0] / n, self.ms[1] / n, self.ms[2] / n);
+        let localize_ms = (t3 - t0).as_secs_f64() * 1e3 - render_ms - detector_ms;
+        self.tally.add_frame_times(&mut self.stats, render_ms, detector_ms, localize_ms);
         if let Some((kind, located, yaw)) = localized {
             self.stats.detected += 1;
             if let Some(truth) = truth_grasp {
-                let e = (located - truth).norm();
-                self.located_error_sum += e;
-                self.located_offset_sum += located - truth;
-                self.stats.located_mean_offset_m = (self.located_offset_sum / self.stats.detected as f64).into();
-                self.stats.located_mean_error_m = self.located_error_sum / self.stats.detected as f64;
-                self.stats.located_max_error_m = self.stats.located_max_error_m.max(e);
+                self.tally.add_located(&mut self.stats, located - truth);
             }
             // A box looks the same turned by half a turn: its yaw error is taken modulo pi.
             if let (false, Some(state)) = (kind.is_round(), cell.object_state()?) {
                 let e = (yaw - state.yaw_rad + std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI) - std::f64::consts::FRAC_PI_2;
-                self.yaw_frames += 1;
-                self.yaw_error_sum += e.abs().to_degrees();
-                self.stats.mean_yaw_error_deg = self.yaw_error_sum / self.yaw_frames as f64;
-                self.stats.max_yaw_error_deg = self.stats.max_yaw_error_deg.max(e.abs().to_degrees());
+                self.tally.add_yaw(&mut self.stats, e.abs().to_degrees());
             }
         }
         let taken_s = cell.time_s();

@@ -6,12 +6,21 @@
 //!
 //! - `camera`: `CameraPipeline` itself (it runs the detector: the whole file
 //!   is the `torch` feature's);
-//! - [`stats`]: what the pipeline did over a run, as reports show it
-//!   (torch-free, so that a report type holds it in every build).
+//! - [`options`]: how it runs besides its parts (occluder, track, cadence,
+//!   latency);
+//! - [`stats`]: what the pipeline did over a run, as reports show it;
+//! - `tally`: the running sums behind those figures (with `camera`).
+//!
+//! `options` and `stats` are torch-free, so that the commands and reports
+//! that describe a camera do so in every build.
 #[cfg(feature = "torch")]
 mod camera;
+mod options;
 mod stats;
+#[cfg(feature = "torch")]
+mod tally;
 
 #[cfg(feature = "torch")]
-pub use camera::{CameraPipeline, PipelineError, PipelineOptions};
+pub use camera::{CameraPipeline, PipelineError};
+pub use options::{CameraFiles, PipelineOptions};
 pub use stats::PipelineStats;
