@@ -1,5 +1,6 @@
 //! The detector's commands: `detect` (the Rust detector on image files) and
-//! `train-detector` (Ultralytics through tools/train_detector.py).
+//! `train-detector` (Ultralytics through train_detector.py, beside this file
+//! and built into the binary).
 use std::path::{Path, PathBuf};
 use std::process::Command as Process;
 
@@ -8,16 +9,16 @@ use anyhow::{bail, Context};
 use crate::dataset::{read_tree, LabelFormat, Split, TreeCounts};
 use crate::perception::Detector;
 use crate::scene::DETECTOR_LABELS;
+use crate::util::StagedDir;
 
 /// The Python interpreter with Ultralytics (BELTGRASP_PYTHON, else python3).
 pub fn python() -> String {
     std::env::var("BELTGRASP_PYTHON").unwrap_or_else(|_| "python3".to_string())
 }
 
-/// A script under the repository's tools/.
-pub fn tool(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tools").join(name)
-}
+/// `train-detector`'s Ultralytics script, built into the binary: an installed
+/// beltgrasp runs it without the checkout it was built from.
+const TRAIN_DETECTOR_PY: &str = include_str!("train_detector.py");
 
 /// An image given to `detect`, as RGB8.
 pub fn read_image(path: &Path) -> anyhow::Result<image::RgbImage> {
@@ -110,7 +111,12 @@ pub fn train_detector(a: &TrainDetectorOptions) -> anyhow::Result<()> {
         bail!("{}: no such file (--dataset must be a gen-dataset output)", yaml.display());
     }
     check_dataset(&yaml, a.task)?;
-    let script = tool("train_detector.py");
+    // The script runs as a file of a temporary folder of this process, removed
+    // on return (one that a killed run left behind goes at the next run).
+    let scratch = StagedDir::new(&std::env::temp_dir().join("beltgrasp-train-detector"))
+        .context("making a temporary folder for train_detector.py")?;
+    let script = scratch.path().join("train_detector.py");
+    std::fs::write(&script, TRAIN_DETECTOR_PY).with_context(|| format!("writing {}", script.display()))?;
     let mut cmd = Process::new(python());
     cmd.arg(&script)
         .args(["--data".as_ref(), a.dataset.as_os_str(), "--out".as_ref(), a.out.as_os_str()])
@@ -122,7 +128,7 @@ pub fn train_detector(a: &TrainDetectorOptions) -> anyhow::Result<()> {
     crate::util::die_with_this_process(&mut cmd);
     let status = cmd.status().with_context(|| format!("running {} {}", python(), script.display()))?;
     if !status.success() {
-        bail!("{} failed ({status})", script.display());
+        bail!("train_detector.py failed ({status})");
     }
     Ok(())
 }

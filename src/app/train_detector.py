@@ -1,9 +1,13 @@
 #!/usr/bin/env python3
 """Train a YOLOv8n detector on a beltgrasp dataset with Ultralytics, offline, on CPU.
 
-    python3 tools/train_detector.py --data DATASET_DIR --out OUT_DIR
+    python3 src/app/train_detector.py --data DATASET_DIR --out OUT_DIR
         [--task obb|detect] [--imgsz 416] [--epochs 60] [--batch 16] [--seed 0]
         [--threads 2] [--resume]
+
+`beltgrasp train-detector` runs this script: it is built into the binary
+(src/app/detector.rs, include_str!) and written to a temporary folder for each
+run, so an installed beltgrasp needs no checkout.
 
 --task obb trains `yolov8n-obb.yaml` on DATASET_DIR/data.yaml; --task detect
 trains the axis-aligned `yolov8n.yaml` on DATASET_DIR/detect/data.yaml. The
