@@ -25,7 +25,7 @@ fn main() {
         build.include(path);
     }
     build.include("shim");
-    // BELTGRASP_SANITIZE=address,undefined (tools/sanitize.sh): the shim
+    // BELTGRASP_SANITIZE=address,undefined (tools/ci/sanitize.sh): the shim
     // instrumented with gcc's sanitizers, their runtimes linked.
     println!("cargo:rerun-if-env-changed=BELTGRASP_SANITIZE");
     let sanitize = env::var("BELTGRASP_SANITIZE").unwrap_or_default();

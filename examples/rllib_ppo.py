@@ -1,7 +1,7 @@
 """Ray RLlib PPO (new API stack) on beltgrasp's Stage 1, on one machine or a Ray cluster.
 
     python3 examples/rllib_ppo.py --env-runners 2 --steps 600000 --curve rllib.csv
-    python3 examples/rllib_ppo.py --address auto ...   # on a cluster started by tools/ray_cluster.sh
+    python3 examples/rllib_ppo.py --address auto ...   # on a cluster started by tools/ray/ray_cluster.sh
 
 The env is registered with ``register_env``; each env runner (a Ray actor, on
 any node of the cluster) builds its own ``beltgrasp.ConveyorGraspEnv``s, each

@@ -4,7 +4,7 @@
 //! soda can (r 0.0225 m, h 0.107 m, 0.3 kg) standing on the belt centre, the
 //! arm held at the ready pose under POSITION_CONTROL with the URDF effort
 //! limits, fingers open at 0.04 m. Bodies are created in the order of
-//! tools/record_golden.py: plane, Panda, belt, can.
+//! tools/reference/record_golden.py: plane, Panda, belt, can.
 use nalgebra::{Isometry3, Vector3};
 
 use super::SceneError;

@@ -1,4 +1,4 @@
-//! Parity with PyBullet 3.2.7: the scenes of tools/record_golden.py run
+//! Parity with PyBullet 3.2.7: the scenes of tools/reference/record_golden.py run
 //! through beltgrasp and compared with the trajectories PyBullet itself
 //! recorded in tests/golden/. Regenerate the goldens with that script; never
 //! edit them by hand.

@@ -103,7 +103,7 @@ fn rust_detections_match_ultralytics_predict() {
     let (code, out, err) = beltgrasp(&args);
     assert_eq!(code, 0, "{err}");
     let ours = lines(&out);
-    let mut py = vec!["tools/predict_detector.py", "--model", MODEL, "--imgsz", "416"];
+    let mut py = vec!["tools/detector/predict_detector.py", "--model", MODEL, "--imgsz", "416"];
     py.extend(&paths);
     let theirs = lines(&python(&py));
     assert_eq!(ours.len(), imgs.len());

@@ -1,7 +1,7 @@
 //! Ultralytics itself accepts what gen-dataset writes: its own dataset scan
 //! and loader for the OBB task (every label parsed, nothing corrupt, no
 //! warning) and a 1-epoch yolov8n-obb training at 160 px, offline
-//! (tools/check_dataset.py; tools/setup.sh installs ultralytics pinned).
+//! (tools/detector/check_dataset.py; tools/setup.sh installs ultralytics pinned).
 use std::process::Command;
 
 #[test]
@@ -14,7 +14,7 @@ fn ultralytics_scans_loads_and_trains_one_epoch_on_a_generated_dataset() {
         .output()
         .expect("run beltgrasp");
     assert!(gen.status.success(), "{}", String::from_utf8_lossy(&gen.stderr));
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/check_dataset.py");
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/detector/check_dataset.py");
     let check = Command::new("python3")
         .arg(&script)
         .arg(&out)

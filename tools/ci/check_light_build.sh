@@ -5,7 +5,7 @@
 # torch build, refuses clearly when that is missing, and its start-up figures
 # are printed (`bench startup`; figures, not asserted).
 set -euo pipefail
-cd "$(dirname "${BASH_SOURCE[0]}")/.."
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 prefix="$(mktemp -d)"
 trap 'rm -rf "$prefix"' EXIT
 bash tools/install.sh "$prefix" >/dev/null

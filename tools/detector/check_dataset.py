@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Check a beltgrasp dataset with Ultralytics' own dataset code, offline.
 
-    python3 tools/check_dataset.py DATASET_DIR [--task obb|detect|both] [--train] [--imgsz 160]
+    python3 tools/detector/check_dataset.py DATASET_DIR [--task obb|detect|both] [--train] [--imgsz 160]
 
 For each tree (DATASET_DIR/data.yaml for obb, DATASET_DIR/detect/data.yaml for
 detect) it resolves the yaml with ultralytics.data.utils.check_det_dataset,
@@ -17,7 +17,7 @@ one epoch on CPU at --imgsz (no weights are downloaded: the model is built
 from its yaml; amp=False and plots=False keep it offline, see SETUP.md).
 
 Exit status 0 when every check passed, 1 otherwise; the last line is a JSON
-summary. Needs `pip install -c <(echo torch==2.13.0) ultralytics` (tools/README.md).
+summary. Needs `pip install -c <(echo torch==2.13.0) ultralytics` (tools/detector/README.md).
 """
 import argparse
 import json

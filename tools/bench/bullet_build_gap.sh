@@ -3,10 +3,10 @@
 # Debian's own Bullet source (bullet 3.24+dfsg, its patches applied) with the flags of
 # debian/rules and with changed ones, then times `beltgrasp bench physics --hold-once` on each
 # build (LD_LIBRARY_PATH; the binary and the shim are the same), on Debian's installed library
-# and, when pybullet is installed, tools/bench_pybullet.py, interleaved round by round.
+# and, when pybullet is installed, tools/reference/bench_pybullet.py, interleaved round by round.
 # Prints one JSON line: each variant's median us per step and its runs.
 #
-# Usage: tools/bullet_build_gap.sh [--rounds N] [--work DIR] [--variants deb,nsi,o3]
+# Usage: tools/bench/bullet_build_gap.sh [--rounds N] [--work DIR] [--variants deb,nsi,o3]
 #   deb  Debian's flags (dpkg-buildflags with hardening=+all, CMake RelWithDebInfo: -O2 -g)
 #   nsi  the same with -fno-semantic-interposition
 #   o3   -O3 (CMake Release) with -fno-semantic-interposition
@@ -25,7 +25,7 @@ while [ $# -gt 0 ]; do
     *) echo "bullet_build_gap: unknown argument $1" >&2; exit 2 ;;
   esac
 done
-root="$(cd "$(dirname "$0")/.." && pwd)"
+root="$(cd "$(dirname "$0")/../.." && pwd)"
 bin="$root/target/release/beltgrasp"
 [ -x "$bin" ] || { echo "bullet_build_gap: $bin missing: cargo build --release" >&2; exit 1; }
 command -v cmake > /dev/null || apt-get install -y -qq cmake > /dev/null
@@ -65,7 +65,7 @@ for r in $(seq "$rounds"); do
   for v in $arms; do
     case $v in
       debian) line=$("$bin" bench physics --hold-once --json --runs 7 --steps 10000) ;;
-      pybullet) line=$(python3 "$root/tools/bench_pybullet.py" --runs 7 --steps 10000 2> /dev/null) ;;
+      pybullet) line=$(python3 "$root/tools/reference/bench_pybullet.py" --runs 7 --steps 10000 2> /dev/null) ;;
       *) d="$work/b-$v/src"
          line=$(LD_LIBRARY_PATH="$d/BulletDynamics:$d/BulletCollision:$d/LinearMath" "$bin" bench physics --hold-once --json --runs 7 --steps 10000) ;;
     esac

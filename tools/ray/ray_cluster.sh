@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # A Ray cluster on this machine, and RLlib PPO on it with 1 and 2 env runners.
 #
-#   bash tools/ray_cluster.sh [ITERATIONS]   # start the head, run both, stop it; one JSON line per run
-#   bash tools/ray_cluster.sh start          # start the head and leave it running
-#   bash tools/ray_cluster.sh stop
+#   bash tools/ray/ray_cluster.sh [ITERATIONS]   # start the head, run both, stop it; one JSON line per run
+#   bash tools/ray/ray_cluster.sh start          # start the head and leave it running
+#   bash tools/ray/ray_cluster.sh stop
 #
 # With a head running, any run joins it:
 #   RAY_AUTH_MODE=token python3 examples/rllib_ppo.py --address 127.0.0.1:6379 --env-runners 2 --steps 400000
@@ -19,7 +19,7 @@
 # then run examples/rllib_ppo.py --address auto --env-runners N on the head:
 # RLlib places the env runners on every node's CPUs.
 set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 PORT="${BELTGRASP_RAY_PORT:-6379}"
 export RAY_AUTH_MODE=token
 

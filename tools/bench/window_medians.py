@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The medians of one interleaved benchmark window, and ratios between them.
 
-    python3 tools/window_medians.py LINES --bench NAME [--ratio LABEL=NUM/DEN ...]
+    python3 tools/bench/window_medians.py LINES --bench NAME [--ratio LABEL=NUM/DEN ...]
 
 LINES holds one run per line, "<round> <name> <JSON>", where the JSON is a
 bench's one line: its `env_steps_per_s`, or that of its only row (`beltgrasp

@@ -2,7 +2,7 @@
 """Ultralytics' own predictions for a set of images, as JSON lines (the
 reference the Rust detector is held to in tests/it/perception.rs).
 
-    python3 tools/predict_detector.py --model detector.torchscript --imgsz 416 IMAGE...
+    python3 tools/detector/predict_detector.py --model detector.torchscript --imgsz 416 IMAGE...
 
 One line per image: {"image": path, "detections": [{"class", "confidence",
 "cx", "cy", "w", "h", "angle_rad"}, ...]} in frame pixels, in Ultralytics'

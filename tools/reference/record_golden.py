@@ -3,7 +3,7 @@
 
 Usage:
     pip install pybullet==3.2.7 numpy   # the pybullet 3.2.7 wheel needs numpy to import
-    python3 tools/record_golden.py [--out tests/golden]
+    python3 tools/reference/record_golden.py [--out tests/golden]
 
 Never edit the goldens by hand: rerun this script.
 
@@ -652,7 +652,7 @@ def scene_hand_push(out_dir):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--out", default=os.path.join(here, "..", "tests", "golden"))
+    ap.add_argument("--out", default=os.path.join(here, "..", "..", "tests", "golden"))
     args = ap.parse_args()
     out = os.path.normpath(args.out)
     os.makedirs(out, exist_ok=True)

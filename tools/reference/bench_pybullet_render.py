@@ -2,7 +2,7 @@
 """PyBullet's camera on the reference scene at 1280 x 960 (RGB + depth +
 segmentation), for comparison with `beltgrasp bench render --json`.
 
-    python3 tools/bench_pybullet_render.py [--egl]
+    python3 tools/reference/bench_pybullet_render.py [--egl]
 
 TinyRenderer by default; --egl loads the eglRenderer plugin (needs Mesa's EGL;
 on this project's machine, pybullet 3.2.7's plugin on Mesa 22.3 llvmpipe

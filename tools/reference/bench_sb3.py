@@ -5,9 +5,9 @@ of `beltgrasp bench ppo` (training env steps per second, updates included); with
 offpolicy` (one env, one gradient step per env step).
 
     pip install stable-baselines3==2.7.0 gymnasium==1.2.3 pybullet==3.2.7
-    python3 tools/bench_sb3.py [--envs 16] [--vec dummy|subproc] [--updates 5] [--substeps 4]
-    python3 tools/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2] [--config FILE.toml]
-    python3 tools/bench_sb3.py --algo sac|td3|ddpg [--steps 2000] [--warmup 1000] [--torch-threads 1]
+    python3 tools/reference/bench_sb3.py [--envs 16] [--vec dummy|subproc] [--updates 5] [--substeps 4]
+    python3 tools/reference/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2] [--config FILE.toml]
+    python3 tools/reference/bench_sb3.py --algo sac|td3|ddpg [--steps 2000] [--warmup 1000] [--torch-threads 1]
 
 `--env null` times it on an env that does nothing (SB3's own cost per step, the
 ceiling of any env). `--env beltgrasp` times the same SB3 PPO on beltgrasp's native vector env

@@ -5,9 +5,9 @@
 # (BELTGRASP_SANITIZE, read by bullet-sys/build.rs; a target folder of its own,
 # target/sanitize) and fails on any report. Debian's Bullet itself is not
 # instrumented: what is checked is every shim call and what it does with
-# Bullet's memory. Usage: bash tools/sanitize.sh [EPISODES]
+# Bullet's memory. Usage: bash tools/ci/sanitize.sh [EPISODES]
 set -euo pipefail
-cd "$(dirname "${BASH_SOURCE[0]}")/.."
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 export BELTGRASP_SANITIZE=address,undefined
 export CARGO_TARGET_DIR=target/sanitize
 cargo build --release --no-default-features --example simulate

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Stage 1 learning curves of the Python learners beside beltgrasp's own PPO.
 
-    python3 tools/plot_python_curves.py results/python/curves.png \
+    python3 tools/results/plot_python_curves.py results/python/curves.png \
         --beltgrasp results/fig14/fig14.csv \
         --curve "SB3 PPO, seed 0=results/python/sb3_ppo-seed0.csv" \
         --curve "RLlib PPO, 2 env runners, seed 0=results/python/rllib_ppo-2runners-seed0.csv"

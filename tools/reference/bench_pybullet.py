@@ -3,8 +3,8 @@
 
 Usage:
     pip install pybullet==3.2.7 numpy
-    python3 tools/bench_pybullet.py                       # motors set once before timing
-    python3 tools/bench_pybullet.py --control-every-step  # setJointMotorControlArray before every step
+    python3 tools/reference/bench_pybullet.py                       # motors set once before timing
+    python3 tools/reference/bench_pybullet.py --control-every-step  # setJointMotorControlArray before every step
 
 Scene (same as tests/golden/panda_track.json): p.connect(p.DIRECT), gravity
 (0, 0, -9.81), default 1/240 s step and engine parameters; plane; Panda

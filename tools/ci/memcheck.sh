@@ -2,9 +2,9 @@
 # Runs the simulator without libtorch (examples/simulate: URDF import, the
 # conveyor cell, Bullet through the C shim, the env) under valgrind memcheck
 # and fails on any memory error or definite leak. Installs valgrind (apt) if
-# it is missing. Usage: bash tools/memcheck.sh [EPISODES]
+# it is missing. Usage: bash tools/ci/memcheck.sh [EPISODES]
 set -euo pipefail
-cd "$(dirname "${BASH_SOURCE[0]}")/.."
+cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 command -v valgrind >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq valgrind >/dev/null; }
 cargo build --release --no-default-features --example simulate
 log="$(mktemp)"

@@ -2,7 +2,7 @@
 """Table 4 of two sets of policies side by side, cell by cell: each set's mean
 success over its policies, their difference, and every policy's value.
 
-    python3 tools/compare_table4.py --a parity=DIR,DIR,DIR --b fast=DIR,DIR,DIR > twins.md
+    python3 tools/results/compare_table4.py --a parity=DIR,DIR,DIR --b fast=DIR,DIR,DIR > twins.md
 
 Each DIR is a `beltgrasp reproduce table4 --out DIR` folder (its table4.json);
 the i-th DIR of --a and of --b are twins (the same seed), so their cells are
