@@ -204,9 +204,8 @@ struct PyVecEnv {
     obs_dim: usize,
     #[pyo3(get)]
     control_dt_s: f64,
-    /// "next_step" or "same_step".
-    #[pyo3(get)]
-    autoreset: String,
+    /// Parsed once from `autoreset` ("next_step" or "same_step").
+    mode: AutoReset,
 }
 
 struct VecState {
@@ -398,8 +397,17 @@ impl PyVecEnv {
             num_envs,
             obs_dim: config.env.observation.dim(),
             control_dt_s: config.env.control_dt_s(config.physics.dt_s),
-            autoreset: autoreset.to_string(),
+            mode,
         })
+    }
+
+    /// "next_step" or "same_step".
+    #[getter]
+    fn autoreset(&self) -> &'static str {
+        match self.mode {
+            AutoReset::NextStep => "next_step",
+            AutoReset::SameStep => "same_step",
+        }
     }
 
     fn observation_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
@@ -466,7 +474,7 @@ impl PyVecEnv {
         let n = vec.num_envs();
         let steps = vec.infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
         let resets = vec.reset_infos.iter().map(json_of).collect::<PyResult<Vec<_>>>()?;
-        let same_step = self.autoreset == "same_step";
+        let same_step = self.mode == AutoReset::SameStep;
         // Under SAME_STEP an env that ended also reset: its step info goes to final_info.
         let ended: Vec<bool> = (0..n).map(|i| same_step && resets[i].is_some() && steps[i].is_some()).collect();
         let top: Vec<Option<serde_json::Value>> =

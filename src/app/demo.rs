@@ -23,7 +23,7 @@ pub fn demo(
     if let Some(speed) = speed_mps {
         scene = scene.at_speed(speed);
     }
-    scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
+    scene.validate().map_err(|e| anyhow::anyhow!("the demo's speed and object: {e}"))?;
     let panda = super::load_panda(config)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let episode = scene.sample(&mut rng);

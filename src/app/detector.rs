@@ -108,7 +108,7 @@ pub fn train_detector(a: &TrainDetectorOptions) -> anyhow::Result<()> {
         DetectorTask::Detect => a.dataset.join("detect/data.yaml"),
     };
     if !yaml.is_file() {
-        bail!("{}: no such file (--dataset must be a gen-dataset output)", yaml.display());
+        bail!("{}: no such file (the dataset must be a gen-dataset output)", yaml.display());
     }
     check_dataset(&yaml, a.task)?;
     // The script runs as a file of a temporary folder of this process, removed

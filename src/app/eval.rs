@@ -74,6 +74,55 @@ pub struct EvalOptions {
     pub first_episode: u64,
 }
 
+/// An evaluation option only the camera in the loop (`PerceptionMode::Full`) honours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CameraOption {
+    /// `occlusion`: the occluder hides the object from the camera.
+    Occlusion,
+    /// `track`: the track follows the camera's located points.
+    Track,
+    /// `hidden_s`: the window hides the object from the camera.
+    HiddenWindow,
+    /// `raw_localization`: it removes the pipeline's bias regression.
+    RawLocalization,
+    /// `latency_s`: the noise model's latency is `[env.perception] latency_s`.
+    Latency,
+}
+
+/// Evaluation options that do not fit together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum EvalOptionsError {
+    #[error("{0:?} needs the camera in the loop (perception full)")]
+    NeedsCamera(CameraOption),
+    /// `detect_every` other than 1 without `track`.
+    #[error("a detector cadence of one frame in several needs the track (the frames the detector skips follow the track's motion)")]
+    CadenceNeedsTrack,
+    /// `episodes` is 0 (`evaluate`).
+    #[error("an evaluation needs at least one episode")]
+    NoEpisodes,
+}
+
+impl EvalOptions {
+    /// Whether the options fit together (the first that does not, if not).
+    pub fn check(&self) -> Result<(), EvalOptionsError> {
+        let camera = self.perception == PerceptionMode::Full;
+        let asked = [
+            (self.occlusion != 0.0, CameraOption::Occlusion),
+            (self.track, CameraOption::Track),
+            (self.hidden_s.is_some(), CameraOption::HiddenWindow),
+            (self.raw_localization, CameraOption::RawLocalization),
+            (self.latency_s != 0.0, CameraOption::Latency),
+        ];
+        if let Some((_, option)) = asked.iter().find(|(on, _)| *on && !camera) {
+            return Err(EvalOptionsError::NeedsCamera(*option));
+        }
+        if self.detect_every != 1 && !self.track {
+            return Err(EvalOptionsError::CadenceNeedsTrack);
+        }
+        Ok(())
+    }
+}
+
 /// Failing episodes a report names, at most.
 pub const NAMED_FAILURES: usize = 5;
 
@@ -155,24 +204,7 @@ pub struct EvalSetup {
 /// Checks `opts` and builds what `evaluate` (and `record`) run; with
 /// `pick_place_in_env` the env runs the scripted grasp after a success itself.
 pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) -> anyhow::Result<EvalSetup> {
-    if opts.occlusion != 0.0 && opts.perception != PerceptionMode::Full {
-        bail!("--occlusion needs --perception full (the occluder hides the object from the camera)");
-    }
-    if opts.track && opts.perception != PerceptionMode::Full {
-        bail!("--track needs --perception full (the track follows the camera's located points)");
-    }
-    if opts.detect_every != 1 && !opts.track {
-        bail!("--detect-every needs --track (the frames the detector skips follow the track's motion)");
-    }
-    if opts.hidden_s.is_some() && opts.perception != PerceptionMode::Full {
-        bail!("--hidden-s needs --perception full (it hides the object from the camera)");
-    }
-    if opts.raw_localization && opts.perception != PerceptionMode::Full {
-        bail!("--raw-localization needs --perception full (it removes the pipeline's bias regression)");
-    }
-    if opts.latency_s != 0.0 && opts.perception != PerceptionMode::Full {
-        bail!("--latency-ms needs --perception full (the noise model's latency is [env.perception] latency_s)");
-    }
+    opts.check()?;
     let rl::SavedPolicy { policy, state, dir } = rl::Policy::load(&opts.checkpoint)?;
     let run_config =
         Config::parse(&dir.join("state.json"), &state.config_toml).with_context(|| format!("the config saved in {}", dir.display()))?;
@@ -188,7 +220,7 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
     if opts.vibration.is_some() {
         scene.vibration = opts.vibration;
     }
-    scene.validate().map_err(|e| anyhow::anyhow!("--speed/--object: {e}"))?;
+    scene.validate().map_err(|e| anyhow::anyhow!("the evaluated speeds and objects: {e}"))?;
     let mut env_cfg = run_config.env.clone();
     // The policy acts at the control rate it was trained at, whatever time step `config`'s physics takes.
     env_cfg.substeps = crate::env::EnvConfig::substeps_for(run_config.env.control_dt_s(run_config.physics.dt_s), config.physics.dt_s)
@@ -204,7 +236,7 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
     if let Some(d) = opts.actuation_delay_s {
         env_cfg.actuation_delay_s = d;
     }
-    env_cfg.validate().map_err(|e| anyhow::anyhow!("--actuation-delay-ms: {e}"))?;
+    env_cfg.validate().map_err(|e| anyhow::anyhow!("the evaluated actuation delay: {e}"))?;
     let panda = Arc::new(super::load_panda(config)?);
     let mut camera: Option<Box<dyn crate::env::Perception>> = None;
     match opts.perception {
@@ -253,7 +285,7 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
 pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalReport> {
     let seed = opts.seed;
     if opts.episodes == 0 {
-        bail!("--episodes must be at least 1");
+        return Err(EvalOptionsError::NoEpisodes.into());
     }
     let EvalSetup { policy, dir, run_config, mut env, layout, scene, panda } = eval_setup(config, opts, true)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
@@ -266,7 +298,9 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let mut failures = Vec::new();
     let noise = match (&policy.std, opts.stochastic) {
         (Some(std), true) => Some(std.clone()),
-        (None, true) => bail!("--stochastic: {} is a SAC policy, whose noise depends on the state; evaluate its mean", dir.display()),
+        (None, true) => {
+            bail!("sampled actions (stochastic): {} is a SAC policy, whose noise depends on the state; evaluate its mean", dir.display())
+        }
         (_, false) => None,
     };
     for ep in opts.first_episode..opts.first_episode + opts.episodes as u64 {

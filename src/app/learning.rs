@@ -16,177 +16,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use super::arms::{Arm, Experiment, PAPER_STEPS};
 use crate::config::Config;
 use crate::learn;
-use crate::physics::WorldParams;
 use crate::rl::{self, Algo};
-use crate::scene::{ObjectKind, Range};
 use crate::util::{write_file, Commit, StagedDir};
-
-/// PAPER.md Table A1: each learner's training time on the paper's CPU for
-/// ~24M env steps (s), and Fig. 14's reading (PPO passed 80 % after ~6M
-/// steps; the baselines peaked below 40 %).
-pub const PAPER_TABLE_A1: [(Algo, f64); 4] = [(Algo::Ppo, 13_140.0), (Algo::Ddpg, 33_300.0), (Algo::Td3, 31_860.0), (Algo::Sac, 33_660.0)];
-pub const PAPER_STEPS: f64 = 24e6;
-
-/// One arm: a name, the config its runs train, and the checkpoint they start from.
-#[derive(Debug, Clone)]
-pub struct Arm {
-    pub name: String,
-    pub config: Config,
-    pub init: Option<PathBuf>,
-    /// What PAPER.md reports for it, in words.
-    pub paper: String,
-    /// Its Table A1 training time (s, ~24M steps); only Fig. 14's arms have one.
-    pub paper_wall_s: Option<f64>,
-    /// The physics its finished runs are evaluated under (None: the arm's own).
-    pub eval_physics: Option<WorldParams>,
-}
-
-impl Arm {
-    fn new(name: impl Into<String>, config: Config, init: Option<PathBuf>, paper: impl Into<String>) -> Arm {
-        Arm { name: name.into(), config, init, paper: paper.into(), paper_wall_s: None, eval_physics: None }
-    }
-
-    /// The config its finished runs are evaluated with.
-    fn eval_config(&self) -> Config {
-        let mut c = self.config.clone();
-        if let Some(p) = &self.eval_physics {
-            c.physics = p.clone();
-        }
-        c
-    }
-}
-
-/// Fig. 14: one arm per learner on `base`'s stage.
-pub fn fig14_arms(base: &Config, algos: &[Algo]) -> Vec<Arm> {
-    algos
-        .iter()
-        .map(|&algo| {
-            let mut config = base.clone();
-            config.algo = algo;
-            let paper = if algo == Algo::Ppo { "passed 80 % after ~6M steps" } else { "peaked below 40 %" };
-            let paper_wall_s = PAPER_TABLE_A1.iter().find(|(a, _)| *a == algo).map(|p| p.1);
-            Arm { paper_wall_s, ..Arm::new(algo.name(), config, None, paper) }
-        })
-        .collect()
-}
-
-/// Fig. 15's arms: the paper's transfer, no transfer, and the transfer with
-/// the Stage 1 observation statistics' count restarted.
-pub const FIG15_ARMS: [&str; 3] = ["from-stage1", "from-scratch", "from-stage1-fresh-stats"];
-
-/// Fig. 15: Stage 2 (the can or the carton, 0.03-0.22 m/s, the carton's yaw
-/// and size drawn) from the Stage 1 checkpoint `init` (`from-stage1`), from
-/// scratch, and from `init` with its observation statistics counting as one
-/// update's batch (`from-stage1-fresh-stats`, `[ppo] init_obs_count`): Stage
-/// 1 saw one class id and one grasp height, and its million-step statistics
-/// would clip Stage 2's cartons for hundreds of thousands of steps.
-pub fn fig15_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Result<Vec<Arm>> {
-    let mut config = base.clone();
-    config.scene.objects = vec![ObjectKind::Can, ObjectKind::Carton];
-    config.scene.speed_mps = Range::new(0.03, 0.22);
-    let init = Some(init.to_path_buf());
-    names
-        .iter()
-        .map(|name| {
-            Ok(match name.as_str() {
-                "from-stage1" => Arm::new(name, config.clone(), init.clone(), "Stage 2 after the transfer plateaued at about 50 %"),
-                "from-scratch" => Arm::new(name, config.clone(), None, "-"),
-                "from-stage1-fresh-stats" => {
-                    let mut c = config.clone();
-                    c.ppo.init_obs_count = Some(c.ppo.steps_per_update as f64);
-                    Arm::new(name, c, init.clone(), "- (not in the paper)")
-                }
-                other => anyhow::bail!("--arms: unknown arm {other:?}; the arms are: {}", FIG15_ARMS.join(", ")),
-            })
-        })
-        .collect()
-}
-
-/// Fig. 16's arms, the paper's five and the tilt term beside them.
-pub const FIG16_ARMS: [&str; 6] = ["base", "dist", "align", "t_left", "curriculum", "tilt"];
-
-/// Fig. 16: the reward terms added one by one on the carton at 0.05-0.07 m/s
-/// (yaw and size drawn as Stage 2 draws them): `base` (success and collision
-/// only), `dist` (+ R_dist), `align` (+ R_align), `t_left` (+ R_t_left: all of
-/// Eq. 14), `curriculum` (Eq. 14 from the Stage 1 checkpoint `init`), and
-/// `tilt` (Eq. 14 + the tilt term, from scratch, to hold against `t_left`).
-pub fn fig16_arms(base: &Config, init: &Path, names: &[String]) -> anyhow::Result<Vec<Arm>> {
-    let mut config = base.clone();
-    config.scene.objects = vec![ObjectKind::Carton];
-    config.scene.speed_mps = Range::new(0.05, 0.07);
-    let r = &mut config.env.reward;
-    (r.distance, r.align, r.time_bonus, r.tilt) = (false, false, false, false);
-    let mut arms = Vec::new();
-    for name in names {
-        let mut c = config.clone();
-        let r = &mut c.env.reward;
-        let (paper, init) = match name.as_str() {
-            "base" => ("does not learn", None),
-            "dist" => {
-                r.distance = true;
-                ("learns", None)
-            }
-            "align" => {
-                (r.distance, r.align) = (true, true);
-                ("improves on + R_dist", None)
-            }
-            "t_left" | "curriculum" | "tilt" => {
-                (r.distance, r.align, r.time_bonus) = (true, true, true);
-                r.tilt = name == "tilt";
-                match name.as_str() {
-                    "t_left" => ("improves on + R_align", None),
-                    "curriculum" => ("best, at about 90 %", Some(init.to_path_buf())),
-                    _ => ("- (not in the paper)", None),
-                }
-            }
-            other => anyhow::bail!("--arms: unknown arm {other:?}; the arms are: {}", FIG16_ARMS.join(", ")),
-        };
-        arms.push(Arm::new(name.clone(), c, init, paper));
-    }
-    Ok(arms)
-}
-
-/// The physics experiment (issue: a fast physics profile for training): one
-/// arm per setting, each trained on `base` with its physics changed and
-/// evaluated under `base`'s (parity). A setting is "parity" or parts joined
-/// by '-': `itN` (N solver iterations), `dtN` (time step 1/N s, the substeps
-/// rescaled so that the control period stays `base`'s), `resE` (residual
-/// threshold 1e-E), `kp` (the motors' position gains rescaled to keep
-/// `base`'s response per second, `WorldParams::motor_gain_dt_s`).
-pub fn physics_arms(base: &Config, names: &[String]) -> anyhow::Result<Vec<Arm>> {
-    let period = base.env.control_dt_s(base.physics.dt_s);
-    let mut arms = Vec::new();
-    for name in names {
-        let mut c = base.clone();
-        if name != "parity" {
-            for part in name.split('-') {
-                let bad =
-                    || anyhow::anyhow!("--settings: {name:?}: {part:?} is not itN, dtN, resE or kp (e.g. it10, dt120, res5) or parity");
-                let number = |prefix: &str| part.strip_prefix(prefix).and_then(|v| v.parse::<u32>().ok()).filter(|&v| v > 0);
-                if part == "kp" {
-                    c.physics.motor_gain_dt_s = Some(base.physics.dt_s);
-                } else if let Some(n) = number("it") {
-                    c.physics.solver_iterations = n;
-                } else if let Some(n) = number("dt") {
-                    c.physics.dt_s = 1.0 / n as f64;
-                    c.env.substeps = crate::env::EnvConfig::substeps_for(period, c.physics.dt_s)
-                        .map_err(|e| anyhow::anyhow!("--settings: {name:?}: {e}"))?;
-                } else if let Some(e) = number("res") {
-                    c.physics.residual_threshold = 10f64.powi(-(e as i32));
-                } else {
-                    return Err(bad());
-                }
-            }
-            c.physics.validate().map_err(|e| anyhow::anyhow!("--settings: {name:?}: {e}"))?;
-        }
-        let mut arm = Arm::new(name.clone(), c, None, "-");
-        arm.eval_physics = Some(base.physics.clone());
-        arms.push(arm);
-    }
-    Ok(arms)
-}
 
 /// Seed of the held-out evaluation episodes (no training run uses it: runs
 /// take the experiment's seeds, 0 and up by default).
@@ -195,7 +29,7 @@ pub const EVAL_SEED: u64 = 1_000_003;
 /// What an experiment runs and where.
 #[derive(Debug, Clone)]
 pub struct ExperimentOptions {
-    pub experiment: &'static str,
+    pub experiment: Experiment,
     pub arms: Vec<Arm>,
     pub seeds: Vec<u64>,
     /// Env steps of every run.
@@ -279,7 +113,7 @@ pub struct ArmReport {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct ExperimentReport {
-    pub experiment: &'static str,
+    pub experiment: Experiment,
     pub steps: u64,
     pub eval_episodes: usize,
     pub arms: Vec<ArmReport>,

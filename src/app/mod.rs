@@ -6,6 +6,7 @@
 //! what needs no network: demo, render, gen-dataset, eval with oracle or
 //! noise-model perception, and the simulator's benches.
 
+pub mod arms;
 pub mod bench;
 #[cfg(feature = "torch")]
 pub mod calibrate;

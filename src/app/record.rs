@@ -72,7 +72,7 @@ fn format_of(out: &Path) -> anyhow::Result<Format> {
     match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("gif") => Ok(Format::Gif),
         Some("mp4") => Ok(Format::Mp4),
-        _ => bail!("--out {}: the video must be a .gif or an .mp4", out.display()),
+        _ => bail!("{}: the video must be a .gif or an .mp4", out.display()),
     }
 }
 
@@ -174,7 +174,7 @@ pub fn record(config: &Config, opts: &RecordOptions) -> anyhow::Result<RecordRep
     let format = format_of(&opts.out)?;
     let ffmpeg = if format == Format::Mp4 { Some(ffmpeg()?) } else { None };
     if !(opts.fps > 0.0 && opts.fps <= 60.0) {
-        bail!("--fps {} is not in (0, 60]", opts.fps);
+        bail!("a video of {} frames per second: the rate must be in (0, 60]", opts.fps);
     }
     crate::util::ensure_font().map_err(|e| anyhow::anyhow!("the caption's font: {e}"))?;
     let wall = Instant::now();

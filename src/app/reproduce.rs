@@ -141,6 +141,9 @@ pub struct ReproduceOptions {
     /// Also evaluate each row with oracle perception (when `perception` is not the oracle).
     pub oracle_beside: bool,
     pub out: PathBuf,
+    /// How a failed episode's evaluation is written for a user to replay it
+    /// (the CLI's command line, which only the CLI knows how to spell).
+    pub replay_line: fn(&EvalOptions) -> String,
 }
 
 impl ReproduceOptions {
@@ -225,47 +228,6 @@ fn eval_options(opts: &ReproduceOptions, row: &Row, mode: PerceptionMode) -> Eva
     }
 }
 
-/// The command line that replays one failed episode of `row`.
-fn replay_command(opts: &ReproduceOptions, row: &Row, f: &Failure) -> String {
-    let mut c = format!(
-        "beltgrasp --seed {} eval --checkpoint {} --object {} --speed {}-{} --first-episode {} --episodes 1",
-        opts.seed,
-        opts.checkpoint_of(row.object).display(),
-        row.object.name(),
-        row.speed_mps.min,
-        row.speed_mps.max,
-        f.episode
-    );
-    let _ = write!(c, " --perception {}", word(&opts.perception));
-    if let Some(d) = opts.actuation_delay_s {
-        let _ = write!(c, " --actuation-delay-ms {}", d * 1e3);
-    }
-    if opts.perception != PerceptionMode::Oracle && opts.perception != PerceptionMode::Config {
-        let _ = write!(c, " --calibration {}", opts.calibration.display());
-    }
-    if opts.perception == PerceptionMode::Full {
-        if opts.track {
-            c.push_str(" --track");
-            if opts.detect_every != 1 {
-                let _ = write!(c, " --detect-every {}", opts.detect_every);
-            }
-        }
-        if opts.latency_s > 0.0 {
-            let _ = write!(c, " --latency-ms {}", opts.latency_s * 1e3);
-        }
-        if row.occlusion > 0.0 {
-            let _ = write!(c, " --occlusion {}", row.occlusion);
-        }
-        if row.raw_localization {
-            c.push_str(" --raw-localization");
-        }
-    }
-    if let Some(v) = row.vibration {
-        let _ = write!(c, " --vibration {},{},{}", word(&v.axis), v.amplitude_m, word(&v.mode));
-    }
-    c
-}
-
 /// Runs every row (and its oracle twin) on `opts.threads` workers; `progress`
 /// is called after each evaluation with (done, total).
 pub fn run_rows(
@@ -309,7 +271,14 @@ pub fn run_rows(
         let r = reports[i].take().context("a row was not evaluated")?;
         // The oracle twins follow the main evaluations.
         let oracle_success_pct = oracle.then(|| reports[n + i].as_ref().map(|o| pct(o.success_rate))).flatten();
-        let failures = r.failures.iter().map(|f| NamedFailure { failure: f.clone(), replay: replay_command(opts, &row, f) }).collect();
+        let failures = r
+            .failures
+            .iter()
+            .map(|f| {
+                let one = EvalOptions { first_episode: f.episode, episodes: 1, ..eval_options(opts, &row, opts.perception) };
+                NamedFailure { failure: f.clone(), replay: (opts.replay_line)(&one) }
+            })
+            .collect();
         out.push(RowReport {
             checkpoint: opts.checkpoint_of(row.object).to_path_buf(),
             success_pct: pct(r.success_rate),

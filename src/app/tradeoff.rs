@@ -9,8 +9,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use serde::Serialize;
 
+use super::arms::Arm;
 use super::bench::{self, PpoBenchOptions};
-use super::learning::{spread, Arm, ExperimentReport};
+use super::learning::{spread, ExperimentReport};
 use crate::util::{median, write_file, Commit, StagedDir};
 
 /// One setting: its throughput in every round and their median, against
@@ -50,7 +51,7 @@ pub fn measure(
     opts: &PpoBenchOptions,
 ) -> anyhow::Result<TradeoffReport> {
     if rounds == 0 {
-        anyhow::bail!("--bench-rounds: at least 1 round");
+        anyhow::bail!("the trade-off bench needs at least 1 round");
     }
     let mut speeds = vec![Vec::with_capacity(rounds); arms.len()];
     for _ in 0..rounds {

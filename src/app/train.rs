@@ -107,7 +107,7 @@ fn run_name(opts: &TrainOptions) -> anyhow::Result<String> {
         .or_else(|| opts.config_path.as_deref().and_then(Path::file_stem).map(|s| s.to_string_lossy().into_owned()))
         .unwrap_or_else(|| "default".into());
     if name.is_empty() || name.contains('/') || name.starts_with('.') {
-        bail!("--name {name:?}: a run name is one plain folder name");
+        bail!("run name {name:?}: a run name is one plain folder name");
     }
     if opts.name.is_some() || opts.resume {
         return Ok(name);
@@ -144,13 +144,13 @@ pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&Up
     let run_dir = opts.runs_dir.join(&name);
     let has_checkpoint = run_dir.join("checkpoints").join("latest").exists();
     if opts.resume && !has_checkpoint {
-        bail!("--resume: {} has no checkpoint to resume from", run_dir.display());
+        bail!("resuming: {} has no checkpoint to resume from", run_dir.display());
     }
     if !opts.resume && has_checkpoint {
-        bail!("{} already holds a run: pass --resume to continue it or --name for a new one", run_dir.display());
+        bail!("{} already holds a run: resume it, or give the new run another name", run_dir.display());
     }
     if opts.resume && opts.init.is_some() {
-        bail!("--resume and --init exclude each other");
+        bail!("resuming a run and starting it from another checkpoint exclude each other");
     }
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     if !opts.resume {

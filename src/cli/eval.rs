@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand, ValueEnum};
 
-use beltgrasp::app::eval::{evaluate, EvalOptions, PerceptionMode};
+use beltgrasp::app::eval::{evaluate, word, CameraOption, EvalOptions, EvalOptionsError, PerceptionMode};
 use beltgrasp::scene::{ObjectKind, Range, Vibration};
 use beltgrasp::task::{run_plan, TrialPlan};
 
@@ -52,7 +52,7 @@ pub(super) struct PolicyArgs {
     #[arg(long, default_value = "models/calibration")]
     calibration: PathBuf,
     /// Detector for --perception full.
-    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    #[arg(long, default_value = DEFAULT_DETECTOR)]
     detector: PathBuf,
     /// Share of the object hidden from the camera by an occluder (--perception full), e.g. 0.2 or 0.5.
     #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, 0.95, true, ""))]
@@ -90,9 +90,10 @@ pub(super) struct PolicyArgs {
 }
 
 impl PolicyArgs {
-    /// The evaluation these flags describe.
-    pub(super) fn options(&self, checkpoint: PathBuf, episodes: usize, seed: u64) -> EvalOptions {
-        EvalOptions {
+    /// The evaluation these flags describe, checked to fit together (refused
+    /// in the flags' words).
+    pub(super) fn options(&self, checkpoint: PathBuf, episodes: usize, seed: u64) -> anyhow::Result<EvalOptions> {
+        let opts = EvalOptions {
             checkpoint,
             episodes,
             speed_mps: self.speed,
@@ -111,7 +112,9 @@ impl PolicyArgs {
             detect_every: self.detect_every,
             actuation_delay_s: self.actuation_delay_ms.map(|ms| ms / 1e3),
             seed,
-        }
+        };
+        opts.check().map_err(in_flag_words)?;
+        Ok(opts)
     }
 
     /// Through the camera pipeline (the detector), an evaluation needs libtorch.
@@ -169,6 +172,80 @@ struct ScriptedArgs {
     json: bool,
 }
 
+/// `--detector`'s default.
+const DEFAULT_DETECTOR: &str = "models/detector/detector.torchscript";
+
+/// The `beltgrasp eval` command line that runs `opts` (what a report gives
+/// to replay a failed episode): the flags in a fixed order, each only where
+/// it differs from what `eval` does without it.
+pub(super) fn command_line(opts: &EvalOptions) -> String {
+    use std::fmt::Write as _;
+    let mut c = format!("beltgrasp --seed {} eval --checkpoint {}", opts.seed, opts.checkpoint.display());
+    if let Some(object) = opts.object {
+        let _ = write!(c, " --object {}", object.name());
+    }
+    if let Some(speed) = opts.speed_mps {
+        let _ = write!(c, " --speed {}-{}", speed.min, speed.max);
+    }
+    let _ = write!(c, " --first-episode {} --episodes {}", opts.first_episode, opts.episodes);
+    if opts.stochastic {
+        c.push_str(" --stochastic");
+    }
+    let _ = write!(c, " --perception {}", word(&opts.perception));
+    if let Some(d) = opts.actuation_delay_s {
+        let _ = write!(c, " --actuation-delay-ms {}", d * 1e3);
+    }
+    if opts.perception != PerceptionMode::Oracle && opts.perception != PerceptionMode::Config {
+        let _ = write!(c, " --calibration {}", opts.calibration.display());
+    }
+    if opts.perception == PerceptionMode::Full {
+        if opts.detector != std::path::Path::new(DEFAULT_DETECTOR) {
+            let _ = write!(c, " --detector {}", opts.detector.display());
+        }
+        if opts.track {
+            c.push_str(" --track");
+            if opts.detect_every != 1 {
+                let _ = write!(c, " --detect-every {}", opts.detect_every);
+            }
+        }
+        if opts.latency_s > 0.0 {
+            let _ = write!(c, " --latency-ms {}", opts.latency_s * 1e3);
+        }
+        if let Some(w) = opts.hidden_s {
+            let _ = write!(c, " --hidden-s {}-{}", w.min, w.max);
+        }
+        if opts.occlusion > 0.0 {
+            let _ = write!(c, " --occlusion {}", opts.occlusion);
+        }
+        if opts.raw_localization {
+            c.push_str(" --raw-localization");
+        }
+    }
+    if let Some(v) = opts.vibration {
+        let _ = write!(c, " --vibration {},{},{}", word(&v.axis), v.amplitude_m, word(&v.mode));
+    }
+    c
+}
+
+/// An evaluation's options that do not fit together, said in the words of
+/// the flags that set them.
+fn in_flag_words(e: EvalOptionsError) -> anyhow::Error {
+    let (flag, why) = match e {
+        EvalOptionsError::NeedsCamera(option) => match option {
+            CameraOption::Occlusion => ("--occlusion", "the occluder hides the object from the camera"),
+            CameraOption::Track => ("--track", "the track follows the camera's located points"),
+            CameraOption::HiddenWindow => ("--hidden-s", "it hides the object from the camera"),
+            CameraOption::RawLocalization => ("--raw-localization", "it removes the pipeline's bias regression"),
+            CameraOption::Latency => ("--latency-ms", "the noise model's latency is [env.perception] latency_s"),
+        },
+        EvalOptionsError::CadenceNeedsTrack => {
+            return anyhow::anyhow!("--detect-every needs --track (the frames the detector skips follow the track's motion)")
+        }
+        EvalOptionsError::NoEpisodes => return anyhow::anyhow!("--episodes must be at least 1"),
+    };
+    anyhow::anyhow!("{flag} needs --perception full ({why})")
+}
+
 impl EvalArgs {
     /// Through the camera pipeline (the detector), an evaluation needs libtorch.
     #[cfg_attr(feature = "torch", allow(dead_code))]
@@ -184,7 +261,7 @@ pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
     let Some(checkpoint) = a.checkpoint else {
         anyhow::bail!("eval needs --checkpoint FILE (or `eval scripted` for the scripted baseline)");
     };
-    let opts = a.policy.options(checkpoint, a.episodes, cx.seed);
+    let opts = a.policy.options(checkpoint, a.episodes, cx.seed)?;
     print_json(&evaluate(&cx.config, &opts)?, a.json)
 }
 
@@ -236,4 +313,60 @@ fn scripted(cx: &Context, a: &ScriptedArgs) -> anyhow::Result<()> {
     }
     println!("wall time {:.1} s on {threads} threads", wall.elapsed().as_secs_f64());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use beltgrasp::scene::{Axis, VibrationMode};
+
+    /// The replay lines `reproduce` wrote before the CLI spelled them
+    /// (models/stage2-camera/table5-camera-10.json): the same text.
+    #[test]
+    fn a_replay_line_spells_the_flags_as_reproduce_always_has() {
+        let vibration = Vibration { axis: Axis::X, amplitude_m: 0.02, frequency_hz: 2.0, mode: VibrationMode::Body };
+        let mut opts = EvalOptions {
+            checkpoint: PathBuf::from("/work/runs/stage2-camera"),
+            episodes: 1,
+            speed_mps: Some(Range::new(0.05, 0.07)),
+            object: Some(ObjectKind::Can),
+            stochastic: false,
+            perception: PerceptionMode::Full,
+            calibration: PathBuf::from("models/calibration-d435i"),
+            detector: PathBuf::from(DEFAULT_DETECTOR),
+            occlusion: 0.0,
+            track: true,
+            latency_s: 67.0 / 1e3,
+            hidden_s: None,
+            detect_every: 1,
+            actuation_delay_s: None,
+            seed: 11,
+            vibration: Some(vibration),
+            raw_localization: false,
+            first_episode: 0,
+        };
+        let head = "beltgrasp --seed 11 eval --checkpoint /work/runs/stage2-camera --object can --speed 0.05-0.07 --first-episode 0 \
+                    --episodes 1 --perception full --calibration models/calibration-d435i --track --latency-ms 67";
+        assert_eq!(command_line(&opts), format!("{head} --vibration x,0.02,body"));
+        (opts.vibration, opts.occlusion) = (None, 0.5);
+        assert_eq!(command_line(&opts), format!("{head} --occlusion 0.5"));
+        (opts.perception, opts.track, opts.latency_s, opts.occlusion) = (PerceptionMode::Oracle, false, 0.0, 0.0);
+        assert_eq!(
+            command_line(&opts),
+            "beltgrasp --seed 11 eval --checkpoint /work/runs/stage2-camera --object can --speed 0.05-0.07 --first-episode 0 \
+             --episodes 1 --perception oracle"
+        );
+        // What reproduce never asks for is spelled too, so the line runs what was evaluated.
+        (opts.perception, opts.detector, opts.stochastic) = (PerceptionMode::Full, PathBuf::from("d.torchscript"), true);
+        let line = command_line(&opts);
+        assert!(line.contains(" --stochastic") && line.contains(" --detector d.torchscript"), "{line}");
+    }
+
+    #[test]
+    fn options_that_do_not_fit_are_refused_in_the_flags_words() {
+        let e = in_flag_words(EvalOptionsError::NeedsCamera(CameraOption::Occlusion)).to_string();
+        assert_eq!(e, "--occlusion needs --perception full (the occluder hides the object from the camera)");
+        let e = in_flag_words(EvalOptionsError::CadenceNeedsTrack).to_string();
+        assert!(e.starts_with("--detect-every needs --track"), "{e}");
+    }
 }

@@ -45,7 +45,7 @@ impl RecordArgs {
 
 pub fn run(cx: &Context, a: &RecordArgs) -> anyhow::Result<()> {
     let opts = RecordOptions {
-        eval: a.policy.options(a.checkpoint.clone(), 1, cx.seed),
+        eval: a.policy.options(a.checkpoint.clone(), 1, cx.seed)?,
         out: a.out.clone(),
         width_px: a.width as u32,
         height_px: a.height as u32,

@@ -6,12 +6,13 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
 
+use beltgrasp::app::arms::{Fig15Arm, Fig16Arm, PhysicsSetting};
 use beltgrasp::app::eval::PerceptionMode;
 use beltgrasp::app::reproduce::{markdown, run_rows, table4_rows, table5_rows, ReproduceOptions, Row, VibrationReading};
 use beltgrasp::scene::ObjectKind;
 
 use super::eval::PerceptionArg;
-use super::values::{count, number_in, object, object_checkpoint, speed_bins, SpeedBins};
+use super::values::{count, fig15_arm, fig16_arm, number_in, object, object_checkpoint, physics_setting, speed_bins, SpeedBins};
 use super::{print_json, progress_bar, set_lp_threads, Context};
 
 #[derive(Debug, Subcommand)]
@@ -83,8 +84,8 @@ pub struct Fig15Args {
     #[arg(long, default_value = "models/stage1")]
     init: PathBuf,
     /// The arms, comma-separated: from-stage1, from-scratch, from-stage1-fresh-stats.
-    #[arg(long, value_delimiter = ',', default_value = "from-stage1,from-scratch,from-stage1-fresh-stats")]
-    arms: Vec<String>,
+    #[arg(long, value_delimiter = ',', default_value = "from-stage1,from-scratch,from-stage1-fresh-stats", value_parser = fig15_arm)]
+    arms: Vec<Fig15Arm>,
 }
 
 #[derive(Debug, Args)]
@@ -95,8 +96,8 @@ pub struct Fig16Args {
     #[arg(long, default_value = "models/stage1")]
     init: PathBuf,
     /// The arms, comma-separated: base, dist, align, t_left, curriculum, tilt.
-    #[arg(long, value_delimiter = ',', default_value = "base,dist,align,t_left,curriculum,tilt")]
-    arms: Vec<String>,
+    #[arg(long, value_delimiter = ',', default_value = "base,dist,align,t_left,curriculum,tilt", value_parser = fig16_arm)]
+    arms: Vec<Fig16Arm>,
 }
 
 #[derive(Debug, Args)]
@@ -106,8 +107,8 @@ pub struct PhysicsArgs {
     /// The settings, comma-separated: parity, or parts joined by '-': itN (solver iterations),
     /// dtN (time step 1/N s, the control period kept), resE (residual threshold 1e-E), kp (the
     /// motors' position gains rescaled to keep parity's response per second at another step).
-    #[arg(long, value_delimiter = ',', default_value = "parity,it20,it10,it5,dt120,dt120-it10")]
-    settings: Vec<String>,
+    #[arg(long, value_delimiter = ',', default_value = "parity,it20,it10,it5,dt120,dt120-it10", value_parser = physics_setting)]
+    settings: Vec<PhysicsSetting>,
     /// After the report, `bench ppo` (16 envs, 2 threads) of every setting, the settings in turn
     /// over this many rounds (run it on an otherwise idle machine, e.g. with --report-only), and
     /// tradeoff.json, .md and .png under --out: each setting's median env steps/s against its
@@ -231,17 +232,18 @@ impl ReproduceCommand {
 /// `reproduce fig14|fig15|fig16`: the experiment's arms over the seeds.
 #[cfg(feature = "torch")]
 fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
+    use beltgrasp::app::arms::{self, Experiment};
     use beltgrasp::app::learning::{self, ExperimentOptions};
     let (experiment, a, arms) = match command {
-        ReproduceCommand::Fig14(f) => ("fig14", &f.common, learning::fig14_arms(&cx.config, &f.algos)),
-        ReproduceCommand::Fig15(f) => ("fig15", &f.common, learning::fig15_arms(&cx.config, &f.init, &f.arms)?),
-        ReproduceCommand::Fig16(f) => ("fig16", &f.common, learning::fig16_arms(&cx.config, &f.init, &f.arms)?),
-        ReproduceCommand::Physics(f) => ("physics", &f.common, learning::physics_arms(&cx.config, &f.settings)?),
+        ReproduceCommand::Fig14(f) => (Experiment::Fig14, &f.common, arms::fig14_arms(&cx.config, &f.algos)),
+        ReproduceCommand::Fig15(f) => (Experiment::Fig15, &f.common, arms::fig15_arms(&cx.config, &f.init, &f.arms)),
+        ReproduceCommand::Fig16(f) => (Experiment::Fig16, &f.common, arms::fig16_arms(&cx.config, &f.init, &f.arms)),
+        ReproduceCommand::Physics(f) => (Experiment::Physics, &f.common, arms::physics_arms(&cx.config, &f.settings)?),
         _ => unreachable!("a learning experiment"),
     };
     let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
     let runs = (arms.len() * a.seeds) as u64;
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(experiment));
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(experiment.name()));
     let opts = ExperimentOptions {
         experiment,
         arms,
@@ -354,6 +356,7 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         actuation_delay_s: a.actuation_delay_ms.map(|ms| ms / 1e3),
         oracle_beside: !a.no_oracle,
         out: a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(table)),
+        replay_line: super::eval::command_line,
     };
     let bar = progress_bar(0, "{bar:40} {pos}/{len} evaluations  {elapsed} (eta {eta})", a.json);
     let report = run_rows(&cx.config, table, rows, &opts, &|done, total| {

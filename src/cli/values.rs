@@ -4,6 +4,7 @@ use std::ops::RangeInclusive;
 
 use clap::builder::RangedU64ValueParser;
 
+use beltgrasp::app::arms::{Fig15Arm, Fig16Arm, PhysicsSetting};
 use beltgrasp::scene::MAX_SPEED_MPS;
 use beltgrasp::scene::{Axis, ObjectKind, Range, Vibration, VibrationMode};
 use beltgrasp::task::PAPER_SPEED_BINS;
@@ -145,6 +146,21 @@ pub fn image_size(s: &str) -> Result<u32, String> {
         Ok(v) if v > 0 && v % 32 == 0 && v <= 4096 => Ok(v),
         _ => Err(format!("{s:?}: expected a multiple of 32 (the model's stride) in 32..=4096")),
     }
+}
+
+/// A Fig. 15 arm by its name.
+pub fn fig15_arm(s: &str) -> Result<Fig15Arm, String> {
+    Fig15Arm::from_name(s).ok_or_else(|| format!("unknown arm; the arms are: {}", Fig15Arm::ALL.map(Fig15Arm::name).join(", ")))
+}
+
+/// A Fig. 16 arm by its name.
+pub fn fig16_arm(s: &str) -> Result<Fig16Arm, String> {
+    Fig16Arm::from_name(s).ok_or_else(|| format!("unknown arm; the arms are: {}", Fig16Arm::ALL.map(Fig16Arm::name).join(", ")))
+}
+
+/// A physics experiment setting ("parity", "it10", "dt120-it10-kp", ...).
+pub fn physics_setting(s: &str) -> Result<PhysicsSetting, String> {
+    s.parse().map_err(|e: beltgrasp::app::arms::PhysicsSettingError| e.to_string())
 }
 
 #[cfg(test)]

@@ -184,7 +184,7 @@ fn restore(
         // the new input's weights start at zero, its statistics at `speed_prior`.
         agent.copy_widened(&loaded).map_err(|reason| TrainError::Run {
             path: init.to_path_buf(),
-            reason: format!("--init network {:?} differs from this run's {:?} ({reason})", loaded.shape, agent.shape),
+            reason: format!("the starting checkpoint's network {:?} differs from this run's {:?} ({reason})", loaded.shape, agent.shape),
         })?;
         let extra = (agent.shape.obs_dim - loaded.shape.obs_dim) as usize;
         if norm.obs.is_some() {

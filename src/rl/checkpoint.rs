@@ -100,7 +100,7 @@ impl TrainState {
             return Some("the run's saved config differs from this one; resume with the run's own config (its config.toml)".into());
         }
         match self.seed {
-            Some(s) if s != seed => Some(format!("the run was started with --seed {s}, this one has {seed}: resume it with --seed {s}")),
+            Some(s) if s != seed => Some(format!("the run was started with seed {s}, this one has {seed}: resume it with seed {s}")),
             _ => None,
         }
     }

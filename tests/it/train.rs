@@ -258,7 +258,7 @@ fn corrupt_and_mismatched_checkpoints_are_refused_with_a_clear_error() {
     other_seed.splice(0..0, ["--seed", "99"]);
     let (code, _, err) = beltgrasp(&other_seed);
     assert_ne!(code, 0);
-    assert!(err.contains("started with --seed") && err.contains("resume it with --seed"), "{err}");
+    assert!(err.contains("started with seed") && err.contains("resume it with seed"), "{err}");
 
     // Resuming with a config that disagrees with the run's.
     let other = dir.join("other.toml");
@@ -566,7 +566,7 @@ fn sac_td3_and_ddpg_train_checkpoint_with_their_buffer_resume_exactly_and_evalua
         let (code, _, err) = beltgrasp(&["eval", "--checkpoint", run.to_str().unwrap(), "--episodes", "1", "--stochastic"]);
         if algo == "sac" {
             assert_ne!(code, 0);
-            assert!(err.contains("--stochastic") && err.contains("SAC"), "{err}");
+            assert!(err.contains("stochastic") && err.contains("SAC"), "{err}");
         } else {
             assert_eq!(code, 0, "{algo}: {err}");
         }
