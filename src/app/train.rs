@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use serde::Serialize;
 
 use crate::config::Config;
@@ -98,7 +98,20 @@ pub fn setup<'a>(
     }
 }
 
-/// The run's folder name: `--name`, else the config file's stem, else
+/// A run that cannot start as asked.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("run name {name:?}: a run name is one plain folder name")]
+    BadName { name: String },
+    #[error("resuming: {} has no checkpoint to resume from", dir.display())]
+    NothingToResume { dir: PathBuf },
+    #[error("{} already holds a run: resume it, or give the new run another name", dir.display())]
+    RunExists { dir: PathBuf },
+    #[error("resuming a run and starting it from another checkpoint exclude each other")]
+    ResumeAndInit,
+}
+
+/// The run's folder name: `name`, else the config file's stem, else
 /// "default"; a new unnamed run takes the first free `name`, `name-2`, ...
 fn run_name(opts: &TrainOptions) -> anyhow::Result<String> {
     let name = opts
@@ -107,7 +120,7 @@ fn run_name(opts: &TrainOptions) -> anyhow::Result<String> {
         .or_else(|| opts.config_path.as_deref().and_then(Path::file_stem).map(|s| s.to_string_lossy().into_owned()))
         .unwrap_or_else(|| "default".into());
     if name.is_empty() || name.contains('/') || name.starts_with('.') {
-        bail!("run name {name:?}: a run name is one plain folder name");
+        return Err(RunError::BadName { name }.into());
     }
     if opts.name.is_some() || opts.resume {
         return Ok(name);
@@ -144,13 +157,13 @@ pub fn train(config: &Config, opts: &TrainOptions, on_update: &mut dyn FnMut(&Up
     let run_dir = opts.runs_dir.join(&name);
     let has_checkpoint = run_dir.join("checkpoints").join("latest").exists();
     if opts.resume && !has_checkpoint {
-        bail!("resuming: {} has no checkpoint to resume from", run_dir.display());
+        return Err(RunError::NothingToResume { dir: run_dir }.into());
     }
     if !opts.resume && has_checkpoint {
-        bail!("{} already holds a run: resume it, or give the new run another name", run_dir.display());
+        return Err(RunError::RunExists { dir: run_dir }.into());
     }
     if opts.resume && opts.init.is_some() {
-        bail!("resuming a run and starting it from another checkpoint exclude each other");
+        return Err(RunError::ResumeAndInit.into());
     }
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     if !opts.resume {

@@ -6,7 +6,7 @@ use clap::Args;
 use beltgrasp::app::record::{record, RecordOptions};
 
 use super::eval::PolicyArgs;
-use super::values::{count, number_in};
+use super::values::{count, frame_rate, video_path};
 use super::{print_json, Context};
 
 #[derive(Debug, Args)]
@@ -15,7 +15,7 @@ pub struct RecordArgs {
     #[arg(long)]
     checkpoint: PathBuf,
     /// The video: FILE.gif (the image crate's encoder) or FILE.mp4 (ffmpeg).
-    #[arg(long)]
+    #[arg(long, value_parser = video_path)]
     out: PathBuf,
     /// Frame size in pixels (the configured camera, scaled).
     #[arg(long, default_value_t = 640, value_parser = count(16..=4096))]
@@ -23,7 +23,7 @@ pub struct RecordArgs {
     #[arg(long, default_value_t = 480, value_parser = count(16..=4096))]
     height: usize,
     /// Frames per second of simulated time.
-    #[arg(long, default_value_t = 20.0, value_parser = number_in(0.0, 60.0, false, " fps"))]
+    #[arg(long, default_value_t = 20.0, value_parser = frame_rate)]
     fps: f64,
     /// A second view beside the camera's (from above the belt, upstream): the video is twice as wide.
     #[arg(long)]

@@ -51,6 +51,21 @@ pub struct TrainArgs {
     track: bool,
 }
 
+/// A run that cannot start as asked, said in the words of the flags that ask.
+#[cfg(feature = "torch")]
+fn in_flag_words(e: anyhow::Error) -> anyhow::Error {
+    use beltgrasp::app::train::RunError;
+    match e.downcast_ref::<RunError>() {
+        Some(RunError::BadName { name }) => anyhow::anyhow!("--name {name:?}: a run name is one plain folder name"),
+        Some(RunError::NothingToResume { dir }) => anyhow::anyhow!("--resume: {} has no checkpoint to resume from", dir.display()),
+        Some(RunError::RunExists { dir }) => {
+            anyhow::anyhow!("{} already holds a run: pass --resume to continue it or --name for a new one", dir.display())
+        }
+        Some(RunError::ResumeAndInit) => anyhow::anyhow!("--resume and --init exclude each other"),
+        None => e,
+    }
+}
+
 #[cfg(feature = "torch")]
 pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
     let opts = TrainOptions {
@@ -80,7 +95,7 @@ pub fn run(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
         }
         bar.set_message(format!("{:>6.0} steps/s  success {:>5.1}%", s.sps, 100.0 * smoothed.unwrap_or(0.0)));
     };
-    let report = train(&cx.config, &opts, &mut on_update)?;
+    let report = train(&cx.config, &opts, &mut on_update).map_err(in_flag_words)?;
     bar.finish();
     print_json(&report, true)
 }

@@ -148,14 +148,33 @@ pub fn image_size(s: &str) -> Result<u32, String> {
     }
 }
 
+/// A video file to write: a .gif or an .mp4.
+pub fn video_path(s: &str) -> Result<std::path::PathBuf, String> {
+    let path = std::path::PathBuf::from(s);
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("gif") | Some("mp4") => Ok(path),
+        _ => Err(format!("{s}: the video must be a .gif or an .mp4")),
+    }
+}
+
+/// A video's frame rate: in (0, 60] frames per second.
+pub fn frame_rate(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v <= 60.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} fps is outside (0, 60]"))
+    }
+}
+
 /// A Fig. 15 arm by its name.
 pub fn fig15_arm(s: &str) -> Result<Fig15Arm, String> {
-    Fig15Arm::from_name(s).ok_or_else(|| format!("unknown arm; the arms are: {}", Fig15Arm::ALL.map(Fig15Arm::name).join(", ")))
+    Fig15Arm::from_name(s).ok_or_else(|| format!("unknown arm {s:?}; the arms are: {}", Fig15Arm::ALL.map(Fig15Arm::name).join(", ")))
 }
 
 /// A Fig. 16 arm by its name.
 pub fn fig16_arm(s: &str) -> Result<Fig16Arm, String> {
-    Fig16Arm::from_name(s).ok_or_else(|| format!("unknown arm; the arms are: {}", Fig16Arm::ALL.map(Fig16Arm::name).join(", ")))
+    Fig16Arm::from_name(s).ok_or_else(|| format!("unknown arm {s:?}; the arms are: {}", Fig16Arm::ALL.map(Fig16Arm::name).join(", ")))
 }
 
 /// A physics experiment setting ("parity", "it10", "dt120-it10-kp", ...).
