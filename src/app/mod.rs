@@ -7,6 +7,7 @@
 //! noise-model perception, and the simulator's benches.
 
 pub mod arms;
+pub mod bands;
 pub mod bench;
 #[cfg(feature = "torch")]
 pub mod calibrate;
