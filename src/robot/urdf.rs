@@ -149,6 +149,32 @@ impl RobotModel {
     pub fn from_str(path: &Path, text: &str) -> Result<RobotModel, RobotError> {
         let extras = parse_extras(path, text)?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse { path: path.to_path_buf(), reason: e.to_string() })?;
+        let tree = LinkTree::of(path, &robot)?;
+        let mut links = Vec::with_capacity(tree.order.len());
+        for &li in &tree.order {
+            links.push(link_model(path, &robot, &extras, &robot.links[li])?);
+        }
+        let mut joints = Vec::with_capacity(tree.order.len() - 1);
+        for k in 1..tree.order.len() {
+            joints.push(joint_model(path, &robot, &extras, &tree, k)?);
+        }
+        Ok(RobotModel { name: robot.name, links, joints, source: path.to_path_buf() })
+    }
+}
+
+/// The link tree of a URDF, checked: one root, unique names, every joint
+/// naming known links, and the links in Bullet's depth-first pre-order.
+struct LinkTree {
+    /// The joint whose child each URDF link is (`None` for the root).
+    parent_joint: Vec<Option<usize>>,
+    /// URDF link indices in Bullet order: the root, then depth-first
+    /// pre-order with children in joint declaration order.
+    order: Vec<usize>,
+}
+
+impl LinkTree {
+    /// Checks the structure of `robot` and orders its links.
+    fn of(path: &Path, robot: &urdf_rs::Robot) -> Result<LinkTree, RobotError> {
         let structure = |reason: String| RobotError::Structure { path: path.to_path_buf(), reason };
         if robot.links.is_empty() {
             return Err(structure("no <link>".into()));
@@ -190,104 +216,106 @@ impl RobotModel {
         if order.len() != robot.links.len() {
             return Err(structure("the links do not form one tree (a loop or a detached link)".into()));
         }
-        let position_in_order = |urdf_index: usize| order.iter().position(|&o| o == urdf_index).expect("all ordered");
-
-        let mut links = Vec::with_capacity(order.len());
-        for &li in &order {
-            let l = &robot.links[li];
-            let has_inertial = extras.link_has_inertial.iter().any(|(n, h)| n == &l.name && *h);
-            let (mass_kg, inertial) =
-                if has_inertial { (l.inertial.mass.value, pose_of(&l.inertial.origin)) } else { (1.0, Isometry3::identity()) };
-            if !(mass_kg >= 0.0 && mass_kg.is_finite()) {
-                return Err(RobotError::Value {
-                    path: path.to_path_buf(),
-                    element: format!("link {} <mass>", l.name),
-                    reason: format!("mass must be >= 0, got {mass_kg}"),
-                });
-            }
-            let collisions = l
-                .collision
-                .iter()
-                .map(|c| {
-                    let geometry = geometry_of(path, &l.name, &c.geometry)?;
-                    let hull_points = match &geometry {
-                        Geometry::Mesh { path: mesh, scale } => Some(Arc::new(mesh_hulls(mesh, scale)?)),
-                        _ => None,
-                    };
-                    Ok(CollisionModel { origin: pose_of(&c.origin), geometry, hull_points })
-                })
-                .collect::<Result<Vec<_>, RobotError>>()?;
-            let visuals = l
-                .visual
-                .iter()
-                .map(|v| {
-                    let named = v.material.as_ref().and_then(|m| robot.materials.iter().find(|g| g.name == m.name));
-                    let color = v.material.as_ref().and_then(|m| m.color.clone()).or_else(|| named.and_then(|g| g.color.clone()));
-                    let texture = v.material.as_ref().and_then(|m| m.texture.clone()).or_else(|| named.and_then(|g| g.texture.clone()));
-                    Ok(VisualModel {
-                        origin: pose_of(&v.origin),
-                        geometry: geometry_of(path, &l.name, &v.geometry)?,
-                        rgba: color.map(|c| c.rgba.0).unwrap_or([1.0; 4]),
-                        texture: texture
-                            .filter(|t| !t.filename.is_empty())
-                            .map(|t| path.parent().unwrap_or(Path::new(".")).join(t.filename)),
-                    })
-                })
-                .collect::<Result<Vec<_>, RobotError>>()?;
-            let material = extras.link_contact.iter().find(|(n, _)| n == &l.name).map(|(_, m)| *m).unwrap_or_default();
-            links.push(LinkModel { name: l.name.clone(), mass_kg, inertial, collisions, visuals, material });
-        }
-
-        let mut joints = Vec::with_capacity(order.len() - 1);
-        for (k, &li) in order.iter().enumerate().skip(1) {
-            let j = parent_joint[li].expect("non-root links have a parent joint");
-            let joint = &robot.joints[j];
-            let kind = match joint.joint_type {
-                urdf_rs::JointType::Revolute => JointType::Revolute,
-                urdf_rs::JointType::Continuous => JointType::Continuous,
-                urdf_rs::JointType::Prismatic => JointType::Prismatic,
-                // PyBullet turns floating joints into fixed ones.
-                urdf_rs::JointType::Fixed | urdf_rs::JointType::Floating => JointType::Fixed,
-                ref other => {
-                    return Err(RobotError::Unsupported {
-                        path: path.to_path_buf(),
-                        link: robot.links[li].name.clone(),
-                        what: format!("joint type {other:?} of joint {}", joint.name),
-                    })
-                }
-            };
-            let has_limit = extras.joint_has_limit.iter().any(|(n, h)| n == &joint.name && *h);
-            let (lower, upper, effort, velocity) = if has_limit {
-                (joint.limit.lower, joint.limit.upper, joint.limit.effort, joint.limit.velocity)
-            } else {
-                (0.0, -1.0, 0.0, 0.0)
-            };
-            let axis = Vector3::from(joint.axis.xyz.0);
-            if kind != JointType::Fixed && !(axis.norm() > 1e-9) {
-                return Err(RobotError::Value {
-                    path: path.to_path_buf(),
-                    element: format!("joint {} <axis>", joint.name),
-                    reason: "axis has zero length".into(),
-                });
-            }
-            let (damping, friction) = joint.dynamics.as_ref().map(|d| (d.damping, d.friction)).unwrap_or((0.0, 0.0));
-            joints.push(JointModel {
-                name: joint.name.clone(),
-                kind,
-                parent: position_in_order(link_index(&joint.parent.link).expect("checked")),
-                child: k,
-                origin: pose_of(&joint.origin),
-                axis,
-                lower,
-                upper,
-                effort,
-                velocity,
-                damping,
-                friction,
-            });
-        }
-        Ok(RobotModel { name: robot.name, links, joints, source: path.to_path_buf() })
+        Ok(LinkTree { parent_joint, order })
     }
+
+    /// Bullet index of the URDF link `urdf_index`.
+    fn position_in_order(&self, urdf_index: usize) -> usize {
+        self.order.iter().position(|&o| o == urdf_index).expect("all ordered")
+    }
+}
+
+/// One link with PyBullet's defaults: mass 1 at the link frame without
+/// `<inertial>`, mesh hulls read now, materials resolved by name.
+fn link_model(path: &Path, robot: &urdf_rs::Robot, extras: &Extras, l: &urdf_rs::Link) -> Result<LinkModel, RobotError> {
+    let has_inertial = extras.link_has_inertial.iter().any(|(n, h)| n == &l.name && *h);
+    let (mass_kg, inertial) =
+        if has_inertial { (l.inertial.mass.value, pose_of(&l.inertial.origin)) } else { (1.0, Isometry3::identity()) };
+    if !(mass_kg >= 0.0 && mass_kg.is_finite()) {
+        return Err(RobotError::Value {
+            path: path.to_path_buf(),
+            element: format!("link {} <mass>", l.name),
+            reason: format!("mass must be >= 0, got {mass_kg}"),
+        });
+    }
+    let collisions = l
+        .collision
+        .iter()
+        .map(|c| {
+            let geometry = geometry_of(path, &l.name, &c.geometry)?;
+            let hull_points = match &geometry {
+                Geometry::Mesh { path: mesh, scale } => Some(Arc::new(mesh_hulls(mesh, scale)?)),
+                _ => None,
+            };
+            Ok(CollisionModel { origin: pose_of(&c.origin), geometry, hull_points })
+        })
+        .collect::<Result<Vec<_>, RobotError>>()?;
+    let visuals = l
+        .visual
+        .iter()
+        .map(|v| {
+            let named = v.material.as_ref().and_then(|m| robot.materials.iter().find(|g| g.name == m.name));
+            let color = v.material.as_ref().and_then(|m| m.color.clone()).or_else(|| named.and_then(|g| g.color.clone()));
+            let texture = v.material.as_ref().and_then(|m| m.texture.clone()).or_else(|| named.and_then(|g| g.texture.clone()));
+            Ok(VisualModel {
+                origin: pose_of(&v.origin),
+                geometry: geometry_of(path, &l.name, &v.geometry)?,
+                rgba: color.map(|c| c.rgba.0).unwrap_or([1.0; 4]),
+                texture: texture.filter(|t| !t.filename.is_empty()).map(|t| path.parent().unwrap_or(Path::new(".")).join(t.filename)),
+            })
+        })
+        .collect::<Result<Vec<_>, RobotError>>()?;
+    let material = extras.link_contact.iter().find(|(n, _)| n == &l.name).map(|(_, m)| *m).unwrap_or_default();
+    Ok(LinkModel { name: l.name.clone(), mass_kg, inertial, collisions, visuals, material })
+}
+
+/// The joint that moves Bullet link `k`, with PyBullet's rules: floating
+/// becomes fixed, no `<limit>` reads as 0 / -1.
+fn joint_model(path: &Path, robot: &urdf_rs::Robot, extras: &Extras, tree: &LinkTree, k: usize) -> Result<JointModel, RobotError> {
+    let li = tree.order[k];
+    let j = tree.parent_joint[li].expect("non-root links have a parent joint");
+    let joint = &robot.joints[j];
+    let kind = match joint.joint_type {
+        urdf_rs::JointType::Revolute => JointType::Revolute,
+        urdf_rs::JointType::Continuous => JointType::Continuous,
+        urdf_rs::JointType::Prismatic => JointType::Prismatic,
+        // PyBullet turns floating joints into fixed ones.
+        urdf_rs::JointType::Fixed | urdf_rs::JointType::Floating => JointType::Fixed,
+        ref other => {
+            return Err(RobotError::Unsupported {
+                path: path.to_path_buf(),
+                link: robot.links[li].name.clone(),
+                what: format!("joint type {other:?} of joint {}", joint.name),
+            })
+        }
+    };
+    let has_limit = extras.joint_has_limit.iter().any(|(n, h)| n == &joint.name && *h);
+    let (lower, upper, effort, velocity) =
+        if has_limit { (joint.limit.lower, joint.limit.upper, joint.limit.effort, joint.limit.velocity) } else { (0.0, -1.0, 0.0, 0.0) };
+    let axis = Vector3::from(joint.axis.xyz.0);
+    if kind != JointType::Fixed && !(axis.norm() > 1e-9) {
+        return Err(RobotError::Value {
+            path: path.to_path_buf(),
+            element: format!("joint {} <axis>", joint.name),
+            reason: "axis has zero length".into(),
+        });
+    }
+    let (damping, friction) = joint.dynamics.as_ref().map(|d| (d.damping, d.friction)).unwrap_or((0.0, 0.0));
+    let parent_urdf_index = robot.links.iter().position(|l| l.name == joint.parent.link).expect("checked");
+    Ok(JointModel {
+        name: joint.name.clone(),
+        kind,
+        parent: tree.position_in_order(parent_urdf_index),
+        child: k,
+        origin: pose_of(&joint.origin),
+        axis,
+        lower,
+        upper,
+        effort,
+        velocity,
+        damping,
+        friction,
+    })
 }
 
 /// One convex hull per OBJ group, points in face order. Bullet's tinyobj reads
