@@ -314,6 +314,25 @@ pub struct PickPlace {
     done: Option<(Outcome, Option<MissReason>)>,
 }
 
+/// What [`PickPlace::control`] reads once at the start of a step.
+struct StepInput {
+    t_s: f64,
+    dt_s: f64,
+    /// Time since the current phase began (s).
+    in_phase_s: f64,
+    /// The grasp frame now, and its origin.
+    grasp: Isometry3<f64>,
+    gripper: Point3<f64>,
+    state: Option<ObjectState>,
+}
+
+/// What a phase asks for after its step: the finger opening to command
+/// (m), or nothing, the cycle having ended.
+enum PhaseStep {
+    Command { fingers_m: f64 },
+    Finished,
+}
+
 /// Yaw of the gripper (rad) from a grasp-target orientation: the angle of its
 /// x axis in the world's xy plane. Pointing down, the fingers close along its y.
 pub fn gripper_yaw(rotation: &UnitQuaternion<f64>) -> f64 {
@@ -475,35 +494,65 @@ impl PickPlace {
                 duration_s: cell.time_s() - self.phases[0].time_s,
             }));
         }
-        let t = cell.time_s();
-        let dt = cell.world.dt_s();
-        let p = self.params;
-        let in_phase = t - self.phase_start_s;
-        let q_now = cell.panda.arm_q(&cell.world)?;
-        let grasp_now = panda.grasp_pose(&cell.panda.base_pose, &q_now);
-        let gripper = Point3::from(grasp_now.translation.vector);
-        let state = cell.object_state()?;
+        let now = self.read(panda, cell)?;
+        if self.ended_before_hold(cell, &now)? {
+            return self.control(panda, cell);
+        }
+        let step = match self.phase {
+            Phase::Retreat | Phase::Approach | Phase::Descend | Phase::Grasp => self.reach(cell, &now)?,
+            Phase::Lift | Phase::Carry | Phase::Lower => self.lift_and_carry(cell, &now)?,
+            Phase::Release | Phase::Settle => self.release_and_settle(cell, &now)?,
+        };
+        match step {
+            PhaseStep::Command { fingers_m } => {
+                self.command(panda, cell, fingers_m)?;
+                Ok(None)
+            }
+            PhaseStep::Finished => self.control(panda, cell),
+        }
+    }
 
-        // Collisions end the cycle until the object is held.
+    /// The clock, the gripper and the object at the start of a step.
+    fn read(&self, panda: &Panda, cell: &mut Cell) -> Result<StepInput, SceneError> {
+        let t_s = cell.time_s();
+        let dt_s = cell.world.dt_s();
+        let in_phase_s = t_s - self.phase_start_s;
+        let q_now = cell.panda.arm_q(&cell.world)?;
+        let grasp = panda.grasp_pose(&cell.panda.base_pose, &q_now);
+        let gripper = Point3::from(grasp.translation.vector);
+        let state = cell.object_state()?;
+        Ok(StepInput { t_s, dt_s, in_phase_s, grasp, gripper, state })
+    }
+
+    /// Until the object is held, a collision or a lost object ends the
+    /// cycle as a miss; true when it did.
+    fn ended_before_hold(&mut self, cell: &mut Cell, now: &StepInput) -> Result<bool, SceneError> {
+        let p = self.params;
         if !self.phase.holds() && cell.time_s() > 0.0 {
             let mut contacts = Vec::new();
             cell.contacts(&mut contacts)?;
-            let in_zone = state.map(|s| (gripper - self.grasp_point(&s)).norm() < p.zone_m).unwrap_or(false);
+            let in_zone = now.state.map(|s| (now.gripper - self.grasp_point(&s)).norm() < p.zone_m).unwrap_or(false);
             let allowed = in_zone || matches!(self.phase, Phase::Retreat | Phase::Grasp);
             if let Some(c) = classify(&contacts, |r| cell.role_of(r), allowed) {
                 self.finish(Outcome::Missed, Some(MissReason::Collision(c)));
-                return self.control(panda, cell);
+                return Ok(true);
             }
         }
         if !self.phase.holds() && cell.object_lost()? {
             self.finish(Outcome::Missed, Some(MissReason::ObjectLost));
-            return self.control(panda, cell);
+            return Ok(true);
         }
+        Ok(false)
+    }
 
+    /// Retreat, approach, descend and grasp: the phases that steer to the
+    /// moving object, until the fingers have closed on it.
+    fn reach(&mut self, cell: &Cell, now: &StepInput) -> Result<PhaseStep, SceneError> {
+        let (t, dt, in_phase, gripper, p) = (now.t_s, now.dt_s, now.in_phase_s, now.gripper, self.params);
         let mut fingers = FINGERS_OPEN_M;
         match self.phase {
             Phase::Retreat => {
-                let s = state.ok_or(SceneError::NoObject)?;
+                let s = now.state.ok_or(SceneError::NoObject)?;
                 let goal = self.grasp_point(&s) + self.retreat_offset;
                 self.steer(goal, s.velocity_mps, dt, p.descend_speed_mps);
                 let done = (gripper - goal).norm() < 0.005 || in_phase > p.retreat_m / p.descend_speed_mps + 0.2;
@@ -512,16 +561,16 @@ impl PickPlace {
                 }
             }
             Phase::Approach | Phase::Descend => {
-                let s = state.ok_or(SceneError::NoObject)?;
+                let s = now.state.ok_or(SceneError::NoObject)?;
                 if in_phase > p.approach_timeout_s {
                     self.finish(Outcome::Missed, Some(MissReason::Timeout));
-                    return self.control(panda, cell);
+                    return Ok(PhaseStep::Finished);
                 }
                 let target = self.grasp_point(&s);
                 if !s.kind.is_round() {
                     self.yaw = nearest_symmetric_yaw(s.yaw_rad, self.yaw);
                 }
-                let turned = turned_to(gripper_yaw(&grasp_now.rotation), self.yaw, s.kind, p.max_grasp_yaw_error_deg);
+                let turned = turned_to(gripper_yaw(&now.grasp.rotation), self.yaw, s.kind, p.max_grasp_yaw_error_deg);
                 if self.phase == Phase::Approach {
                     let hover = target + Vector3::new(0.0, 0.0, p.hover_m);
                     self.steer(hover, s.velocity_mps, dt, p.max_speed_mps);
@@ -532,14 +581,15 @@ impl PickPlace {
                 } else {
                     self.steer(target, s.velocity_mps, dt, p.descend_speed_mps);
                 }
-                if (gripper - target).norm() < p.zone_m && tilt_deg(&grasp_now.rotation) <= p.max_grasp_tilt_deg && turned {
+                if (gripper - target).norm() < p.zone_m && tilt_deg(&now.grasp.rotation) <= p.max_grasp_tilt_deg && turned {
                     self.reached_s.get_or_insert(t);
                     self.set_phase(Phase::Grasp, t);
                     self.begin_grasp(cell)?;
                 }
             }
-            Phase::Grasp => {
-                let s = state.ok_or(SceneError::NoObject)?;
+            _ => {
+                // Grasp: follow the grasp point while the fingers close.
+                let s = now.state.ok_or(SceneError::NoObject)?;
                 self.steer(self.grasp_point(&s), s.velocity_mps, dt, p.max_speed_mps);
                 fingers = 0.0;
                 if in_phase >= p.close_time_s {
@@ -547,67 +597,74 @@ impl PickPlace {
                     self.set_phase(Phase::Lift, t);
                 }
             }
-            Phase::Lift => {
-                fingers = 0.0;
-                let a = smoothstep(in_phase / p.lift_time_s);
-                self.point = self.carry_from + Vector3::new(0.0, 0.0, p.lift_m * a);
-                if in_phase >= p.lift_time_s {
-                    let lifted = state.map(|s| s.position.z - self.object_z_at_grasp).unwrap_or(0.0);
-                    if lifted < 0.5 * p.lift_m {
-                        // Keep the fingers closed: nothing is held, nothing to place.
-                        self.finish(Outcome::Missed, Some(MissReason::NotLifted));
-                        return self.control(panda, cell);
-                    }
-                    self.carry_from = self.point;
-                    self.set_phase(Phase::Carry, t);
+        }
+        Ok(PhaseStep::Command { fingers_m: fingers })
+    }
+
+    /// Lift, carry and lower, fingers closed: up from the grasp, around the
+    /// base to above the bin, down to the release height.
+    fn lift_and_carry(&mut self, cell: &Cell, now: &StepInput) -> Result<PhaseStep, SceneError> {
+        let (t, in_phase, p) = (now.t_s, now.in_phase_s, self.params);
+        if self.phase == Phase::Lift {
+            let a = smoothstep(in_phase / p.lift_time_s);
+            self.point = self.carry_from + Vector3::new(0.0, 0.0, p.lift_m * a);
+            if in_phase >= p.lift_time_s {
+                let lifted = now.state.map(|s| s.position.z - self.object_z_at_grasp).unwrap_or(0.0);
+                if lifted < 0.5 * p.lift_m {
+                    // Keep the fingers closed: nothing is held, nothing to place.
+                    self.finish(Outcome::Missed, Some(MissReason::NotLifted));
+                    return Ok(PhaseStep::Finished);
                 }
+                self.carry_from = self.point;
+                self.set_phase(Phase::Carry, t);
             }
-            Phase::Carry | Phase::Lower => {
-                fingers = 0.0;
-                let kind = cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
-                let bin = cell.bin_for(kind).center;
-                let above_bin_z = p.carry_height_m.max(self.carry_from.z);
-                let release_z = BIN_WALL_HEIGHT_M + p.release_clearance_m + self.hold_offset_m;
-                if self.phase == Phase::Carry {
-                    // Interpolate around the base (angle, radius, height) so
-                    // the path never crosses the robot's own column.
-                    let a = smoothstep(in_phase / p.carry_time_s);
-                    let (r0, th0) = (self.carry_from.coords.xy().norm(), self.carry_from.y.atan2(self.carry_from.x));
-                    let (r1, th1) = (bin.coords.xy().norm(), bin.y.atan2(bin.x));
-                    let (r, th) = (r0 + (r1 - r0) * a, th0 + (th1 - th0) * a);
-                    let z = self.carry_from.z + (above_bin_z - self.carry_from.z) * smoothstep(2.0 * a);
-                    self.point = Point3::new(r * th.cos(), r * th.sin(), z);
-                    if in_phase >= p.carry_time_s {
-                        self.carry_from = self.point;
-                        self.set_phase(Phase::Lower, t);
-                    }
-                } else {
-                    let a = smoothstep(in_phase / p.lower_time_s);
-                    self.point = Point3::new(bin.x, bin.y, self.carry_from.z + (release_z - self.carry_from.z) * a);
-                    if in_phase >= p.lower_time_s {
-                        self.set_phase(Phase::Release, t);
-                    }
-                }
+            return Ok(PhaseStep::Command { fingers_m: 0.0 });
+        }
+        let kind = cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
+        let bin = cell.bin_for(kind).center;
+        let above_bin_z = p.carry_height_m.max(self.carry_from.z);
+        let release_z = BIN_WALL_HEIGHT_M + p.release_clearance_m + self.hold_offset_m;
+        if self.phase == Phase::Carry {
+            // Interpolate around the base (angle, radius, height) so
+            // the path never crosses the robot's own column.
+            let a = smoothstep(in_phase / p.carry_time_s);
+            let (r0, th0) = (self.carry_from.coords.xy().norm(), self.carry_from.y.atan2(self.carry_from.x));
+            let (r1, th1) = (bin.coords.xy().norm(), bin.y.atan2(bin.x));
+            let (r, th) = (r0 + (r1 - r0) * a, th0 + (th1 - th0) * a);
+            let z = self.carry_from.z + (above_bin_z - self.carry_from.z) * smoothstep(2.0 * a);
+            self.point = Point3::new(r * th.cos(), r * th.sin(), z);
+            if in_phase >= p.carry_time_s {
+                self.carry_from = self.point;
+                self.set_phase(Phase::Lower, t);
             }
-            Phase::Release => {
-                if in_phase >= p.release_time_s {
-                    let up = self.point + Vector3::new(0.0, 0.0, 0.1);
-                    self.point = up;
-                    self.set_phase(Phase::Settle, t);
-                }
-            }
-            Phase::Settle => {
-                if in_phase >= p.settle_time_s {
-                    let s = state.ok_or(SceneError::NoObject)?;
-                    let kind = cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
-                    let outcome = if cell.bin_for(kind).contains(&s.position) { Outcome::Placed } else { Outcome::Dropped };
-                    self.finish(outcome, None);
-                    return self.control(panda, cell);
-                }
+        } else {
+            let a = smoothstep(in_phase / p.lower_time_s);
+            self.point = Point3::new(bin.x, bin.y, self.carry_from.z + (release_z - self.carry_from.z) * a);
+            if in_phase >= p.lower_time_s {
+                self.set_phase(Phase::Release, t);
             }
         }
-        self.command(panda, cell, fingers)?;
-        Ok(None)
+        Ok(PhaseStep::Command { fingers_m: 0.0 })
+    }
+
+    /// Release and settle, fingers open: back up off the object, then judge
+    /// whether it lies in the bin of its class.
+    fn release_and_settle(&mut self, cell: &Cell, now: &StepInput) -> Result<PhaseStep, SceneError> {
+        let (t, in_phase, p) = (now.t_s, now.in_phase_s, self.params);
+        if self.phase == Phase::Release {
+            if in_phase >= p.release_time_s {
+                let up = self.point + Vector3::new(0.0, 0.0, 0.1);
+                self.point = up;
+                self.set_phase(Phase::Settle, t);
+            }
+        } else if in_phase >= p.settle_time_s {
+            let s = now.state.ok_or(SceneError::NoObject)?;
+            let kind = cell.object().map(|o| o.spec.kind).ok_or(SceneError::NoObject)?;
+            let outcome = if cell.bin_for(kind).contains(&s.position) { Outcome::Placed } else { Outcome::Dropped };
+            self.finish(outcome, None);
+            return Ok(PhaseStep::Finished);
+        }
+        Ok(PhaseStep::Command { fingers_m: FINGERS_OPEN_M })
     }
 
     /// IK for the commanded point and yaw, then the arm and finger commands.
