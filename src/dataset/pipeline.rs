@@ -167,6 +167,8 @@ where
     Ok(report)
 }
 
+/// Labels, augments, splits and exports `sources` into the staged folder,
+/// then writes the metadata beside them; the report of what was written.
 fn build_into<I>(
     sources: I,
     cfg: &DatasetConfig,
@@ -187,9 +189,52 @@ where
         create_dir(&preview_dir)?;
     }
     let preview = (opts.preview_images > 0).then_some((preview_dir.as_path(), opts.preview_images));
+    let (records, n_sources) = label_and_augment(sources, cfg, rng, &staging, preview)?;
+    if n_sources == 0 {
+        return Err(DatasetError::NoSources);
+    }
 
-    // LABEL + AUGMENT, a batch of sources at a time on the pool while this
-    // thread renders the next batch
+    // SPLIT
+    let splits = assign_splits(n_sources, &cfg.split, split_seed);
+    let mut trees: Vec<PathBuf> = vec![root.clone()];
+    if cfg.export.detect_tree {
+        trees.push(root.join("detect"));
+    }
+    for tree in &trees {
+        for split in Split::ALL {
+            create_dir(&tree.join(images_dir(split)))?;
+            create_dir(&tree.join(labels_dir(split)))?;
+        }
+    }
+
+    let exported = export_images(root, &staging, &records, &splits, cfg)?;
+    std::fs::remove_dir(&staging).map_err(DatasetError::io("remove", &staging))?;
+
+    // METADATA
+    let final_dir = staged.final_path();
+    write_text(&root.join("data.yaml"), &data_yaml(final_dir, "obb"))?;
+    if cfg.export.detect_tree {
+        write_text(&root.join("detect").join("data.yaml"), &data_yaml(&final_dir.join("detect"), "detect"))?;
+    }
+    let (report, manifest) = exported.into_report(final_dir, split_seed, rng_state, opts.seed);
+    write_metadata(root, cfg, opts, &report, &manifest)?;
+    Ok(report)
+}
+
+/// LABEL + AUGMENT: a batch of sources at a time on the pool while this
+/// thread renders the next batch, one augmentation seed per source drawn
+/// from `rng` in source order. The records in source order, and how many
+/// sources there were.
+fn label_and_augment<I>(
+    sources: I,
+    cfg: &DatasetConfig,
+    rng: &mut ChaCha8Rng,
+    staging: &Path,
+    preview: Option<(&Path, usize)>,
+) -> Result<(Vec<ImageRecord>, usize), DatasetError>
+where
+    I: IntoIterator<Item = SourceImage>,
+{
     let batch_size = 2 * rayon::current_num_threads().max(1);
     let mut records: Vec<ImageRecord> = Vec::new();
     let mut sources = sources.into_iter();
@@ -208,7 +253,7 @@ where
     while !batch.is_empty() {
         let mut done: Vec<Result<Vec<ImageRecord>, DatasetError>> = Vec::new();
         let following = rayon::in_place_scope(|scope| {
-            let (done, staging) = (&mut done, &staging);
+            let done = &mut done;
             scope.spawn(move |_| {
                 *done =
                     batch.into_par_iter().map(|(index, seed, source)| process_source(index, seed, source, cfg, staging, preview)).collect();
@@ -220,37 +265,73 @@ where
         }
         batch = following;
     }
-    if n_sources == 0 {
-        return Err(DatasetError::NoSources);
-    }
+    Ok((records, n_sources))
+}
 
-    // SPLIT
-    let splits = assign_splits(n_sources, &cfg.split, split_seed);
-    let mut trees: Vec<PathBuf> = vec![root.clone()];
-    if cfg.export.detect_tree {
-        trees.push(root.join("detect"));
-    }
-    for tree in &trees {
-        for split in Split::ALL {
-            create_dir(&tree.join(images_dir(split)))?;
-            create_dir(&tree.join(labels_dir(split)))?;
-        }
-    }
+/// What the export counted, per split and class, and the manifest it
+/// wrote a line of per image.
+struct Exported {
+    sources: SplitCounts,
+    images: SplitCounts,
+    instances: SplitCounts,
+    background: SplitCounts,
+    class_images: Vec<SplitCounts>,
+    class_instances: Vec<SplitCounts>,
+    dropped: BTreeMap<String, usize>,
+    manifest: String,
+}
 
-    // EXPORT
+impl Exported {
+    /// The dataset's report from these counts, and the manifest text.
+    fn into_report(self, final_dir: &Path, split_seed: u64, rng_state: RngState, seed: Option<u64>) -> (DatasetReport, String) {
+        let report = DatasetReport {
+            dataset_dir: final_dir.to_path_buf(),
+            sources: self.sources,
+            images: self.images,
+            instances: self.instances,
+            background_images: self.background,
+            classes: DETECTOR_LABELS
+                .iter()
+                .enumerate()
+                .map(|(k, label)| ClassCounts {
+                    label: label.to_string(),
+                    images: self.class_images[k],
+                    instances: self.class_instances[k],
+                })
+                .collect(),
+            dropped: self.dropped,
+            split_seed,
+            rng_state,
+            seed,
+        };
+        (report, self.manifest)
+    }
+}
+
+/// EXPORT: moves each staged image into its split's tree, writes its OBB
+/// label (and the detect tree's copy and box label), and counts it.
+fn export_images(
+    root: &Path,
+    staging: &Path,
+    records: &[ImageRecord],
+    splits: &[Split],
+    cfg: &DatasetConfig,
+) -> Result<Exported, DatasetError> {
     let decimals = cfg.export.label_decimals;
-    let mut report_sources = SplitCounts::default();
-    let mut images = SplitCounts::default();
-    let mut instances = SplitCounts::default();
-    let mut background = SplitCounts::default();
-    let mut class_images = vec![SplitCounts::default(); DETECTOR_LABELS.len()];
-    let mut class_instances = vec![SplitCounts::default(); DETECTOR_LABELS.len()];
-    let mut dropped: BTreeMap<String, usize> = BTreeMap::new();
-    let mut manifest = String::new();
-    for split in &splits {
-        report_sources.add(*split, 1);
+    let mut out = Exported {
+        sources: SplitCounts::default(),
+        images: SplitCounts::default(),
+        instances: SplitCounts::default(),
+        background: SplitCounts::default(),
+        class_images: vec![SplitCounts::default(); DETECTOR_LABELS.len()],
+        class_instances: vec![SplitCounts::default(); DETECTOR_LABELS.len()],
+        dropped: BTreeMap::new(),
+        manifest: String::new(),
+    };
+    for split in splits {
+        out.sources.add(*split, 1);
     }
-    for record in &records {
+    for record in records {
         let split = splits[record.source_index];
         let image_rel = images_dir(split).join(format!("{}.png", record.file_stem));
         let label_rel = labels_dir(split).join(format!("{}.txt", record.file_stem));
@@ -262,83 +343,77 @@ where
             hard_link_or_copy(&root.join(&image_rel), &detect.join(&image_rel))?;
             write_text(&detect.join(&label_rel), &detect_label_text(&record.labels, decimals))?;
         }
-        images.add(split, 1);
-        instances.add(split, record.labels.kept.len());
+        out.images.add(split, 1);
+        out.instances.add(split, record.labels.kept.len());
         if record.labels.kept.is_empty() {
-            background.add(split, 1);
+            out.background.add(split, 1);
         }
         let mut seen = [false; DETECTOR_LABELS.len()];
         for label in &record.labels.kept {
-            class_instances[label.class_index].add(split, 1);
+            out.class_instances[label.class_index].add(split, 1);
             seen[label.class_index] = true;
         }
         for (class, _) in seen.iter().enumerate().filter(|(_, s)| **s) {
-            class_images[class].add(split, 1);
+            out.class_images[class].add(split, 1);
         }
         for d in &record.labels.dropped {
-            *dropped.entry(d.reason.name().to_string()).or_default() += 1;
+            *out.dropped.entry(d.reason.name().to_string()).or_default() += 1;
         }
-        let line = ManifestLine {
-            image: image_rel.to_string_lossy().into_owned(),
-            split,
-            source_index: record.source_index,
-            variant: record.variant.tag(),
-            width_px: record.labels.width_px,
-            height_px: record.labels.height_px,
-            augment: record.params.as_ref(),
-            instances: record
-                .labels
-                .kept
-                .iter()
-                .map(|label| ManifestInstance {
-                    label,
-                    detector_label: DETECTOR_LABELS[label.class_index],
-                    obb: ManifestObb {
-                        center_px: [label.obb.center_px.x, label.obb.center_px.y],
-                        width_px: label.obb.width_px,
-                        height_px: label.obb.height_px,
-                        angle_deg: label.obb.angle_rad.to_degrees(),
-                    },
-                })
-                .collect(),
-            dropped: &record.labels.dropped,
-        };
-        manifest.push_str(
+        let line = manifest_line(record, split, &image_rel);
+        out.manifest.push_str(
             &serde_json::to_string(&line).map_err(|e| DatasetError::Serialize { what: "manifest line", message: e.to_string() })?,
         );
-        manifest.push('\n');
+        out.manifest.push('\n');
     }
-    std::fs::remove_dir(&staging).map_err(DatasetError::io("remove", &staging))?;
+    Ok(out)
+}
 
-    // METADATA
-    let final_dir = staged.final_path();
-    write_text(&root.join("data.yaml"), &data_yaml(final_dir, "obb"))?;
-    if cfg.export.detect_tree {
-        write_text(&root.join("detect").join("data.yaml"), &data_yaml(&final_dir.join("detect"), "detect"))?;
-    }
-    let report = DatasetReport {
-        dataset_dir: final_dir.to_path_buf(),
-        sources: report_sources,
-        images,
-        instances,
-        background_images: background,
-        classes: DETECTOR_LABELS
+/// The manifest's line for one image: where it went, what made it, its
+/// kept instances (with the OBB in degrees) and its dropped ones.
+fn manifest_line<'a>(record: &'a ImageRecord, split: Split, image_rel: &Path) -> ManifestLine<'a> {
+    ManifestLine {
+        image: image_rel.to_string_lossy().into_owned(),
+        split,
+        source_index: record.source_index,
+        variant: record.variant.tag(),
+        width_px: record.labels.width_px,
+        height_px: record.labels.height_px,
+        augment: record.params.as_ref(),
+        instances: record
+            .labels
+            .kept
             .iter()
-            .enumerate()
-            .map(|(k, label)| ClassCounts { label: label.to_string(), images: class_images[k], instances: class_instances[k] })
+            .map(|label| ManifestInstance {
+                label,
+                detector_label: DETECTOR_LABELS[label.class_index],
+                obb: ManifestObb {
+                    center_px: [label.obb.center_px.x, label.obb.center_px.y],
+                    width_px: label.obb.width_px,
+                    height_px: label.obb.height_px,
+                    angle_deg: label.obb.angle_rad.to_degrees(),
+                },
+            })
             .collect(),
-        dropped,
-        split_seed,
-        rng_state,
-        seed: opts.seed,
-    };
+        dropped: &record.labels.dropped,
+    }
+}
+
+/// Writes the recipe, manifest, report, README and the caller's extra
+/// files into the staged root (after the data.yaml files).
+fn write_metadata(
+    root: &Path,
+    cfg: &DatasetConfig,
+    opts: &BuildOptions,
+    report: &DatasetReport,
+    manifest: &str,
+) -> Result<(), DatasetError> {
     let config_toml = toml::to_string(cfg).map_err(|e| DatasetError::Serialize { what: "dataset config", message: e.to_string() })?;
     write_text(&root.join("dataset_config.toml"), &config_toml)?;
-    write_text(&root.join("manifest.jsonl"), &manifest)?;
+    write_text(&root.join("manifest.jsonl"), manifest)?;
     let report_json =
-        serde_json::to_string_pretty(&report).map_err(|e| DatasetError::Serialize { what: "report", message: e.to_string() })?;
+        serde_json::to_string_pretty(report).map_err(|e| DatasetError::Serialize { what: "report", message: e.to_string() })?;
     write_text(&root.join("report.json"), &(report_json + "\n"))?;
-    write_text(&root.join("README.md"), &readme_text(&report, &config_toml, opts.command.as_deref(), cfg.export.detect_tree))?;
+    write_text(&root.join("README.md"), &readme_text(report, &config_toml, opts.command.as_deref(), cfg.export.detect_tree))?;
     for (rel, text) in &opts.extra_files {
         if rel.is_absolute() || rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
             return Err(DatasetError::BadPath { path: rel.clone() });
@@ -349,5 +424,5 @@ where
         }
         write_text(&path, text)?;
     }
-    Ok(report)
+    Ok(())
 }
