@@ -157,8 +157,20 @@ fn p3(a: [f64; 3]) -> Point3<f64> {
     Point3::from(a)
 }
 
-/// Marker pixels by colour: centroid (u, v), count, median depth.
-fn find_marker(frame: &Frame) -> Option<(f64, f64, usize, f64)> {
+/// The marker as one frame shows it: its pixels found by colour.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct MarkerView {
+    /// Centroid of the marker's pixels (px).
+    centroid_u_px: f64,
+    centroid_v_px: f64,
+    /// How many pixels it covers.
+    pixel_count: usize,
+    /// Median depth of those pixels (m): the sphere's front, not its centre.
+    median_depth_m: f64,
+}
+
+/// Marker pixels by colour: centroid, count, median depth (None under 10 pixels).
+fn find_marker(frame: &Frame) -> Option<MarkerView> {
     let (mut su, mut sv, mut n) = (0.0, 0.0, 0usize);
     let mut depths = Vec::new();
     for v in 0..frame.height {
@@ -177,9 +189,17 @@ fn find_marker(frame: &Frame) -> Option<(f64, f64, usize, f64)> {
         return None;
     }
     depths.sort_by(f32::total_cmp);
-    Some((su / n as f64, sv / n as f64, n, depths[n / 2] as f64))
+    Some(MarkerView { centroid_u_px: su / n as f64, centroid_v_px: sv / n as f64, pixel_count: n, median_depth_m: depths[n / 2] as f64 })
 }
 
+/// The fitted camera pose, and how well it fits.
+struct HandEye {
+    robot_from_camera: Isometry3<f64>,
+    report: HandEyeReport,
+}
+
+/// Hand-eye calibration (step 1 of the module header): the marker moved
+/// to `poses` random IK targets, seen, and Kabsch-fitted to the camera pose.
 fn hand_eye(
     config: &Config,
     panda: &Panda,
@@ -188,7 +208,7 @@ fn hand_eye(
     renderer: &mut Renderer,
     poses: usize,
     rng: &mut ChaCha8Rng,
-) -> anyhow::Result<(Isometry3<f64>, HandEyeReport)> {
+) -> anyhow::Result<HandEye> {
     let hand =
         panda.model.links.iter().position(|l| l.name == "panda_hand").context("the robot model has no panda_hand link for the marker")?;
     let base = cell.panda.base_pose;
@@ -233,16 +253,17 @@ fn hand_eye(
             &config.render.depth_noise,
             rng,
         );
-        let Some((u, v, n, d)) = find_marker(&frame) else {
+        let Some(marker) = find_marker(&frame) else {
             rejected += 1;
             continue;
         };
-        let disc = std::f64::consts::PI * (k.fx * MARKER_RADIUS_M / d).powi(2);
-        if (n as f64) < MARKER_MIN_VISIBLE * disc {
+        let disc = std::f64::consts::PI * (k.fx * MARKER_RADIUS_M / marker.median_depth_m).powi(2);
+        if (marker.pixel_count as f64) < MARKER_MIN_VISIBLE * disc {
             rejected += 1;
             continue;
         }
-        cam.push(k.deproject(u, v, d + MARKER_RADIUS_M / std::f64::consts::SQRT_2));
+        let centre_depth_m = marker.median_depth_m + MARKER_RADIUS_M / std::f64::consts::SQRT_2;
+        cam.push(k.deproject(marker.centroid_u_px, marker.centroid_v_px, centre_depth_m));
         rob.push(marker_at(&q));
     }
     let fit =
@@ -257,20 +278,12 @@ fn hand_eye(
         translation_error_m: dt,
         rotation_error_deg: dr,
     };
-    Ok((fit.transform, report))
+    Ok(HandEye { robot_from_camera: fit.transform, report })
 }
 
 /// Runs the calibration and writes its outputs.
 pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) -> anyhow::Result<CalibrationReport> {
-    if opts.instances < 8 || opts.fit < 4 || opts.fit >= opts.instances {
-        anyhow::bail!("--instances must be >= 8 and --fit in [4, instances), got {} and {}", opts.instances, opts.fit);
-    }
-    if opts.poses < 4 {
-        anyhow::bail!("--poses must be at least 4, got {}", opts.poses);
-    }
-    if opts.out.exists() && !opts.overwrite {
-        anyhow::bail!("{}: exists (pass --overwrite to replace it)", opts.out.display());
-    }
+    check_options(opts)?;
     let t0 = std::time::Instant::now();
     let mut detector = Detector::load(opts.detector, &DETECTOR_LABELS)?;
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
@@ -278,17 +291,13 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     let mut renderer = Renderer::configured(&config.render)?;
     let mut cell = Cell::new(panda, &config.physics)?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    let (robot_from_camera, hand_eye) = hand_eye(config, panda, &mut cell, &visuals, &mut renderer, opts.poses, &mut rng)?;
-    let localizer =
-        Localizer { intrinsics: camera.intrinsics, robot_from_camera, belt_z_m: crate::scene::BELT_TOP_Z_M, method: opts.method };
-    let paper_localizer = Localizer { method: Method::BoxMedian, ..localizer };
-
-    let mut scene = config.scene.at_speed(Range::new(0.03, 0.22));
-    scene.objects = vec![ObjectKind::Cylinder];
-    scene.spawn_along_m = Range::new(-0.60, 0.30);
-    scene.spawn_lateral_m = Range::new(-0.12, 0.12);
-    scene = scene.still();
-    let cylinder = DETECTOR_LABELS.iter().position(|l| *l == ObjectKind::Cylinder.label()).expect("listed");
+    let hand_eye = hand_eye(config, panda, &mut cell, &visuals, &mut renderer, opts.poses, &mut rng)?;
+    let localizer = Localizer {
+        intrinsics: camera.intrinsics,
+        robot_from_camera: hand_eye.robot_from_camera,
+        belt_z_m: crate::scene::BELT_TOP_Z_M,
+        method: opts.method,
+    };
     let mut frame = Frame::default();
     let mut ctx = StudyContext {
         config,
@@ -300,6 +309,72 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         rng: &mut rng,
         on_frame: opts.on_frame,
     };
+    let mut study = cylinder_study(&mut ctx, &localizer, opts)?;
+    let correction = correct_study(&mut study.instances, opts.fit)?;
+    let mut report = study_report(config, opts, &study, hand_eye.report, correction);
+    let mut calibration = Calibration {
+        version: CALIBRATION_VERSION,
+        robot_from_camera_translation_m: [0.0; 3],
+        robot_from_camera_quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
+        intrinsics: camera.intrinsics,
+        method: opts.method,
+        belt_z_m: crate::scene::BELT_TOP_Z_M,
+        depth_noise: config.render.depth_noise.enabled,
+        correction,
+        error_model: ErrorModel {
+            bias_m: report.validation_corrected.map(|s| s.mean_m),
+            std_m: report.validation_corrected.map(|s| s.std_m),
+            detection_rate: study.instances.len() as f64 / (study.instances.len() + study.misses) as f64,
+            yaw_std_deg: 0.0,
+        },
+        detector: opts.detector.to_path_buf(),
+    };
+    calibration.set_robot_from_camera(&hand_eye.robot_from_camera);
+    if opts.yaw_instances > 0 {
+        let yaw = yaw_study(&mut ctx, &localizer, opts.yaw_instances)?;
+        calibration.error_model.yaw_std_deg = yaw.rms_yaw_error_deg;
+        report.carton_yaw = Some(yaw);
+    }
+    report.seconds = t0.elapsed().as_secs_f64();
+    write_outputs(opts.out, &calibration, &report, &study.instances)?;
+    Ok(report)
+}
+
+/// Refuses study sizes too small to fit and validate, and an existing
+/// output folder unless asked to replace it.
+fn check_options(opts: &CalibrateOptions<'_>) -> anyhow::Result<()> {
+    if opts.instances < 8 || opts.fit < 4 || opts.fit >= opts.instances {
+        anyhow::bail!("--instances must be >= 8 and --fit in [4, instances), got {} and {}", opts.instances, opts.fit);
+    }
+    if opts.poses < 4 {
+        anyhow::bail!("--poses must be at least 4, got {}", opts.poses);
+    }
+    if opts.out.exists() && !opts.overwrite {
+        anyhow::bail!("{}: exists (pass --overwrite to replace it)", opts.out.display());
+    }
+    Ok(())
+}
+
+/// The localization study's instances, and the frames it could not use.
+struct Study {
+    instances: Vec<StudyInstance>,
+    /// Frames where nothing was detected or localized.
+    misses: usize,
+    /// Instances the detector gave another class than cylinder.
+    misclassified: usize,
+}
+
+/// The localization study: `opts.instances` frames of a cylinder riding
+/// the belt, each localized by `localizer` and by PAPER.md's box median
+/// (corrected points left at zero until the regression is fitted).
+fn cylinder_study(ctx: &mut StudyContext<'_>, localizer: &Localizer, opts: &CalibrateOptions<'_>) -> anyhow::Result<Study> {
+    let paper_localizer = Localizer { method: Method::BoxMedian, ..*localizer };
+    let mut scene = ctx.config.scene.at_speed(Range::new(0.03, 0.22));
+    scene.objects = vec![ObjectKind::Cylinder];
+    scene.spawn_along_m = Range::new(-0.60, 0.30);
+    scene.spawn_lateral_m = Range::new(-0.12, 0.12);
+    scene = scene.still();
+    let cylinder = DETECTOR_LABELS.iter().position(|l| *l == ObjectKind::Cylinder.label()).expect("listed");
     let mut study: Vec<StudyInstance> = Vec::with_capacity(opts.instances);
     let (mut misses, mut misclassified) = (0, 0);
     while study.len() < opts.instances {
@@ -310,9 +385,9 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
                 opts.detector.display()
             );
         }
-        let (episode, state, dets) = ctx.capture_riding(&scene)?;
+        let shot = ctx.capture_riding(&scene)?;
         let frame = &*ctx.frame;
-        let Some(det) = dets.first() else {
+        let Some(det) = shot.detections.first() else {
             misses += 1;
             continue;
         };
@@ -324,19 +399,19 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         if det.class != cylinder {
             misclassified += 1;
         }
-        let (radius_m, height_m) = match episode.object.shape {
+        let (radius_m, height_m) = match shot.episode.object.shape {
             crate::scene::ObjectShape::Cylinder { radius_m, height_m } => (radius_m, height_m),
             _ => (0.0, 0.0),
         };
         study.push(StudyInstance {
-            truth: state.grasp_center.coords.into(),
+            truth: shot.state.grasp_center.coords.into(),
             raw: loc.robot_point.coords.into(),
             corrected: [0.0; 3],
             raw_box_median: paper.robot_point.coords.into(),
             corrected_box_median: [0.0; 3],
             class: det.class,
             confidence: det.confidence,
-            speed_mps: episode.speed_mps,
+            speed_mps: shot.episode.speed_mps,
             radius_m,
             height_m,
             box_w_px: det.w,
@@ -346,22 +421,42 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
             fit_set: study.len() < opts.fit,
         });
     }
-    let fit = &study[..opts.fit];
-    let raw = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw)).collect::<Vec<_>>();
-    let truth = |s: &[StudyInstance]| s.iter().map(|i| p3(i.truth)).collect::<Vec<_>>();
-    let correction = BiasCorrection::fit(&raw(fit), &truth(fit))
-        .context("the bias regression is degenerate (the fit instances do not span the belt)")?;
-    let raw_bm = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw_box_median)).collect::<Vec<_>>();
-    let correction_bm = BiasCorrection::fit(&raw_bm(fit), &truth(fit)).context("the box-median regression is degenerate")?;
+    Ok(Study { instances: study, misses, misclassified })
+}
+
+/// Fits the per-axis regressions of both methods on the first `fit`
+/// instances and fills in every instance's corrected points; the
+/// regression of the chosen method.
+fn correct_study(study: &mut [StudyInstance], fit: usize) -> anyhow::Result<BiasCorrection> {
+    let fit = &study[..fit];
+    let raw = fit.iter().map(|i| p3(i.raw)).collect::<Vec<_>>();
+    let truth = fit.iter().map(|i| p3(i.truth)).collect::<Vec<_>>();
+    let correction =
+        BiasCorrection::fit(&raw, &truth).context("the bias regression is degenerate (the fit instances do not span the belt)")?;
+    let raw_bm = fit.iter().map(|i| p3(i.raw_box_median)).collect::<Vec<_>>();
+    let correction_bm = BiasCorrection::fit(&raw_bm, &truth).context("the box-median regression is degenerate")?;
     for s in study.iter_mut() {
         s.corrected = correction.apply(&p3(s.raw)).coords.into();
         s.corrected_box_median = correction_bm.apply(&p3(s.raw_box_median)).coords.into();
     }
-    let (fit, val) = study.split_at(opts.fit);
+    Ok(correction)
+}
+
+/// The study's figures, raw and corrected, on the validation instances
+/// (and the corrected RMSE on the fit set), for both methods; no yaw study
+/// and no time yet.
+fn study_report(
+    config: &Config,
+    opts: &CalibrateOptions<'_>,
+    study: &Study,
+    hand_eye: HandEyeReport,
+    correction: BiasCorrection,
+) -> CalibrationReport {
+    let (fit, val) = study.instances.split_at(opts.fit);
+    let raw = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw)).collect::<Vec<_>>();
+    let truth = |s: &[StudyInstance]| s.iter().map(|i| p3(i.truth)).collect::<Vec<_>>();
+    let raw_bm = |s: &[StudyInstance]| s.iter().map(|i| p3(i.raw_box_median)).collect::<Vec<_>>();
     let corrected = |s: &[StudyInstance]| s.iter().map(|i| p3(i.corrected)).collect::<Vec<_>>();
-    let validation_raw = axis_stats(&raw(val), &truth(val));
-    let validation_corrected = axis_stats(&corrected(val), &truth(val));
-    let detection_rate = study.len() as f64 / (study.len() + misses) as f64;
     let cor_bm = |s: &[StudyInstance]| s.iter().map(|i| p3(i.corrected_box_median)).collect::<Vec<_>>();
     let box_median = MethodReport {
         method: Method::BoxMedian,
@@ -369,19 +464,19 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         rmse_corrected_m: rmse(&cor_bm(val), &truth(val)),
         validation_corrected: axis_stats(&cor_bm(val), &truth(val)),
     };
-    let report = CalibrationReport {
+    CalibrationReport {
         method: opts.method,
         rmse_raw_m: rmse(&raw(val), &truth(val)),
         rmse_corrected_m: rmse(&corrected(val), &truth(val)),
         paper_rmse_raw_m: PAPER_RMSE_RAW_M,
         paper_rmse_corrected_m: PAPER_RMSE_CORRECTED_M,
         rmse_corrected_fit_set_m: rmse(&corrected(fit), &truth(fit)),
-        validation_raw,
-        validation_corrected,
-        instances: study.len(),
+        validation_raw: axis_stats(&raw(val), &truth(val)),
+        validation_corrected: axis_stats(&corrected(val), &truth(val)),
+        instances: study.instances.len(),
         fit_instances: fit.len(),
-        frames_without_detection: misses,
-        misclassified,
+        frames_without_detection: study.misses,
+        misclassified: study.misclassified,
         hand_eye,
         correction,
         box_median,
@@ -390,36 +485,11 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
         depth_noise: config.render.depth_noise.enabled,
         seed: opts.seed,
         seconds: 0.0,
-    };
-    let mut calibration = Calibration {
-        version: CALIBRATION_VERSION,
-        robot_from_camera_translation_m: [0.0; 3],
-        robot_from_camera_quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
-        intrinsics: camera.intrinsics,
-        method: opts.method,
-        belt_z_m: crate::scene::BELT_TOP_Z_M,
-        depth_noise: config.render.depth_noise.enabled,
-        correction,
-        error_model: ErrorModel {
-            bias_m: validation_corrected.map(|s| s.mean_m),
-            std_m: validation_corrected.map(|s| s.std_m),
-            detection_rate,
-            yaw_std_deg: 0.0,
-        },
-        detector: opts.detector.to_path_buf(),
-    };
-    calibration.set_robot_from_camera(&robot_from_camera);
-    let mut report = report;
-    if opts.yaw_instances > 0 {
-        let yaw = yaw_study(&mut ctx, &localizer, opts.yaw_instances)?;
-        calibration.error_model.yaw_std_deg = yaw.rms_yaw_error_deg;
-        report.carton_yaw = Some(yaw);
     }
-    report.seconds = t0.elapsed().as_secs_f64();
-    write_outputs(opts.out, &calibration, &report, &study)?;
-    Ok(report)
 }
 
+/// What every study frame uses: the cell, its renderer and detector, the
+/// frame they fill, and the study's RNG.
 struct StudyContext<'a> {
     config: &'a Config,
     cell: &'a mut Cell,
@@ -431,12 +501,21 @@ struct StudyContext<'a> {
     on_frame: &'a dyn Fn(),
 }
 
+/// One study frame's truth and detections (the frame itself stays in
+/// [`StudyContext::frame`]).
+struct StudyShot {
+    episode: EpisodeSpec,
+    /// The object's true state when the frame was rendered.
+    state: ObjectState,
+    /// Best first.
+    detections: Vec<Detection>,
+}
+
 impl StudyContext<'_> {
     /// One study frame: an episode of `scene` sampled and reset, the object
     /// carried 0.3-1 s by the belt, then rendered (with the configured depth
-    /// noise) and detected. Returns the episode, the object's true state, and
-    /// the detections (best first); the frame stays in `self.frame`.
-    fn capture_riding(&mut self, scene: &SceneConfig) -> anyhow::Result<(EpisodeSpec, ObjectState, Vec<Detection>)> {
+    /// noise) and detected; the frame stays in `self.frame`.
+    fn capture_riding(&mut self, scene: &SceneConfig) -> anyhow::Result<StudyShot> {
         (self.on_frame)();
         let episode = scene.sample(self.rng);
         self.cell.reset(&episode)?;
@@ -459,11 +538,13 @@ impl StudyContext<'_> {
             &self.config.render.depth_noise,
             self.rng,
         );
-        let dets = self.detector.detect(&f.rgb, f.width, f.height)?;
-        Ok((episode, state, dets))
+        let detections = self.detector.detect(&f.rgb, f.width, f.height)?;
+        Ok(StudyShot { episode, state, detections })
     }
 }
 
+/// The carton yaw study: `instances` cartons at random yaw, localized by
+/// surface fit, their yaw and centre errors.
 fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) -> anyhow::Result<YawReport> {
     let mut scene = c.config.scene.at_speed(Range::new(0.03, 0.22));
     scene.objects = vec![ObjectKind::Carton];
@@ -474,14 +555,14 @@ fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) 
     let fit_localizer = Localizer { method: Method::SurfaceFit, ..*localizer };
     let (mut yaw_err, mut sq, mut misses) = (Vec::new(), 0.0, 0);
     while yaw_err.len() < instances && misses <= instances {
-        let (_, state, dets) = c.capture_riding(&scene)?;
-        let Some(loc) = dets.first().and_then(|d| fit_localizer.localize(d, false, &c.frame.depth_m)) else {
+        let shot = c.capture_riding(&scene)?;
+        let Some(loc) = shot.detections.first().and_then(|d| fit_localizer.localize(d, false, &c.frame.depth_m)) else {
             misses += 1;
             continue;
         };
-        let d = (loc.yaw_rad - state.yaw_rad).rem_euclid(std::f64::consts::PI);
+        let d = (loc.yaw_rad - shot.state.yaw_rad).rem_euclid(std::f64::consts::PI);
         yaw_err.push(d.min(std::f64::consts::PI - d).to_degrees());
-        sq += (loc.robot_point - state.grasp_center).norm_squared();
+        sq += (loc.robot_point - shot.state.grasp_center).norm_squared();
     }
     let n = yaw_err.len().max(1) as f64;
     let mut sorted = yaw_err.clone();
@@ -496,6 +577,8 @@ fn yaw_study(c: &mut StudyContext<'_>, localizer: &Localizer, instances: usize) 
     })
 }
 
+/// Writes calibration.json, report.json, instances.csv, table1.md,
+/// noise_model.toml and the two figures, staged and renamed into place.
 fn write_outputs(out: &Path, calibration: &Calibration, report: &CalibrationReport, study: &[StudyInstance]) -> anyhow::Result<()> {
     // Dropped on an error, the staged folder is removed.
     let staged = StagedDir::new(out)?;
