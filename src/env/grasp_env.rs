@@ -26,7 +26,7 @@ use crate::robot::READY_Q;
 use crate::robot::{classify, Collision};
 use crate::scene::{Cell, ObjectKind, ObjectState, SceneConfig, SceneError};
 use crate::task::{grasp_point, gripper_yaw, tilt_deg, yaw_error_deg, MissReason};
-use crate::task::{Outcome, PickPlace, PickPlaceParams};
+use crate::task::{CycleReport, Outcome, PickPlace, PickPlaceParams};
 
 /// The object's largest sane speed (m/s): the belt runs at most 1 m/s and a
 /// dropped or pushed object moves a few m/s; faster is the solver blowing up.
@@ -292,20 +292,7 @@ impl GraspEnv {
             let a = f64::from(action[k].clamp(-1.0, 1.0));
             (q[k] + a * self.cfg.action_scale_rad).clamp(self.joint_low[k], self.joint_high[k])
         });
-        let allowed = self.last_distance_m < self.cfg.zone_m;
-        let mut collision = None;
-        for _ in 0..self.cfg.substeps {
-            self.in_flight.push_back(targets);
-            let arrived = self.in_flight.pop_front().expect("just pushed");
-            self.cell.panda.command_arm(&mut self.cell.world, &arrived)?;
-            self.cell.panda.command_fingers(&mut self.cell.world, crate::robot::FINGERS_OPEN_M, self.cell.panda.finger_effort[0])?;
-            self.cell.step()?;
-            self.cell.contacts(&mut self.contacts)?;
-            if let Some(c) = classify(&self.contacts, |r| self.cell.role_of(r), allowed) {
-                collision = Some(c);
-                break;
-            }
-        }
+        let collision = self.actuate(&targets)?;
         self.steps += 1;
         let state = self.cell.object_state()?.ok_or(SceneError::NoObject)?;
         let q = self.cell.panda.arm_q(&self.cell.world)?;
@@ -321,28 +308,7 @@ impl GraspEnv {
         let yaw_err = if kind.is_round() { 0.0 } else { yaw_error_deg(g_yaw, state.yaw_rad) };
         let success = collision.is_none() && distance_m < self.cfg.zone_m;
         let object_lost = !success && collision.is_none() && self.cell.object_lost()?;
-
-        // REWARD (PAPER.md Eq. 14)
-        let r = &self.cfg.reward;
-        let mut reward = 0.0;
-        if r.distance {
-            reward += r.distance_scale * (self.last_distance_m - distance_m);
-        }
-        if r.align && kind == ObjectKind::Carton {
-            reward -= r.align_penalty_per_deg * yaw_err;
-        }
-        if success {
-            if r.success {
-                reward += r.success_bonus;
-            }
-            if r.time_bonus {
-                reward += r.time_bonus_per_step * f64::from(self.cfg.max_steps.saturating_sub(self.steps));
-            }
-        }
-        if collision.is_some() && r.collision {
-            reward -= r.collision_penalty;
-        }
-        reward += r.tilt_reward(gripper.tilt_deg, distance_m);
+        let reward = self.reward(distance_m, yaw_err, kind, success, collision.is_some(), gripper.tilt_deg);
         self.last_distance_m = distance_m;
 
         let mut info = StepInfo {
@@ -364,13 +330,7 @@ impl GraspEnv {
             blowup: None,
         };
         if success && self.cfg.pick_place_on_success {
-            let mut pp = PickPlace::from_zone(self.pick, &self.panda, &mut self.cell)?;
-            let report = loop {
-                if let Some(r) = pp.control(&self.panda, &mut self.cell)? {
-                    break r;
-                }
-                self.cell.step()?;
-            };
+            let report = self.pick_and_place()?;
             info.pick_place = Some(report.outcome);
             info.pick_place_miss = report.miss_reason;
             let not_lifted = matches!(report.miss_reason, Some(MissReason::NotLifted) | Some(MissReason::Collision(_)));
@@ -382,6 +342,66 @@ impl GraspEnv {
         let obs = self.observe(&q, &g, &state, self.done)?;
         self.last_obs = obs;
         Ok(Step { obs, reward, terminated, truncated, info })
+    }
+
+    /// Holds the joint targets for `substeps` physics steps (through the
+    /// actuation delay, fingers open); the first collision not allowed
+    /// outside the zone ends the action early and is returned.
+    fn actuate(&mut self, targets: &[f64; 7]) -> Result<Option<Collision>, EnvError> {
+        let allowed = self.last_distance_m < self.cfg.zone_m;
+        for _ in 0..self.cfg.substeps {
+            self.in_flight.push_back(*targets);
+            let arrived = self.in_flight.pop_front().expect("just pushed");
+            self.cell.panda.command_arm(&mut self.cell.world, &arrived)?;
+            self.cell.panda.command_fingers(&mut self.cell.world, crate::robot::FINGERS_OPEN_M, self.cell.panda.finger_effort[0])?;
+            self.cell.step()?;
+            self.cell.contacts(&mut self.contacts)?;
+            if let Some(c) = classify(&self.contacts, |r| self.cell.role_of(r), allowed) {
+                return Ok(Some(c));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The step's reward (PAPER.md Eq. 14), each term as `cfg.reward`
+    /// switches it: progress from `last_distance_m` to `distance_m` (m),
+    /// a carton's yaw error (deg), success and time bonuses, the collision
+    /// penalty, and the tilt term.
+    fn reward(&self, distance_m: f64, yaw_err_deg: f64, kind: ObjectKind, success: bool, collided: bool, gripper_tilt_deg: f64) -> f64 {
+        let r = &self.cfg.reward;
+        let mut reward = 0.0;
+        if r.distance {
+            reward += r.distance_scale * (self.last_distance_m - distance_m);
+        }
+        if r.align && kind == ObjectKind::Carton {
+            reward -= r.align_penalty_per_deg * yaw_err_deg;
+        }
+        if success {
+            if r.success {
+                reward += r.success_bonus;
+            }
+            if r.time_bonus {
+                reward += r.time_bonus_per_step * f64::from(self.cfg.max_steps.saturating_sub(self.steps));
+            }
+        }
+        if collided && r.collision {
+            reward -= r.collision_penalty;
+        }
+        reward += r.tilt_reward(gripper_tilt_deg, distance_m);
+        reward
+    }
+
+    /// After a success with `pick_place_on_success`: the scripted cycle
+    /// from the zone, run to its end.
+    fn pick_and_place(&mut self) -> Result<CycleReport, EnvError> {
+        let mut pp = PickPlace::from_zone(self.pick, &self.panda, &mut self.cell)?;
+        let report = loop {
+            if let Some(r) = pp.control(&self.panda, &mut self.cell)? {
+                break r;
+            }
+            self.cell.step()?;
+        };
+        Ok(report)
     }
 
     /// Ends the episode of a blown-up step: truncated, no reward, the last
