@@ -55,6 +55,29 @@ struct Counters {
     owed_updates: f64,
 }
 
+/// Time and env steps of the metrics row being gathered.
+#[derive(Default)]
+struct RowTimes {
+    env_s: f64,
+    physics_s: f64,
+    update_s: f64,
+    steps: u64,
+}
+
+/// The learner: its networks, RNG, observation statistics and replay
+/// buffer, and the settings its steps follow.
+struct Learner<'a> {
+    algo: Algo,
+    cfg: &'a OffPolicyConfig,
+    obs_dim: usize,
+    /// TD3's and DDPG's exploration noise (std of the actions' N(0, s)).
+    exploration: f64,
+    nets: Nets,
+    rng: ChaCha8Rng,
+    rms: Option<RunningMeanStd>,
+    buffer: ReplayBuffer,
+}
+
 /// Trains `algo` for `offpolicy.total_steps` env steps.
 pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result<TrainSummary, TrainError> {
     let TrainSetup { panda, spec, seed, run_dir, config_toml, resume, init, on_update, .. } = setup;
@@ -68,32 +91,16 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
     tch::set_num_threads(cfg.threads as i32);
     let n = cfg.num_envs;
     let obs_dim = spec.env.observation.dim();
-    let od = obs_dim as i64;
-    let shape = AgentShape { obs_dim: od, act_dim: ACT_DIM as i64, hidden: cfg.hidden };
-    let exploration = match algo {
-        Algo::Td3 => cfg.td3.exploration_noise,
-        _ => cfg.ddpg.exploration_noise,
-    };
-    let mut nets = {
-        let _rng = agent::torch_rng();
-        tch::manual_seed(seed as i64);
-        Nets::new(algo, od, ACT_DIM as i64, cfg.hidden, cfg.learning_rate, exploration, cfg.sac.alpha)
-    };
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0FF9_011C);
-    let mut rms = cfg.norm_obs.then(|| RunningMeanStd::new(obs_dim));
-    let mut buffer = ReplayBuffer::new(cfg.buffer_size, obs_dim, ACT_DIM);
+    let shape = AgentShape { obs_dim: obs_dim as i64, act_dim: ACT_DIM as i64, hidden: cfg.hidden };
+    let mut l = Learner::new(algo, cfg, obs_dim, seed);
     let mut vec = VecEnv::new(panda, &spec, n, cfg.threads, seed)?;
     let ckpt_dir = run_dir.join("checkpoints");
     let (mut c, start_wall) = if resume {
-        restore(&ckpt_dir, &config_toml, seed, algo, &mut nets, &mut rng, &mut rms, &mut buffer, &mut vec)?
+        restore(&ckpt_dir, &config_toml, seed, &mut l, &mut vec)?
     } else {
         (Counters { global_step: 0, row: 0, critic_updates: 0, owed_updates: 0.0 }, 0.0)
     };
-    super::logger::truncate_to(&run_dir, c.row, c.global_step)
-        .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot cut the logs back to the checkpoint: {e}") })?;
-    std::fs::create_dir_all(&run_dir).map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot create it: {e}") })?;
-    let mut logger = RunLogger::open(&run_dir, unix_time())
-        .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot open metrics: {e}") })?;
+    let mut logger = open_metrics(&run_dir, &c)?;
     let wall = Instant::now();
     let learning_starts = cfg.learning_starts(algo);
     let num_rows = cfg.total_steps.div_ceil(cfg.log_every);
@@ -104,128 +111,46 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
     let (mut obs, mut actions, mut next_obs) = (vec![0.0f32; n * obs_dim], vec![0.0f32; n * ACT_DIM], vec![0.0f32; n * obs_dim]);
     let mut episodes = Ended::default();
     let mut losses = Losses::default();
-    let (mut row_env_s, mut row_physics_s, mut row_update_s, mut row_steps) = (0.0, 0.0, 0.0, 0u64);
+    let mut row = RowTimes::default();
     while c.global_step < cfg.total_steps {
         // COLLECT
         let t_env = Instant::now();
         obs.copy_from_slice(&vec.obs);
-        if let Some(r) = &mut rms {
-            r.update(&obs.iter().map(|v| f64::from(*v)).collect::<Vec<_>>());
-        }
-        if c.global_step < learning_starts {
-            actions.iter_mut().for_each(|a| *a = rng.random_range(-1.0..=1.0));
-        } else {
-            let mut o = obs.clone();
-            normalize(&rms, &mut o, cfg.clip_obs);
-            let acted = match algo {
-                Algo::Sac => nets.sample(&o, &normals(&mut rng, n * ACT_DIM, 1.0), od),
-                _ => {
-                    let noise = normals(&mut rng, n * ACT_DIM, exploration);
-                    nets.act(&o, od).iter().zip(&noise).map(|(a, z)| (a + z).clamp(-1.0, 1.0)).collect()
-                }
-            };
-            actions.copy_from_slice(&acted);
-        }
+        l.act(&obs, &mut actions, c.global_step < learning_starts);
         let t_step = Instant::now();
         vec.step(&actions)?;
-        row_physics_s += t_step.elapsed().as_secs_f64();
+        row.physics_s += t_step.elapsed().as_secs_f64();
 
-        // STORE: the next observation of an ended episode is its last one, not the reset's.
-        for e in 0..n {
-            let ended = vec.terminated[e] || vec.truncated[e];
-            let src = if ended { &vec.final_obs } else { &vec.obs };
-            next_obs[e * obs_dim..(e + 1) * obs_dim].copy_from_slice(&src[e * obs_dim..(e + 1) * obs_dim]);
-        }
-        let rewards: Vec<f32> = vec.rewards.iter().map(|r| r * cfg.reward_scale as f32).collect();
-        buffer.add(&obs, &actions, &rewards, &next_obs, &vec.terminated);
+        // STORE
+        l.store(&vec, &obs, &actions, &mut next_obs);
         episodes.add(&vec);
         c.global_step += n as u64;
-        row_steps += n as u64;
-        row_env_s += t_env.elapsed().as_secs_f64();
+        row.steps += n as u64;
+        row.env_s += t_env.elapsed().as_secs_f64();
 
         // UPDATE
         if c.global_step > learning_starts {
             let t_update = Instant::now();
-            c.owed_updates += n as f64 * cfg.replay_ratio;
-            while c.owed_updates >= 1.0 {
-                c.owed_updates -= 1.0;
-                c.critic_updates += 1;
-                let batch = buffer.sample(cfg.batch_size, &mut rng);
-                let b = tensors(&batch, &rms, cfg.clip_obs, od);
-                match algo {
-                    Algo::Sac => sac_update(&mut nets, &b, cfg, c.critic_updates, &mut rng, &mut losses),
-                    _ => deterministic_update(&mut nets, &b, cfg, c.critic_updates, &mut rng, &mut losses),
-                }
-            }
-            row_update_s += t_update.elapsed().as_secs_f64();
+            l.gradient_steps(&mut c, n, &mut losses);
+            row.update_s += t_update.elapsed().as_secs_f64();
         }
 
         // LOG
         let done = c.global_step >= cfg.total_steps;
-        if row_steps >= cfg.log_every || done {
+        if row.steps >= cfg.log_every || done {
             c.row += 1;
-            let per = |x: f64, k: u64| if k > 0 { x / k as f64 } else { f64::NAN };
-            let stats = UpdateStats {
-                update: c.row,
-                num_updates: num_rows,
-                global_step: c.global_step,
-                sps: row_steps as f64 / (row_env_s + row_update_s),
-                success_rate: episodes.per_episode(episodes.successes as f64),
-                collision_rate: episodes.per_episode(episodes.collisions as f64),
-                episodic_return: episodes.per_episode(episodes.return_sum),
-                episodic_length: episodes.per_episode(episodes.length_sum),
-                episodes: episodes.count,
-                physics_blowups: episodes.blowups,
-                value_loss: per(losses.qf_loss, losses.steps),
-                policy_loss: per(losses.actor_loss, losses.actor_steps),
-                entropy: per(losses.entropy, losses.actor_steps),
-                approx_kl: f64::NAN,
-                clipfrac: f64::NAN,
-                explained_variance: f64::NAN,
-                env_s: row_env_s,
-                physics_s: row_physics_s,
-                forward_s: f64::NAN,
-                update_s: row_update_s,
-                qf1_value: per(losses.qf1_value, losses.steps),
-                alpha: if algo == Algo::Sac { nets.alpha() } else { f64::NAN },
-                alpha_loss: if algo == Algo::Sac { per(losses.alpha_loss, losses.actor_steps) } else { f64::NAN },
-                wall_s: start_wall + wall.elapsed().as_secs_f64(),
-            };
+            let stats = l.row_stats(&c, num_rows, &row, &episodes, &losses, start_wall + wall.elapsed().as_secs_f64());
             logger
                 .log(&stats, unix_time())
                 .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot write metrics: {e}") })?;
             on_update(&stats);
-            (episodes, losses) = (Ended::default(), Losses::default());
-            (row_env_s, row_physics_s, row_update_s, row_steps) = (0.0, 0.0, 0.0, 0);
+            (episodes, losses, row) = (Ended::default(), Losses::default(), RowTimes::default());
 
             // CHECKPOINT (at a metrics row, so that a resumed run's logs line up)
             if c.global_step - last_saved_step >= cfg.checkpoint_every || done {
-                let state = TrainState {
-                    format_version: FORMAT_VERSION,
-                    shape,
-                    update: c.row,
-                    global_step: c.global_step,
-                    adam_step: nets.critic_group.adam.step,
-                    obs_rms: rms.clone(),
-                    reward_scaler: None,
-                    rng: RngState::of(&rng),
-                    episode_counts: vec.episode_counts().to_vec(),
-                    wall_s: start_wall + wall.elapsed().as_secs_f64(),
-                    config_toml: config_toml.clone(),
-                    algo,
-                    offpolicy: Some(OffPolicyState {
-                        critic_updates: c.critic_updates,
-                        owed_updates: c.owed_updates,
-                        actor_adam_step: nets.actor_group.adam.step,
-                        alpha_adam_step: nets.alpha_group.as_ref().map_or(0, |g| g.adam.step),
-                        has_replay: cfg.save_replay,
-                    }),
-                    // Ended at every checkpoint instead (below).
-                    episodes_in_flight: false,
-                    seed: Some(seed),
-                };
-                let replay = cfg.save_replay.then_some(&buffer);
-                last_checkpoint = save(&ckpt_dir, &format!("step-{:010}", c.global_step), &nets, replay, &state)?;
+                let state = l.train_state(&c, shape, &vec, start_wall + wall.elapsed().as_secs_f64(), &config_toml, seed);
+                let replay = cfg.save_replay.then_some(&l.buffer);
+                last_checkpoint = save(&ckpt_dir, &format!("step-{:010}", c.global_step), &l.nets, replay, &state)?;
                 last_saved_step = c.global_step;
                 // The episodes in flight end here, as a resumed run's start
                 // (which cannot restore them) ends them: so a run resumed from
@@ -237,6 +162,159 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
         }
     }
     Ok(TrainSummary { updates: c.row, global_step: c.global_step, wall_s: start_wall + wall.elapsed().as_secs_f64(), last_checkpoint })
+}
+
+/// The run's metrics files, cut back to the checkpoint's row first: what a
+/// killed run logged after it is logged again.
+fn open_metrics(run_dir: &Path, c: &Counters) -> Result<RunLogger, TrainError> {
+    super::logger::truncate_to(run_dir, c.row, c.global_step)
+        .map_err(|e| TrainError::Run { path: run_dir.to_path_buf(), reason: format!("cannot cut the logs back to the checkpoint: {e}") })?;
+    std::fs::create_dir_all(run_dir)
+        .map_err(|e| TrainError::Run { path: run_dir.to_path_buf(), reason: format!("cannot create it: {e}") })?;
+    RunLogger::open(run_dir, unix_time())
+        .map_err(|e| TrainError::Run { path: run_dir.to_path_buf(), reason: format!("cannot open metrics: {e}") })
+}
+
+impl<'a> Learner<'a> {
+    /// A fresh learner: the weights drawn by torch seeded with `seed`, the
+    /// learner's RNG from `seed`, empty statistics and buffer.
+    fn new(algo: Algo, cfg: &'a OffPolicyConfig, obs_dim: usize, seed: u64) -> Learner<'a> {
+        let exploration = match algo {
+            Algo::Td3 => cfg.td3.exploration_noise,
+            _ => cfg.ddpg.exploration_noise,
+        };
+        let nets = {
+            let _rng = agent::torch_rng();
+            tch::manual_seed(seed as i64);
+            Nets::new(algo, obs_dim as i64, ACT_DIM as i64, cfg.hidden, cfg.learning_rate, exploration, cfg.sac.alpha)
+        };
+        Learner {
+            algo,
+            cfg,
+            obs_dim,
+            exploration,
+            nets,
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x0FF9_011C),
+            rms: cfg.norm_obs.then(|| RunningMeanStd::new(obs_dim)),
+            buffer: ReplayBuffer::new(cfg.buffer_size, obs_dim, ACT_DIM),
+        }
+    }
+
+    /// COLLECT: updates the observation statistics with `obs`, then fills
+    /// `actions`: uniform in [-1, 1] while `random` (before
+    /// `learning_starts`), else the actor's (SAC: sampled; TD3, DDPG: plus
+    /// Gaussian exploration noise, clipped).
+    fn act(&mut self, obs: &[f32], actions: &mut [f32], random: bool) {
+        let (rng, od, count) = (&mut self.rng, self.obs_dim as i64, actions.len());
+        if let Some(r) = &mut self.rms {
+            r.update(&obs.iter().map(|v| f64::from(*v)).collect::<Vec<_>>());
+        }
+        if random {
+            actions.iter_mut().for_each(|a| *a = rng.random_range(-1.0..=1.0));
+        } else {
+            let mut o = obs.to_vec();
+            normalize(&self.rms, &mut o, self.cfg.clip_obs);
+            let acted = match self.algo {
+                Algo::Sac => self.nets.sample(&o, &normals(rng, count, 1.0), od),
+                _ => {
+                    let noise = normals(rng, count, self.exploration);
+                    self.nets.act(&o, od).iter().zip(&noise).map(|(a, z)| (a + z).clamp(-1.0, 1.0)).collect()
+                }
+            };
+            actions.copy_from_slice(&acted);
+        }
+    }
+
+    /// STORE: the step's transitions into the replay buffer, rewards
+    /// scaled; the next observation of an ended episode is its last one,
+    /// not the reset's.
+    fn store(&mut self, vec: &VecEnv, obs: &[f32], actions: &[f32], next_obs: &mut [f32]) {
+        let obs_dim = self.obs_dim;
+        for e in 0..vec.num_envs() {
+            let ended = vec.terminated[e] || vec.truncated[e];
+            let src = if ended { &vec.final_obs } else { &vec.obs };
+            next_obs[e * obs_dim..(e + 1) * obs_dim].copy_from_slice(&src[e * obs_dim..(e + 1) * obs_dim]);
+        }
+        let rewards: Vec<f32> = vec.rewards.iter().map(|r| r * self.cfg.reward_scale as f32).collect();
+        self.buffer.add(obs, actions, &rewards, next_obs, &vec.terminated);
+    }
+
+    /// UPDATE: the gradient steps `n` env steps owe at `replay_ratio`, each
+    /// on a minibatch sampled from the buffer.
+    fn gradient_steps(&mut self, c: &mut Counters, n: usize, losses: &mut Losses) {
+        let cfg = self.cfg;
+        c.owed_updates += n as f64 * cfg.replay_ratio;
+        while c.owed_updates >= 1.0 {
+            c.owed_updates -= 1.0;
+            c.critic_updates += 1;
+            let batch = self.buffer.sample(cfg.batch_size, &mut self.rng);
+            let b = tensors(&batch, &self.rms, cfg.clip_obs, self.obs_dim as i64);
+            match self.algo {
+                Algo::Sac => sac_update(&mut self.nets, &b, cfg, c.critic_updates, &mut self.rng, losses),
+                _ => deterministic_update(&mut self.nets, &b, cfg, c.critic_updates, &mut self.rng, losses),
+            }
+        }
+    }
+
+    /// LOG: the metrics row of the steps since the last one.
+    fn row_stats(&self, c: &Counters, num_rows: u64, row: &RowTimes, episodes: &Ended, losses: &Losses, wall_s: f64) -> UpdateStats {
+        let sac = self.algo == Algo::Sac;
+        let per = |x: f64, k: u64| if k > 0 { x / k as f64 } else { f64::NAN };
+        UpdateStats {
+            update: c.row,
+            num_updates: num_rows,
+            global_step: c.global_step,
+            sps: row.steps as f64 / (row.env_s + row.update_s),
+            success_rate: episodes.per_episode(episodes.successes as f64),
+            collision_rate: episodes.per_episode(episodes.collisions as f64),
+            episodic_return: episodes.per_episode(episodes.return_sum),
+            episodic_length: episodes.per_episode(episodes.length_sum),
+            episodes: episodes.count,
+            physics_blowups: episodes.blowups,
+            value_loss: per(losses.qf_loss, losses.steps),
+            policy_loss: per(losses.actor_loss, losses.actor_steps),
+            entropy: per(losses.entropy, losses.actor_steps),
+            approx_kl: f64::NAN,
+            clipfrac: f64::NAN,
+            explained_variance: f64::NAN,
+            env_s: row.env_s,
+            physics_s: row.physics_s,
+            forward_s: f64::NAN,
+            update_s: row.update_s,
+            qf1_value: per(losses.qf1_value, losses.steps),
+            alpha: if sac { self.nets.alpha() } else { f64::NAN },
+            alpha_loss: if sac { per(losses.alpha_loss, losses.actor_steps) } else { f64::NAN },
+            wall_s,
+        }
+    }
+
+    /// CHECKPOINT: the run's state outside the weights, as `save` writes it.
+    fn train_state(&self, c: &Counters, shape: AgentShape, vec: &VecEnv, wall_s: f64, config_toml: &str, seed: u64) -> TrainState {
+        TrainState {
+            format_version: FORMAT_VERSION,
+            shape,
+            update: c.row,
+            global_step: c.global_step,
+            adam_step: self.nets.critic_group.adam.step,
+            obs_rms: self.rms.clone(),
+            reward_scaler: None,
+            rng: RngState::of(&self.rng),
+            episode_counts: vec.episode_counts().to_vec(),
+            wall_s,
+            config_toml: config_toml.to_string(),
+            algo: self.algo,
+            offpolicy: Some(OffPolicyState {
+                critic_updates: c.critic_updates,
+                owed_updates: c.owed_updates,
+                actor_adam_step: self.nets.actor_group.adam.step,
+                alpha_adam_step: self.nets.alpha_group.as_ref().map_or(0, |g| g.adam.step),
+                has_replay: self.cfg.save_replay,
+            }),
+            // Ended at every checkpoint instead (in `train`).
+            episodes_in_flight: false,
+            seed: Some(seed),
+        }
+    }
 }
 
 /// A minibatch as tensors, its observations normalized with the current statistics.
@@ -387,18 +465,9 @@ fn save(
 }
 
 /// Restores everything of the run's latest checkpoint in place.
-#[allow(clippy::too_many_arguments)]
-fn restore(
-    ckpt_dir: &Path,
-    config_toml: &str,
-    seed: u64,
-    algo: Algo,
-    nets: &mut Nets,
-    rng: &mut ChaCha8Rng,
-    rms: &mut Option<RunningMeanStd>,
-    buffer: &mut ReplayBuffer,
-    vec: &mut VecEnv,
-) -> Result<(Counters, f64), TrainError> {
+fn restore(ckpt_dir: &Path, config_toml: &str, seed: u64, l: &mut Learner, vec: &mut VecEnv) -> Result<(Counters, f64), TrainError> {
+    let Learner { algo, nets, rng, rms, buffer, .. } = l;
+    let algo = *algo;
     let dir = checkpoint::resolve(ckpt_dir)?;
     let state = checkpoint::read_state(&dir)?;
     let run = |reason: String| TrainError::Run { path: dir.clone(), reason };
