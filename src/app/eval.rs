@@ -74,25 +74,34 @@ pub struct EvalOptions {
     pub first_episode: u64,
 }
 
-/// An evaluation option only the camera in the loop (`PerceptionMode::Full`) honours.
+/// An evaluation option only the camera in the loop (`PerceptionMode::Full`)
+/// honours: `occlusion`, `track`, `hidden_s`, `raw_localization`, `latency_s`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CameraOption {
-    /// `occlusion`: the occluder hides the object from the camera.
     Occlusion,
-    /// `track`: the track follows the camera's located points.
     Track,
-    /// `hidden_s`: the window hides the object from the camera.
     HiddenWindow,
-    /// `raw_localization`: it removes the pipeline's bias regression.
     RawLocalization,
-    /// `latency_s`: the noise model's latency is `[env.perception] latency_s`.
     Latency,
+}
+
+impl CameraOption {
+    /// Why only the camera honours it.
+    pub fn why(self) -> &'static str {
+        match self {
+            CameraOption::Occlusion => "the occluder hides the object from the camera",
+            CameraOption::Track => "the track follows the camera's located points",
+            CameraOption::HiddenWindow => "it hides the object from the camera",
+            CameraOption::RawLocalization => "it removes the pipeline's bias regression",
+            CameraOption::Latency => "the noise model's latency is [env.perception] latency_s",
+        }
+    }
 }
 
 /// Evaluation options that do not fit together.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum EvalOptionsError {
-    #[error("{0:?} needs the camera in the loop (perception full)")]
+    #[error("{option:?} needs the camera in the loop, perception full ({why})", option = .0, why = .0.why())]
     NeedsCamera(CameraOption),
     /// `detect_every` other than 1 without `track`.
     #[error("a detector cadence of one frame in several needs the track (the frames the detector skips follow the track's motion)")]

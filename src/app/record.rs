@@ -61,19 +61,32 @@ pub struct RecordReport {
     pub wall_s: f64,
 }
 
-/// Video formats by the output's extension.
+/// The fastest frame rate a video takes (frames per second of simulated time).
+pub const MAX_FPS: f64 = 60.0;
+
+/// Whether `fps` is a frame rate a video takes: in (0, `MAX_FPS`].
+pub fn frame_rate_ok(fps: f64) -> bool {
+    fps > 0.0 && fps <= MAX_FPS
+}
+
+/// The video format a file's extension names (.gif or .mp4), if any.
+pub fn video_format(out: &Path) -> Option<Format> {
+    match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("gif") => Some(Format::Gif),
+        Some("mp4") => Some(Format::Mp4),
+        _ => None,
+    }
+}
+
+/// Video formats by the output's extension: the image crate's GIF or ffmpeg's MP4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Format {
+pub enum Format {
     Gif,
     Mp4,
 }
 
 fn format_of(out: &Path) -> anyhow::Result<Format> {
-    match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-        Some("gif") => Ok(Format::Gif),
-        Some("mp4") => Ok(Format::Mp4),
-        _ => bail!("{}: the video must be a .gif or an .mp4", out.display()),
-    }
+    video_format(out).ok_or_else(|| anyhow::anyhow!("{}: the video must be a .gif or an .mp4", out.display()))
 }
 
 /// ffmpeg, for MP4.
@@ -173,8 +186,8 @@ fn draw(camera: &Camera, rgb: &mut [u8], (w, h): (u32, u32), o: &Overlay<'_>, ma
 pub fn record(config: &Config, opts: &RecordOptions) -> anyhow::Result<RecordReport> {
     let format = format_of(&opts.out)?;
     let ffmpeg = if format == Format::Mp4 { Some(ffmpeg()?) } else { None };
-    if !(opts.fps > 0.0 && opts.fps <= 60.0) {
-        bail!("a video of {} frames per second: the rate must be in (0, 60]", opts.fps);
+    if !frame_rate_ok(opts.fps) {
+        bail!("a video of {} frames per second: the rate must be in (0, {MAX_FPS}]", opts.fps);
     }
     crate::util::ensure_font().map_err(|e| anyhow::anyhow!("the caption's font: {e}"))?;
     let wall = Instant::now();

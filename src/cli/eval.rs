@@ -230,20 +230,21 @@ pub(super) fn command_line(opts: &EvalOptions) -> String {
 /// An evaluation's options that do not fit together, said in the words of
 /// the flags that set them.
 fn in_flag_words(e: EvalOptionsError) -> anyhow::Error {
-    let (flag, why) = match e {
-        EvalOptionsError::NeedsCamera(option) => match option {
-            CameraOption::Occlusion => ("--occlusion", "the occluder hides the object from the camera"),
-            CameraOption::Track => ("--track", "the track follows the camera's located points"),
-            CameraOption::HiddenWindow => ("--hidden-s", "it hides the object from the camera"),
-            CameraOption::RawLocalization => ("--raw-localization", "it removes the pipeline's bias regression"),
-            CameraOption::Latency => ("--latency-ms", "the noise model's latency is [env.perception] latency_s"),
-        },
+    let option = match e {
+        EvalOptionsError::NeedsCamera(option) => option,
         EvalOptionsError::CadenceNeedsTrack => {
             return anyhow::anyhow!("--detect-every needs --track (the frames the detector skips follow the track's motion)")
         }
         EvalOptionsError::NoEpisodes => return anyhow::anyhow!("--episodes must be at least 1"),
     };
-    anyhow::anyhow!("{flag} needs --perception full ({why})")
+    let flag = match option {
+        CameraOption::Occlusion => "--occlusion",
+        CameraOption::Track => "--track",
+        CameraOption::HiddenWindow => "--hidden-s",
+        CameraOption::RawLocalization => "--raw-localization",
+        CameraOption::Latency => "--latency-ms",
+    };
+    anyhow::anyhow!("{flag} needs --perception full ({})", option.why())
 }
 
 impl EvalArgs {

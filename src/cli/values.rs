@@ -5,6 +5,7 @@ use std::ops::RangeInclusive;
 use clap::builder::RangedU64ValueParser;
 
 use beltgrasp::app::arms::{Fig15Arm, Fig16Arm, PhysicsSetting};
+use beltgrasp::app::record::{frame_rate_ok, video_format, MAX_FPS};
 use beltgrasp::scene::MAX_SPEED_MPS;
 use beltgrasp::scene::{Axis, ObjectKind, Range, Vibration, VibrationMode};
 use beltgrasp::task::PAPER_SPEED_BINS;
@@ -151,19 +152,19 @@ pub fn image_size(s: &str) -> Result<u32, String> {
 /// A video file to write: a .gif or an .mp4.
 pub fn video_path(s: &str) -> Result<std::path::PathBuf, String> {
     let path = std::path::PathBuf::from(s);
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-        Some("gif") | Some("mp4") => Ok(path),
-        _ => Err(format!("{s}: the video must be a .gif or an .mp4")),
+    match video_format(&path) {
+        Some(_) => Ok(path),
+        None => Err(format!("{s}: the video must be a .gif or an .mp4")),
     }
 }
 
-/// A video's frame rate: in (0, 60] frames per second.
+/// A video's frame rate: in (0, `MAX_FPS`] frames per second.
 pub fn frame_rate(s: &str) -> Result<f64, String> {
-    let v: f64 = s.trim().parse().map_err(|_| format!("{s:?} is not a number"))?;
-    if v > 0.0 && v <= 60.0 {
+    let v = number_in(0.0, MAX_FPS, false, " fps")(s)?;
+    if frame_rate_ok(v) {
         Ok(v)
     } else {
-        Err(format!("{v} fps is outside (0, 60]"))
+        Err(format!("{v} fps is outside (0, {MAX_FPS}]"))
     }
 }
 
