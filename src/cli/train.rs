@@ -62,7 +62,12 @@ fn in_flag_words(e: anyhow::Error) -> anyhow::Error {
             anyhow::anyhow!("{} already holds a run: pass --resume to continue it or --name for a new one", dir.display())
         }
         Some(RunError::ResumeAndInit) => anyhow::anyhow!("--resume and --init exclude each other"),
-        None => e,
+        None => match e.downcast_ref::<beltgrasp::learn::TrainError>() {
+            Some(beltgrasp::learn::TrainError::InitNeedsPpo { algo }) => {
+                anyhow::anyhow!("--init (a PPO curriculum transfer) is not available for --algo {}", algo.name())
+            }
+            _ => e,
+        },
     }
 }
 

@@ -1,5 +1,8 @@
 //! Adam (Kingma and Ba) over the agent's parameters, with its state held
-//! here so a checkpoint can save and restore it exactly.
+//! here so a checkpoint can save and restore it exactly. Two ways in, one
+//! per gradient path: `step_clipped` over the gradients autograd left in
+//! `.grad`, and `schedule()`'s `AdamStep`s applied to any slice of the flat
+//! parameters with its moments (the analytic path's halves).
 use tch::Tensor;
 
 use super::loss::to_vec;
@@ -79,9 +82,9 @@ impl Adam {
     }
 
     /// One update from a gradient already flat in the parameters' order
-    /// (`rl::loss::analytic`), on the parameters flat (`Agent::flat`, whose
+    /// (`loss::analytic`), on the parameters flat (`Agent::flat`, whose
     /// views they are), by `AdamStep::apply`. Returns the norm before
-    /// clipping. Training steps Adam by halves (`rl::update`); this whole-vector
+    /// clipping. Training steps Adam by halves (analytic.rs); this whole-vector
     /// step is the reference the tests hold both to.
     #[cfg(test)]
     pub(crate) fn step_flat(&mut self, params: &mut Tensor, g: Tensor, max_grad_norm: f64) -> f64 {
@@ -94,16 +97,39 @@ impl Adam {
                 let c = coef as f32;
                 g.iter_mut().for_each(|x| *x *= c);
             }
+            let k = self.schedule().next(0);
             self.step += 1;
             let mut p = to_vec(params);
-            self.constants(self.step).apply(&mut p, &g, &mut self.m, &mut self.v);
+            k.apply(&mut p, &g, &mut self.m, &mut self.v);
             params.copy_(&Tensor::from_slice(&p));
             norm
         })
     }
 
-    /// The f32 constants of step number `step` (1-based).
-    pub fn constants(&self, step: i64) -> AdamStep {
+    /// The constants of the steps after the current one, as a value apart
+    /// from Adam (whose moments can then be stepped in parts).
+    pub fn schedule(&self) -> Schedule {
+        Schedule { lr: self.lr, beta1: self.beta1, beta2: self.beta2, eps: self.eps, step: self.step }
+    }
+}
+
+/// Adam's settings at its step `step`.
+#[derive(Debug, Clone, Copy)]
+pub struct Schedule {
+    lr: f64,
+    beta1: f64,
+    beta2: f64,
+    eps: f64,
+    step: i64,
+}
+
+impl Schedule {
+    /// The constants of the `k`-th step from here (0: the next one).
+    pub fn next(&self, k: usize) -> AdamStep {
+        self.constants(self.step + 1 + k as i64)
+    }
+
+    fn constants(&self, step: i64) -> AdamStep {
         let (b1, b2) = (self.beta1, self.beta2);
         AdamStep {
             b1: b1 as f32,

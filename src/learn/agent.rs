@@ -2,7 +2,7 @@
 //! Table 2), tanh on the actor's mean, a state-independent log-std, SB3's
 //! orthogonal initialization (gain sqrt 2 hidden, 0.01 actor head, 1 critic head).
 //!
-//! Each MLP keeps its three layers so that `rl::loss` can run the backward
+//! Each MLP keeps its three layers so that `loss` can run the backward
 //! pass by hand (`Mlp::trace` and `Mlp::backward`) as well as through autograd.
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};

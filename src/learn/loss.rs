@@ -106,7 +106,7 @@ pub fn autograd(agent: &Agent, mb: &Minibatch, c: Coefs) -> LossTerms {
 
 /// The same loss and its gradient by hand, flat in `Agent::parameters` order
 /// (actor, critic, log_std). No autograd graph is built. Training steps by
-/// halves (`rl::update`); this whole gradient is the tests' reference.
+/// halves (analytic.rs); this whole gradient is the tests' reference.
 #[cfg(test)]
 pub fn analytic(agent: &Agent, mb: &Minibatch, c: Coefs) -> (LossTerms, Tensor) {
     let a = actor_gradient(&agent.actor, &agent.log_std, &mb.obs, &mb.actions, &mb.old_logp, &mb.advantages, c);

@@ -20,12 +20,11 @@ use rand_distr::{Distribution, StandardNormal};
 use tch::{Kind, Tensor};
 
 use super::agent;
-use super::logger::RunLogger;
 use super::logger::UpdateStats;
 use super::offpolicy::{clipped_double_q, policy_update_due, smoothed_target_action, td_target, temperature_loss};
 use super::offpolicy_nets::Nets;
-use super::ppo::{unix_time, TrainError, TrainSetup, TrainSummary};
 use super::rollout::Ended;
+use super::run::{self, TrainError, TrainSetup, TrainSummary};
 use crate::env::{VecEnv, ACT_DIM};
 use crate::rl::checkpoint::AgentShape;
 use crate::rl::checkpoint::{self, CheckpointError, OffPolicyState, RngState, TrainState, FORMAT_VERSION, MODEL, OPTIM};
@@ -82,10 +81,7 @@ struct Learner<'a> {
 pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result<TrainSummary, TrainError> {
     let TrainSetup { panda, spec, seed, run_dir, config_toml, resume, init, on_update, .. } = setup;
     if init.is_some() {
-        return Err(TrainError::Run {
-            path: run_dir,
-            reason: "--init (a PPO curriculum transfer) is not available for SAC, TD3 or DDPG".into(),
-        });
+        return Err(TrainError::InitNeedsPpo { algo });
     }
     // Torch's intra-op threads: the gradient steps' matrix products are most of the time.
     tch::set_num_threads(cfg.threads as i32);
@@ -100,7 +96,7 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
     } else {
         (Counters { global_step: 0, row: 0, critic_updates: 0, owed_updates: 0.0 }, 0.0)
     };
-    let mut logger = open_metrics(&run_dir, &c)?;
+    let mut logger = run::open_metrics(&run_dir, c.row, c.global_step)?;
     let wall = Instant::now();
     let learning_starts = cfg.learning_starts(algo);
     let num_rows = cfg.total_steps.div_ceil(cfg.log_every);
@@ -140,9 +136,7 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
         if row.steps >= cfg.log_every || done {
             c.row += 1;
             let stats = l.row_stats(&c, num_rows, &row, &episodes, &losses, start_wall + wall.elapsed().as_secs_f64());
-            logger
-                .log(&stats, unix_time())
-                .map_err(|e| TrainError::Run { path: run_dir.clone(), reason: format!("cannot write metrics: {e}") })?;
+            run::log_row(&mut logger, &run_dir, &stats)?;
             on_update(&stats);
             (episodes, losses, row) = (Ended::default(), Losses::default(), RowTimes::default());
 
@@ -162,17 +156,6 @@ pub fn train(setup: TrainSetup<'_>, algo: Algo, cfg: &OffPolicyConfig) -> Result
         }
     }
     Ok(TrainSummary { updates: c.row, global_step: c.global_step, wall_s: start_wall + wall.elapsed().as_secs_f64(), last_checkpoint })
-}
-
-/// The run's metrics files, cut back to the checkpoint's row first: what a
-/// killed run logged after it is logged again.
-fn open_metrics(run_dir: &Path, c: &Counters) -> Result<RunLogger, TrainError> {
-    super::logger::truncate_to(run_dir, c.row, c.global_step)
-        .map_err(|e| TrainError::Run { path: run_dir.to_path_buf(), reason: format!("cannot cut the logs back to the checkpoint: {e}") })?;
-    std::fs::create_dir_all(run_dir)
-        .map_err(|e| TrainError::Run { path: run_dir.to_path_buf(), reason: format!("cannot create it: {e}") })?;
-    RunLogger::open(run_dir, unix_time())
-        .map_err(|e| TrainError::Run { path: run_dir.to_path_buf(), reason: format!("cannot open metrics: {e}") })
 }
 
 impl<'a> Learner<'a> {

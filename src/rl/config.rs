@@ -55,7 +55,7 @@ pub struct PpoConfig {
     pub init_obs_count: Option<f64>,
     /// Checkpoint every this many updates (and at the end).
     pub checkpoint_every: u64,
-    /// How the update computes the loss's gradient (see `rl::loss`).
+    /// How the update computes the loss's gradient (see learn/gradient.rs).
     pub gradients: Gradients,
 }
 

@@ -303,6 +303,11 @@ fn a_stage_can_start_from_another_runs_weights_and_refuses_a_mismatched_one() {
     };
     let (code, _, err) = train_from_s1(&stage2, "s2");
     assert_eq!(code, 0, "{err}");
+    // The off-policy learners have no curriculum transfer: one error, in the CLI's words.
+    let sac = ["--config", stage2.to_str().unwrap(), "train", "--name", "sac", "--runs-dir", runs.to_str().unwrap(), "--algo", "sac"];
+    let (code, _, err) = beltgrasp(&[&sac[..], &["--total-steps", "128", "--init", init.to_str().unwrap()]].concat());
+    assert_ne!(code, 0);
+    assert!(err.contains("--init") && err.contains("--algo sac"), "{err}");
     // The transferred run continued the first run's observation statistics:
     // its count is the first run's plus the 128 observations it saw itself.
     let state = |run: &str| -> serde_json::Value {
