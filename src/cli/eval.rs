@@ -249,7 +249,6 @@ fn in_flag_words(e: EvalOptionsError) -> anyhow::Error {
 
 impl EvalArgs {
     /// Through the camera pipeline (the detector), an evaluation needs libtorch.
-    #[cfg_attr(feature = "torch", allow(dead_code))]
     pub fn needs_torch(&self) -> bool {
         self.command.is_none() && self.policy.needs_torch()
     }

@@ -27,6 +27,10 @@ mod reproduce;
 #[cfg_attr(not(feature = "torch"), allow(dead_code))]
 mod train;
 mod values;
+// The handlers that need libtorch; without the `torch` feature, the hand-off
+// to the torch build in their place.
+#[cfg_attr(not(feature = "torch"), path = "torch_absent.rs")]
+mod torch;
 
 #[derive(Debug, Parser)]
 #[command(name = "beltgrasp", version, about = "Vision-based grasping of moving objects on a conveyor: simulator and trainer")]
@@ -77,7 +81,6 @@ pub enum Command {
 impl Command {
     /// Whether the command needs libtorch: the learner, the detector or the
     /// camera pipeline.
-    #[cfg_attr(feature = "torch", allow(dead_code))]
     pub fn needs_torch(&self) -> bool {
         match self {
             Command::Train(_) | Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => true,
@@ -101,9 +104,8 @@ pub struct Context {
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    #[cfg(not(feature = "torch"))]
     if cli.command.needs_torch() {
-        return run_in_torch_build();
+        torch::hand_off()?;
     }
     let config = match &cli.config {
         Some(p) => Config::load(p)?,
@@ -122,8 +124,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Record(a) => record::run(&cx, &a),
         Command::GenDataset(a) => dataset::run(&cx, &a),
         Command::Reproduce(c) => reproduce::run(&cx, c),
-        #[cfg(feature = "torch")]
-        Command::Train(a) => train::run(&cx, &a),
+        Command::Train(a) => torch::train(&cx, &a),
         #[cfg(feature = "torch")]
         Command::Detect(a) => camera::detect(&a),
         #[cfg(feature = "torch")]
@@ -131,36 +132,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         #[cfg(feature = "torch")]
         Command::Calibrate(a) => camera::calibrate(&cx, &a),
         #[cfg(not(feature = "torch"))]
-        Command::Train(_) | Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => {
+        Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => {
             unreachable!("handed to the torch build above")
         }
     }
-}
-
-/// The torch build of this binary: `$BELTGRASP_TORCH`, else `beltgrasp-torch`
-/// in this binary's folder.
-#[cfg(not(feature = "torch"))]
-fn torch_build() -> anyhow::Result<PathBuf> {
-    match std::env::var_os("BELTGRASP_TORCH") {
-        Some(p) => Ok(PathBuf::from(p)),
-        None => Ok(std::env::current_exe()?.with_file_name("beltgrasp-torch")),
-    }
-}
-
-/// Runs this command line in the torch build, in place of this process.
-#[cfg(not(feature = "torch"))]
-fn run_in_torch_build() -> anyhow::Result<()> {
-    use std::os::unix::process::CommandExt;
-    let exe = torch_build()?;
-    if !exe.is_file() {
-        anyhow::bail!(
-            "this command needs libtorch, which this build of beltgrasp leaves out, and its torch build {} is not there \
-             (tools/install.sh installs both; BELTGRASP_TORCH names another; `cargo run --release -- ...` runs the torch build)",
-            exe.display()
-        );
-    }
-    let error = std::process::Command::new(&exe).args(std::env::args_os().skip(1)).exec();
-    Err(anyhow::anyhow!("cannot run the torch build {}: {error}", exe.display()))
 }
 
 /// Prints a report as one JSON line, or pretty-printed.

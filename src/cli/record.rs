@@ -37,7 +37,6 @@ pub struct RecordArgs {
 }
 
 impl RecordArgs {
-    #[cfg_attr(feature = "torch", allow(dead_code))]
     pub fn needs_torch(&self) -> bool {
         self.policy.needs_torch()
     }
