@@ -17,6 +17,9 @@ use safetensors::tensor::{Dtype, TensorView};
 
 use super::checkpoint::{self, CheckpointError};
 
+/// The metadata key holding the ring's capacity, position and length.
+const RING: &str = "ring";
+
 /// One minibatch, row-major (`batch` rows of each field).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Batch {
@@ -119,7 +122,10 @@ impl ReplayBuffer {
     }
 
     /// The buffer as a safetensors file's bytes: the filled rows of each
-    /// field, and `capacity`, `pos` and `len` in the metadata.
+    /// field, and `capacity`, `pos` and `len` in the metadata's one key
+    /// `ring` ("capacity=C pos=P len=L"): one key, because the header
+    /// writes a map's keys in its hash order, and three would make the same
+    /// buffer's bytes differ from run to run.
     pub fn to_bytes(&self) -> Vec<u8> {
         let rows = self.len;
         let le =
@@ -135,22 +141,26 @@ impl ReplayBuffer {
             .iter()
             .map(|(name, (bytes, shape))| (*name, TensorView::new(Dtype::F32, shape.clone(), bytes).expect("the shape matches the data")))
             .collect();
-        let meta = HashMap::from([
-            ("capacity".to_string(), self.capacity.to_string()),
-            ("pos".to_string(), self.pos.to_string()),
-            ("len".to_string(), self.len.to_string()),
-        ]);
+        let ring = format!("capacity={} pos={} len={}", self.capacity, self.pos, self.len);
+        let meta = HashMap::from([(RING.to_string(), ring)]);
         safetensors::serialize(views, &Some(meta)).expect("f32 tensors of matching shapes serialize")
     }
 
-    /// Reads what `to_bytes` wrote, checking every size against `obs_dim`
-    /// and `act_dim`; `path` is named in the error.
+    /// Reads what `to_bytes` wrote (or the three metadata keys `capacity`,
+    /// `pos` and `len` of checkpoints written before `ring`), checking every
+    /// size against `obs_dim` and `act_dim`; `path` is named in the error.
     pub fn from_bytes(bytes: &[u8], obs_dim: usize, act_dim: usize, path: &Path) -> Result<ReplayBuffer, CheckpointError> {
         let bad = |reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason: format!("replay buffer: {reason}") };
         let (_, meta) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| bad(e.to_string()))?;
         let file = safetensors::SafeTensors::deserialize(bytes).map_err(|e| bad(e.to_string()))?;
+        let map = meta.metadata().clone().unwrap_or_default();
+        // `ring`'s "k=v" words, else the older separate keys.
+        let ring: HashMap<&str, &str> = match map.get(RING) {
+            Some(text) => text.split_whitespace().filter_map(|w| w.split_once('=')).collect(),
+            None => map.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(),
+        };
         let field = |k: &str| -> Result<usize, CheckpointError> {
-            let text = meta.metadata().as_ref().and_then(|m| m.get(k)).ok_or_else(|| bad(format!("no `{k}` in the metadata")))?;
+            let text = ring.get(k).ok_or_else(|| bad(format!("no `{k}` in the metadata")))?;
             text.parse().map_err(|_| bad(format!("`{k}` = {text:?} is not a count")))
         };
         let (capacity, pos, len) = (field("capacity")?, field("pos")?, field("len")?);
@@ -245,5 +255,24 @@ mod tests {
         assert!(err.contains("replay.safetensors") && err.contains("obs"), "{err}");
         let err = ReplayBuffer::from_bytes(&bytes[..bytes.len() / 2], 2, 1, path).unwrap_err().to_string();
         assert!(err.contains("replay.safetensors"), "{err}");
+    }
+
+    #[test]
+    fn the_same_buffer_gives_the_same_bytes_and_older_files_still_read() {
+        let b = filled(9, 2);
+        let bytes = b.to_bytes();
+        // Each map draws its own hash keys: with several metadata keys the
+        // header's order (and so the bytes) would differ between these.
+        assert!((0..20).all(|_| b.to_bytes() == bytes), "the bytes vary");
+        // A file written with the three separate keys reads back the same.
+        let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+        let views: Vec<(&str, TensorView)> = ["obs", "actions", "rewards", "next_obs", "dones"]
+            .map(|n| (n, file.tensor(n).unwrap()))
+            .into_iter()
+            .map(|(n, t)| (n, TensorView::new(t.dtype(), t.shape().to_vec(), t.data()).unwrap()))
+            .collect();
+        let meta = HashMap::from([("capacity", b.capacity), ("pos", b.pos), ("len", b.len)].map(|(k, v)| (k.to_string(), v.to_string())));
+        let older = safetensors::serialize(views, &Some(meta)).unwrap();
+        assert_eq!(ReplayBuffer::from_bytes(&older, 2, 1, Path::new("old.safetensors")).unwrap(), b);
     }
 }
