@@ -12,7 +12,8 @@ run, so an installed beltgrasp needs no checkout.
 --task obb trains `yolov8n-obb.yaml` on DATASET_DIR/data.yaml; --task detect
 trains the axis-aligned `yolov8n.yaml` on DATASET_DIR/detect/data.yaml. The
 model is built from its yaml: no pretrained weights exist on this machine, and
-none are fetched (YOLO_OFFLINE, amp=False, plots=False; see SETUP.md).
+none are fetched (YOLO_OFFLINE; amp=False, since the AMP check downloads a
+model; plots=False, since the plots download a font).
 
 OUT_DIR receives, each written to a temporary name and renamed into place:
   ultralytics/           Ultralytics' own run (weights/last.pt, best.pt, results.csv)

@@ -3,11 +3,11 @@
 //! does (`letterbox`), the raw head output decoded, rotated NMS as
 //! Ultralytics' `non_max_suppression(rotated=True)` (best class per anchor,
 //! class offsets of 7680 px, Fast-NMS on ProbIoU), boxes scaled back to the
-//! frame (the decoding and NMS are torch-free, in `detection`).
+//! frame (the decoding and NMS are torch-free, in `detect::decode`).
 //! tests/it/perception.rs holds the result to Ultralytics' own `predict`
 //! on the same model and images.
 //!
-//! The export's layout (SETUP.md): one tensor `[1, 4 + nc + 1, N]`: box
+//! The export's layout (Ultralytics 8.4's OBB TorchScript): one tensor `[1, 4 + nc + 1, N]`: box
 //! centre x, y, width, height in letterboxed input pixels, nc class scores
 //! (sigmoid already applied, no objectness), the angle (rad). The model's
 //! metadata (task, class names, input size) is read from the archive's

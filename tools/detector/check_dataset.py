@@ -14,7 +14,8 @@ instances per class and split as Ultralytics counted them.
 
 --train also runs YOLO('yolov8n-obb.yaml' or 'yolov8n.yaml').train(...) for
 one epoch on CPU at --imgsz (no weights are downloaded: the model is built
-from its yaml; amp=False and plots=False keep it offline, see SETUP.md).
+from its yaml; amp=False and plots=False keep it offline: the AMP check
+downloads a model and the plots a font).
 
 Exit status 0 when every check passed, 1 otherwise; the last line is a JSON
 summary. Needs `pip install -c <(echo torch==2.13.0) ultralytics` (tools/detector/README.md).
