@@ -4,7 +4,7 @@ of `beltgrasp bench ppo` (training env steps per second, updates included); with
 `--algo sac|td3|ddpg`, SB3's off-policy learner on it, the baseline of `beltgrasp bench
 offpolicy` (one env, one gradient step per env step).
 
-    pip install stable-baselines3==2.7.0 gymnasium==1.2.3 pybullet==3.2.7
+    pip install pybullet==3.2.7     # SB3 and Gymnasium at the versions tools/setup.sh pins
     python3 tools/reference/bench_sb3.py [--envs 16] [--vec dummy|subproc] [--updates 5] [--substeps 4]
     python3 tools/reference/bench_sb3.py --env beltgrasp [--envs 16] [--threads 2] [--config FILE.toml]
     python3 tools/reference/bench_sb3.py --algo sac|td3|ddpg [--steps 2000] [--warmup 1000] [--torch-threads 1]
