@@ -4,7 +4,7 @@
 //! collisions by kind, grasp misses by reason, where and how tilted the zone
 //! was entered, and with the camera in the loop what the pipeline saw.
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -14,11 +14,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::config::Config;
-use crate::env::{EnvSpec, GraspEnv, PerceptionConfig, ACT_DIM};
+use crate::env::{EnvSpec, GraspEnv, PerceptionConfig, Step, StepInfo, ACT_DIM};
 use crate::localize::Calibration;
 use crate::pipeline::PipelineStats;
 use crate::rl;
-use crate::scene::{ObjectKind, Range};
+use crate::scene::{ObjectKind, Range, SceneConfig};
 use crate::task::MissReason;
 use crate::task::Outcome;
 use crate::util::Validate;
@@ -247,7 +247,34 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
     }
     env_cfg.validate().map_err(|e| anyhow::anyhow!("the evaluated actuation delay: {e}"))?;
     let panda = Arc::new(super::load_panda(config)?);
-    let mut camera: Option<Box<dyn crate::env::Perception>> = None;
+    let camera = perception(config, opts, &panda, run_config.pick_place, &mut env_cfg)?;
+    let layout = env_cfg.observation;
+    if policy.obs_dim() != layout.dim() {
+        bail!(
+            "{}: the policy takes {} observation floats, its config's [env] observation = {layout:?} gives {}",
+            dir.display(),
+            policy.obs_dim(),
+            layout.dim()
+        );
+    }
+    let spec = EnvSpec { physics: config.physics.clone(), scene: scene.clone(), env: env_cfg, pick: run_config.pick_place };
+    let mut env = GraspEnv::new(panda.clone(), &spec)?;
+    if let Some(camera) = camera {
+        env.set_perception(camera);
+    }
+    Ok(EvalSetup { policy, dir, run_config, panda, env, layout, scene })
+}
+
+/// How the evaluated policy sees the object (`opts.perception`): the
+/// oracle or a calibration's noise model set in `env_cfg`, or the camera
+/// in the loop, returned to stand in for the env's own perception.
+fn perception(
+    config: &Config,
+    opts: &EvalOptions,
+    panda: &Arc<crate::robot::Panda>,
+    pick: crate::task::PickPlaceParams,
+    env_cfg: &mut crate::env::EnvConfig,
+) -> anyhow::Result<Option<Box<dyn crate::env::Perception>>> {
     match opts.perception {
         PerceptionMode::Config => {}
         PerceptionMode::Oracle => env_cfg.perception = PerceptionConfig::default(),
@@ -268,24 +295,10 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
                 hidden_s: opts.hidden_s.map(|r| (r.min, r.max)),
                 detect_every: opts.detect_every,
             };
-            camera = Some(super::camera::pipeline(config, &panda, run_config.pick_place, &files, options)?)
+            return Ok(Some(super::camera::pipeline(config, panda, pick, &files, options)?));
         }
     }
-    let layout = env_cfg.observation;
-    if policy.obs_dim() != layout.dim() {
-        bail!(
-            "{}: the policy takes {} observation floats, its config's [env] observation = {layout:?} gives {}",
-            dir.display(),
-            policy.obs_dim(),
-            layout.dim()
-        );
-    }
-    let spec = EnvSpec { physics: config.physics.clone(), scene: scene.clone(), env: env_cfg, pick: run_config.pick_place };
-    let mut env = GraspEnv::new(panda.clone(), &spec)?;
-    if let Some(camera) = camera {
-        env.set_perception(camera);
-    }
-    Ok(EvalSetup { policy, dir, run_config, panda, env, layout, scene })
+    Ok(None)
 }
 
 /// Runs `opts.episodes` seeded episodes of the checkpoint's policy.
@@ -299,114 +312,188 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
     let EvalSetup { policy, dir, run_config, mut env, layout, scene, panda } = eval_setup(config, opts, true)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let wall = Instant::now();
-    let (mut reached, mut succeeded, mut placed, mut collided, mut truncated, mut blowups) =
-        (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
-    let mut kinds = BTreeMap::new();
-    let mut grasp_misses = BTreeMap::new();
-    let (mut reach_times, mut errors, mut offsets, mut tilts) = (Vec::new(), Vec::new(), Vec::<[f64; 3]>::new(), Vec::new());
-    let mut failures = Vec::new();
-    let noise = match (&policy.std, opts.stochastic) {
-        (Some(std), true) => Some(std.clone()),
-        (None, true) => {
-            bail!("sampled actions (stochastic): {} is a SAC policy, whose noise depends on the state; evaluate its mean", dir.display())
-        }
-        (_, false) => None,
-    };
+    let actor = Actor::new(&policy, layout, run_config.clip_obs(), opts.stochastic, &dir)?;
+    let mut tally = Tally::default();
     for ep in opts.first_episode..opts.first_episode + opts.episodes as u64 {
-        let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep))?;
-        loop {
-            let mut act = policy.act(&obs.to_vec(layout), run_config.clip_obs());
-            if let Some(std) = &noise {
-                for (v, sd) in act.iter_mut().zip(std) {
-                    let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
-                    *v += sd * z as f32;
-                }
-            }
-            let act: [f32; ACT_DIM] = act.map(|v| v.clamp(-1.0, 1.0));
-            let s = env.step(&act)?;
-            obs = s.obs;
-            if s.terminated || s.truncated {
-                if s.info.success {
-                    reached += 1;
-                    reach_times.push(s.info.time_s);
-                    errors.push(s.info.distance_m);
-                    offsets.push(s.info.offset_m);
-                    tilts.push(s.info.tilt_deg);
-                    if s.info.lifted == Some(true) {
-                        succeeded += 1;
-                    }
-                    if s.info.pick_place == Some(Outcome::Placed) {
-                        placed += 1;
-                    }
-                    if let Some(reason) = s.info.pick_place_miss {
-                        *grasp_misses.entry(miss_reason_name(reason)).or_insert(0) += 1;
-                    }
-                }
-                if let Some(c) = s.info.collision {
-                    collided += 1;
-                    *kinds.entry(word(&c.kind)).or_insert(0) += 1;
-                }
-                truncated += s.truncated as usize;
-                blowups += s.info.blowup.is_some() as usize;
-                // A failure is an episode the success rate does not count:
-                // a lifted object whose carry or placing missed is a success.
-                let lifted = s.info.success && s.info.lifted == Some(true);
-                let what = if lifted {
-                    None
-                } else if s.info.blowup.is_some() {
-                    Some("blowup".to_string())
-                } else if let Some(c) = s.info.collision {
-                    Some(format!("collision:{}", word(&c.kind)))
-                } else if s.info.success {
-                    Some(format!("grasp:{}", s.info.pick_place_miss.map_or_else(|| "not_lifted".to_string(), miss_reason_name)))
-                } else {
-                    Some("truncated".to_string())
-                };
-                if let (Some(what), true) = (what, failures.len() < NAMED_FAILURES) {
-                    let told = nalgebra::Point3::from(obs.object_m.map(f64::from));
-                    let before_zone = !s.info.success;
-                    let perception_error_m = env.true_grasp_point()?.filter(|_| before_zone).map(|t| (told - t).norm());
-                    let link = s.info.collision.map(|c| panda.link_name(c.link).to_string());
-                    let distance_m = s.info.distance_m;
-                    failures.push(Failure { episode: ep, what, time_s: s.info.time_s, link, distance_m, perception_error_m });
-                }
-                break;
-            }
+        let last = run_episode(&mut env, &actor, &mut rng, seed, ep)?;
+        tally.count(&last.info, last.truncated);
+        if let (Some(what), true) = (failure_of(&last.info), tally.failures.len() < NAMED_FAILURES) {
+            tally.failures.push(name_failure(&env, &panda, ep, &last, what)?);
         }
     }
     let _ = rng.random::<u8>();
-    let n = opts.episodes as f64;
-    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
-    let report = EvalReport {
-        eval: "policy",
-        checkpoint: dir,
-        episodes: opts.episodes,
-        seed,
-        deterministic: !opts.stochastic,
-        success_rate: succeeded as f64 / n,
-        reach_rate: reached as f64 / n,
-        pick_place_rate: placed as f64 / n,
-        collision_rate: collided as f64 / n,
-        mean_time_to_reach_s: mean(&reach_times),
-        mean_error_at_success_m: mean(&errors),
-        mean_offset_at_reach_m: (!offsets.is_empty())
-            .then(|| [0, 1, 2].map(|k| offsets.iter().map(|o| o[k]).sum::<f64>() / offsets.len() as f64)),
-        mean_tilt_at_reach_deg: mean(&tilts),
-        max_tilt_at_reach_deg: tilts.iter().copied().reduce(f64::max),
-        speed_mps: scene.speed_mps,
-        objects: scene.objects.iter().map(|o| o.name().to_string()).collect(),
-        collisions_by_kind: kinds,
-        grasp_misses_by_reason: grasp_misses,
-        truncated_rate: truncated as f64 / n,
-        physics_blowups: blowups,
-        perception: opts.perception,
-        pipeline: super::camera::stats(env.perception()),
-        first_episode: opts.first_episode,
-        failed: opts.episodes - succeeded,
-        failures,
-        wall_s: wall.elapsed().as_secs_f64(),
-    };
-    Ok(report)
+    let pipeline = super::camera::stats(env.perception());
+    Ok(tally.report(opts, dir, &scene, pipeline, wall.elapsed().as_secs_f64()))
+}
+
+/// The policy as the evaluation acts through it: on its mean, or sampled
+/// with its exploration noise.
+struct Actor<'a> {
+    policy: &'a rl::Policy,
+    layout: crate::env::ObsLayout,
+    clip_obs: f64,
+    /// The noise's standard deviation per action component, when sampled.
+    noise: Option<Vec<f32>>,
+}
+
+impl<'a> Actor<'a> {
+    /// Refuses to sample a SAC policy (`stochastic`), whose noise depends on
+    /// the state; `dir` names it.
+    fn new(policy: &'a rl::Policy, layout: crate::env::ObsLayout, clip_obs: f64, stochastic: bool, dir: &Path) -> anyhow::Result<Self> {
+        let noise = match (&policy.std, stochastic) {
+            (Some(std), true) => Some(std.clone()),
+            (None, true) => {
+                bail!(
+                    "sampled actions (stochastic): {} is a SAC policy, whose noise depends on the state; evaluate its mean",
+                    dir.display()
+                )
+            }
+            (_, false) => None,
+        };
+        Ok(Actor { policy, layout, clip_obs, noise })
+    }
+
+    /// The action on `obs`, its noise drawn from `rng`, clamped to [-1, 1].
+    fn act(&self, obs: &crate::env::Observation, rng: &mut ChaCha8Rng) -> [f32; ACT_DIM] {
+        let mut act = self.policy.act(&obs.to_vec(self.layout), self.clip_obs);
+        if let Some(std) = &self.noise {
+            for (v, sd) in act.iter_mut().zip(std) {
+                let z: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, rng);
+                *v += sd * z as f32;
+            }
+        }
+        act.map(|v| v.clamp(-1.0, 1.0))
+    }
+}
+
+/// Episode `ep` of the evaluation seeded `seed`, acted to its end; its last step.
+fn run_episode(env: &mut GraspEnv, actor: &Actor<'_>, rng: &mut ChaCha8Rng, seed: u64, ep: u64) -> anyhow::Result<Step> {
+    let (mut obs, _) = env.reset(crate::env::episode_seed(seed, usize::MAX, ep))?;
+    loop {
+        let s = env.step(&actor.act(&obs, rng))?;
+        if s.terminated || s.truncated {
+            return Ok(s);
+        }
+        obs = s.obs;
+    }
+}
+
+/// What went wrong in an episode that ended with `info`, as `Failure::what`
+/// says it; None for a success. A failure is an episode the success rate
+/// does not count: a lifted object whose carry or placing missed is a success.
+fn failure_of(info: &StepInfo) -> Option<String> {
+    if info.success && info.lifted == Some(true) {
+        None
+    } else if info.blowup.is_some() {
+        Some("blowup".to_string())
+    } else if let Some(c) = info.collision {
+        Some(format!("collision:{}", word(&c.kind)))
+    } else if info.success {
+        Some(format!("grasp:{}", info.pick_place_miss.map_or_else(|| "not_lifted".to_string(), miss_reason_name)))
+    } else {
+        Some("truncated".to_string())
+    }
+}
+
+/// The failure of episode `ep`, which ended in `last`: where it was, and
+/// before the zone how far what the policy was told lay from the truth.
+fn name_failure(env: &GraspEnv, panda: &crate::robot::Panda, ep: u64, last: &Step, what: String) -> anyhow::Result<Failure> {
+    let info = &last.info;
+    let told = nalgebra::Point3::from(last.obs.object_m.map(f64::from));
+    let before_zone = !info.success;
+    let perception_error_m = env.true_grasp_point()?.filter(|_| before_zone).map(|t| (told - t).norm());
+    let link = info.collision.map(|c| panda.link_name(c.link).to_string());
+    Ok(Failure { episode: ep, what, time_s: info.time_s, link, distance_m: info.distance_m, perception_error_m })
+}
+
+/// The evaluation's counts so far, and the figures behind its means.
+#[derive(Default)]
+struct Tally {
+    reached: usize,
+    succeeded: usize,
+    placed: usize,
+    collided: usize,
+    truncated: usize,
+    blowups: usize,
+    collisions_by_kind: BTreeMap<String, usize>,
+    grasp_misses_by_reason: BTreeMap<String, usize>,
+    /// Of each episode that reached the zone: when, how far, from where and how tilted.
+    reach_times: Vec<f64>,
+    errors: Vec<f64>,
+    offsets: Vec<[f64; 3]>,
+    tilts: Vec<f64>,
+    /// The first `NAMED_FAILURES` failed episodes.
+    failures: Vec<Failure>,
+}
+
+impl Tally {
+    /// Counts an episode that ended with `info` (`truncated`: by the time
+    /// limit, the object leaving the belt or a blowup).
+    fn count(&mut self, info: &StepInfo, truncated: bool) {
+        if info.success {
+            self.reached += 1;
+            self.reach_times.push(info.time_s);
+            self.errors.push(info.distance_m);
+            self.offsets.push(info.offset_m);
+            self.tilts.push(info.tilt_deg);
+            if info.lifted == Some(true) {
+                self.succeeded += 1;
+            }
+            if info.pick_place == Some(Outcome::Placed) {
+                self.placed += 1;
+            }
+            if let Some(reason) = info.pick_place_miss {
+                *self.grasp_misses_by_reason.entry(miss_reason_name(reason)).or_insert(0) += 1;
+            }
+        }
+        if let Some(c) = info.collision {
+            self.collided += 1;
+            *self.collisions_by_kind.entry(word(&c.kind)).or_insert(0) += 1;
+        }
+        self.truncated += truncated as usize;
+        self.blowups += info.blowup.is_some() as usize;
+    }
+
+    /// The report of the evaluation `opts` asked for, of the checkpoint in
+    /// `dir` on `scene`, which took `wall_s`.
+    fn report(self, opts: &EvalOptions, dir: PathBuf, scene: &SceneConfig, pipeline: Option<PipelineStats>, wall_s: f64) -> EvalReport {
+        let n = opts.episodes as f64;
+        let offsets = &self.offsets;
+        EvalReport {
+            eval: "policy",
+            checkpoint: dir,
+            episodes: opts.episodes,
+            seed: opts.seed,
+            deterministic: !opts.stochastic,
+            success_rate: self.succeeded as f64 / n,
+            reach_rate: self.reached as f64 / n,
+            pick_place_rate: self.placed as f64 / n,
+            collision_rate: self.collided as f64 / n,
+            mean_time_to_reach_s: mean_of(&self.reach_times),
+            mean_error_at_success_m: mean_of(&self.errors),
+            mean_offset_at_reach_m: (!offsets.is_empty())
+                .then(|| [0, 1, 2].map(|k| offsets.iter().map(|o| o[k]).sum::<f64>() / offsets.len() as f64)),
+            mean_tilt_at_reach_deg: mean_of(&self.tilts),
+            max_tilt_at_reach_deg: self.tilts.iter().copied().reduce(f64::max),
+            speed_mps: scene.speed_mps,
+            objects: scene.objects.iter().map(|o| o.name().to_string()).collect(),
+            collisions_by_kind: self.collisions_by_kind,
+            grasp_misses_by_reason: self.grasp_misses_by_reason,
+            truncated_rate: self.truncated as f64 / n,
+            physics_blowups: self.blowups,
+            perception: opts.perception,
+            pipeline,
+            first_episode: opts.first_episode,
+            failed: opts.episodes - self.succeeded,
+            failures: self.failures,
+            wall_s,
+        }
+    }
+}
+
+/// The mean of `v`; None for no values.
+fn mean_of(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
 /// A unit-like enum value as its serialized word ("belt", "not_lifted").
