@@ -283,7 +283,7 @@ fn hand_eye(
 
 /// Runs the calibration and writes its outputs.
 pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) -> anyhow::Result<CalibrationReport> {
-    check_options(opts)?;
+    opts.check()?;
     let t0 = std::time::Instant::now();
     let mut detector = Detector::load(opts.detector, &DETECTOR_LABELS)?;
     let visuals = RobotVisuals::load(&panda.model, config.render.robot_simplify_error_m)?;
@@ -340,19 +340,43 @@ pub fn calibrate(config: &Config, panda: &Panda, opts: &CalibrateOptions<'_>) ->
     Ok(report)
 }
 
-/// Refuses study sizes too small to fit and validate, and an existing
-/// output folder unless asked to replace it.
-fn check_options(opts: &CalibrateOptions<'_>) -> anyhow::Result<()> {
-    if opts.instances < 8 || opts.fit < 4 || opts.fit >= opts.instances {
-        anyhow::bail!("--instances must be >= 8 and --fit in [4, instances), got {} and {}", opts.instances, opts.fit);
+/// Fewest study instances, fit instances and hand-eye marker poses.
+pub const MIN_INSTANCES: usize = 8;
+pub const MIN_FIT: usize = 4;
+pub const MIN_POSES: usize = 4;
+
+/// Calibration options that cannot run.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CalibrateOptionsError {
+    /// Fewer than `MIN_INSTANCES` instances, or a fit set under `MIN_FIT`
+    /// or leaving none to validate.
+    #[error(
+        "a localization study of {instances} instances, {fit} of them fitting the regression: it needs at least {MIN_INSTANCES}, \
+         and {MIN_FIT} or more fitting with at least one left to validate"
+    )]
+    StudySize { instances: usize, fit: usize },
+    #[error("the hand-eye calibration needs at least {MIN_POSES} marker poses, got {0}")]
+    TooFewPoses(usize),
+    /// The output folder is there and replacing it was not asked for.
+    #[error("{}: exists, and replacing it was not asked for", .0.display())]
+    OutExists(PathBuf),
+}
+
+impl CalibrateOptions<'_> {
+    /// Refuses study sizes too small to fit and validate, too few marker
+    /// poses, and an existing output folder unless asked to replace it.
+    pub fn check(&self) -> Result<(), CalibrateOptionsError> {
+        if self.instances < MIN_INSTANCES || self.fit < MIN_FIT || self.fit >= self.instances {
+            return Err(CalibrateOptionsError::StudySize { instances: self.instances, fit: self.fit });
+        }
+        if self.poses < MIN_POSES {
+            return Err(CalibrateOptionsError::TooFewPoses(self.poses));
+        }
+        if self.out.exists() && !self.overwrite {
+            return Err(CalibrateOptionsError::OutExists(self.out.to_path_buf()));
+        }
+        Ok(())
     }
-    if opts.poses < 4 {
-        anyhow::bail!("--poses must be at least 4, got {}", opts.poses);
-    }
-    if opts.out.exists() && !opts.overwrite {
-        anyhow::bail!("{}: exists (pass --overwrite to replace it)", opts.out.display());
-    }
-    Ok(())
 }
 
 /// The localization study's instances, and the frames it could not use.
@@ -691,7 +715,42 @@ fn table1(r: &CalibrationReport) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::mm;
+    use super::{mm, CalibrateOptions, CalibrateOptionsError, Method};
+    use std::path::Path;
+
+    fn options<'a>(out: &'a Path, instances: usize, fit: usize, poses: usize, on_frame: &'a dyn Fn()) -> CalibrateOptions<'a> {
+        CalibrateOptions {
+            out,
+            detector: Path::new("detector.torchscript"),
+            instances,
+            fit,
+            poses,
+            method: Method::SurfaceFit,
+            yaw_instances: 0,
+            seed: 0,
+            overwrite: false,
+            on_frame,
+        }
+    }
+
+    #[test]
+    fn options_that_cannot_run_are_refused_in_the_apps_own_terms() {
+        let free = std::env::temp_dir().join(format!("beltgrasp-calibrate-check-{}", std::process::id()));
+        let on_frame = || {};
+        let check = |out: &Path, instances, fit, poses| options(out, instances, fit, poses, &on_frame).check();
+        assert_eq!(check(&free, 200, 100, 40), Ok(()));
+        assert_eq!(check(&free, 10, 10, 40), Err(CalibrateOptionsError::StudySize { instances: 10, fit: 10 }));
+        assert_eq!(check(&free, 7, 4, 40), Err(CalibrateOptionsError::StudySize { instances: 7, fit: 4 }));
+        assert_eq!(check(&free, 200, 3, 40), Err(CalibrateOptionsError::StudySize { instances: 200, fit: 3 }));
+        assert_eq!(check(&free, 200, 100, 3), Err(CalibrateOptionsError::TooFewPoses(3)));
+        let there = std::env::temp_dir();
+        let e = check(&there, 200, 100, 40).unwrap_err();
+        assert_eq!(e, CalibrateOptionsError::OutExists(there.clone()));
+        assert!(!e.to_string().contains("--"), "{e}");
+        let mut replace = options(&there, 200, 100, 40, &on_frame);
+        replace.overwrite = true;
+        assert_eq!(replace.check(), Ok(()));
+    }
 
     #[test]
     fn lengths_print_in_millimetres_to_three_digits() {

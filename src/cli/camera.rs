@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 
 #[cfg(feature = "torch")]
-use beltgrasp::app::calibrate::{calibrate as run_calibration, CalibrateOptions};
+use beltgrasp::app::calibrate::{calibrate as run_calibration, CalibrateOptions, CalibrateOptionsError, MIN_FIT, MIN_INSTANCES, MIN_POSES};
 #[cfg(feature = "torch")]
 use beltgrasp::app::detector::{detect_images, train_detector as run_training, DetectorTask, TrainDetectorOptions};
 #[cfg(feature = "torch")]
@@ -158,5 +158,34 @@ pub fn calibrate(cx: &Context, a: &CalibrateArgs) -> anyhow::Result<()> {
     };
     let report = run_calibration(&cx.config, &panda, &opts);
     bar.finish();
-    print_json(&report?, a.json)
+    print_json(&report.map_err(in_flag_words)?, a.json)
+}
+
+/// Calibration options the app refuses, said in the words of the flags that set them.
+#[cfg(feature = "torch")]
+fn in_flag_words(e: anyhow::Error) -> anyhow::Error {
+    match e.downcast_ref::<CalibrateOptionsError>() {
+        Some(CalibrateOptionsError::StudySize { instances, fit }) => {
+            anyhow::anyhow!("--instances must be >= {MIN_INSTANCES} and --fit in [{MIN_FIT}, instances), got {instances} and {fit}")
+        }
+        Some(CalibrateOptionsError::TooFewPoses(poses)) => anyhow::anyhow!("--poses must be at least {MIN_POSES}, got {poses}"),
+        Some(CalibrateOptionsError::OutExists(out)) => anyhow::anyhow!("{}: exists (pass --overwrite to replace it)", out.display()),
+        None => e,
+    }
+}
+
+#[cfg(all(test, feature = "torch"))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn calibration_options_that_cannot_run_are_refused_in_the_flags_words() {
+        let e = in_flag_words(CalibrateOptionsError::StudySize { instances: 10, fit: 10 }.into()).to_string();
+        assert_eq!(e, "--instances must be >= 8 and --fit in [4, instances), got 10 and 10");
+        let e = in_flag_words(CalibrateOptionsError::TooFewPoses(3).into()).to_string();
+        assert_eq!(e, "--poses must be at least 4, got 3");
+        let e = in_flag_words(CalibrateOptionsError::OutExists(PathBuf::from("runs/cal")).into()).to_string();
+        assert_eq!(e, "runs/cal: exists (pass --overwrite to replace it)");
+        assert_eq!(in_flag_words(anyhow::anyhow!("other")).to_string(), "other");
+    }
 }
