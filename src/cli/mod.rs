@@ -125,16 +125,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::GenDataset(a) => dataset::run(&cx, &a),
         Command::Reproduce(c) => reproduce::run(&cx, c),
         Command::Train(a) => torch::train(&cx, &a),
-        #[cfg(feature = "torch")]
-        Command::Detect(a) => camera::detect(&a),
-        #[cfg(feature = "torch")]
-        Command::TrainDetector(a) => camera::train_detector(&cx, &a),
-        #[cfg(feature = "torch")]
-        Command::Calibrate(a) => camera::calibrate(&cx, &a),
-        #[cfg(not(feature = "torch"))]
-        Command::Detect(_) | Command::TrainDetector(_) | Command::Calibrate(_) => {
-            unreachable!("handed to the torch build above")
-        }
+        Command::Detect(a) => torch::detect(&a),
+        Command::TrainDetector(a) => torch::train_detector(&cx, &a),
+        Command::Calibrate(a) => torch::calibrate(&cx, &a),
     }
 }
 

@@ -2,9 +2,13 @@
 //! libtorch: the learner, the detector, the calibration. Built with the
 //! `torch` feature only; a build without it has torch_absent.rs in this
 //! file's place, which hands these command lines to the torch build.
+use beltgrasp::app::calibrate::{calibrate as run_calibration, CalibrateOptions, CalibrateOptionsError, MIN_FIT, MIN_INSTANCES, MIN_POSES};
+use beltgrasp::app::detector::{detect_images, train_detector as run_detector_training, DetectorTask, TrainDetectorOptions};
 use beltgrasp::app::train::{train as run_training, TrainOptions};
 use beltgrasp::learn::UpdateStats;
+use beltgrasp::localize::Method;
 
+use super::camera::{CalibrateArgs, DetectArgs, MethodArg, TaskArg, TrainDetectorArgs};
 use super::train::TrainArgs;
 use super::{print_json, progress_bar, Context};
 
@@ -65,4 +69,82 @@ pub fn train(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
     let report = run_training(&cx.config, &opts, &mut on_update).map_err(train_error_in_flag_words)?;
     bar.finish();
     print_json(&report, true)
+}
+
+// ---- detect, train-detector, calibrate ----
+
+pub fn detect(a: &DetectArgs) -> anyhow::Result<()> {
+    detect_images(&a.model, a.conf, a.iou, &a.images, |line| println!("{line}"))
+}
+
+pub fn train_detector(cx: &Context, a: &TrainDetectorArgs) -> anyhow::Result<()> {
+    let task = match a.task {
+        TaskArg::Obb => DetectorTask::Obb,
+        TaskArg::Detect => DetectorTask::Detect,
+    };
+    run_detector_training(&TrainDetectorOptions {
+        dataset: a.dataset.clone(),
+        out: a.out.clone(),
+        task,
+        imgsz: a.imgsz,
+        epochs: a.epochs,
+        batch: a.batch,
+        threads: a.threads,
+        resume: a.resume,
+        seed: cx.seed,
+    })
+}
+
+pub fn calibrate(cx: &Context, a: &CalibrateArgs) -> anyhow::Result<()> {
+    let panda = beltgrasp::app::load_panda(&cx.config)?;
+    let frames = (a.instances + a.yaw_instances) as u64;
+    let bar = progress_bar(frames, "{bar:40} {pos}/{len} study frames  {elapsed} (eta {eta})", a.json);
+    let on_frame = || bar.inc(1);
+    let opts = CalibrateOptions {
+        out: &a.out,
+        detector: &a.detector,
+        instances: a.instances,
+        fit: a.fit,
+        poses: a.poses,
+        yaw_instances: a.yaw_instances,
+        method: match a.method {
+            MethodArg::SurfaceFit => Method::SurfaceFit,
+            MethodArg::BoxMedian => Method::BoxMedian,
+        },
+        seed: cx.seed,
+        overwrite: a.overwrite,
+        on_frame: &on_frame,
+    };
+    let report = run_calibration(&cx.config, &panda, &opts);
+    bar.finish();
+    print_json(&report.map_err(calibrate_error_in_flag_words)?, a.json)
+}
+
+/// Calibration options the app refuses, said in the words of the flags that set them.
+fn calibrate_error_in_flag_words(e: anyhow::Error) -> anyhow::Error {
+    match e.downcast_ref::<CalibrateOptionsError>() {
+        Some(CalibrateOptionsError::StudySize { instances, fit }) => {
+            anyhow::anyhow!("--instances must be >= {MIN_INSTANCES} and --fit in [{MIN_FIT}, instances), got {instances} and {fit}")
+        }
+        Some(CalibrateOptionsError::TooFewPoses(poses)) => anyhow::anyhow!("--poses must be at least {MIN_POSES}, got {poses}"),
+        Some(CalibrateOptionsError::OutExists(out)) => anyhow::anyhow!("{}: exists (pass --overwrite to replace it)", out.display()),
+        None => e,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    #[test]
+    fn calibration_options_that_cannot_run_are_refused_in_the_flags_words() {
+        let e = calibrate_error_in_flag_words(CalibrateOptionsError::StudySize { instances: 10, fit: 10 }.into()).to_string();
+        assert_eq!(e, "--instances must be >= 8 and --fit in [4, instances), got 10 and 10");
+        let e = calibrate_error_in_flag_words(CalibrateOptionsError::TooFewPoses(3).into()).to_string();
+        assert_eq!(e, "--poses must be at least 4, got 3");
+        let e = calibrate_error_in_flag_words(CalibrateOptionsError::OutExists(PathBuf::from("runs/cal")).into()).to_string();
+        assert_eq!(e, "runs/cal: exists (pass --overwrite to replace it)");
+        assert_eq!(calibrate_error_in_flag_words(anyhow::anyhow!("other")).to_string(), "other");
+    }
 }

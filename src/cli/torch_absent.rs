@@ -4,6 +4,7 @@
 //! never reached.
 use std::path::PathBuf;
 
+use super::camera::{CalibrateArgs, DetectArgs, TrainDetectorArgs};
 use super::train::TrainArgs;
 use super::Context;
 
@@ -35,5 +36,17 @@ pub fn hand_off() -> anyhow::Result<()> {
 const HANDED_OFF: &str = "a torch command runs in the torch build (hand_off)";
 
 pub fn train(_: &Context, _: &TrainArgs) -> anyhow::Result<()> {
+    unreachable!("{HANDED_OFF}")
+}
+
+pub fn detect(_: &DetectArgs) -> anyhow::Result<()> {
+    unreachable!("{HANDED_OFF}")
+}
+
+pub fn train_detector(_: &Context, _: &TrainDetectorArgs) -> anyhow::Result<()> {
+    unreachable!("{HANDED_OFF}")
+}
+
+pub fn calibrate(_: &Context, _: &CalibrateArgs) -> anyhow::Result<()> {
     unreachable!("{HANDED_OFF}")
 }
