@@ -63,9 +63,9 @@ pub struct SoakArgs {
     /// Env steps in all.
     #[arg(long, default_value_t = 10_000_000, value_parser = clap::value_parser!(u64).range(1..))]
     steps: u64,
-    /// Env steps before the first memory reading.
-    #[arg(long, default_value_t = 1_000_000)]
-    warmup_steps: u64,
+    /// Env steps before the first memory reading and the timing, fewer than --steps (default: a tenth of them).
+    #[arg(long)]
+    warmup_steps: Option<u64>,
     #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
     envs: usize,
     /// Worker threads (default: available cores).
@@ -297,6 +297,9 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Dataset(a) => print_json(&bench::dataset(config, seed, a.sources)?, a.json),
         BenchCommand::Soak(a) => {
             let threads = a.threads.unwrap_or_else(app::available_threads);
+            if let Some(w) = a.warmup_steps.filter(|&w| w >= a.steps) {
+                anyhow::bail!("--warmup-steps {w} must be fewer than --steps {}: the steps after the warm-up are the ones timed", a.steps);
+            }
             let opts = bench::SoakOptions { envs: a.envs, threads, steps: a.steps, warmup_steps: a.warmup_steps };
             print_json(&bench::soak(config, seed, &opts)?, a.json)
         }

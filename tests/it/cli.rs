@@ -188,3 +188,22 @@ fn bench_soak_prints_memory_resets_and_blowups() {
     assert_eq!(v["nan_events"], 0);
     assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
 }
+
+/// Issue 39: a run no longer than the default warm-up (1,000,000 env steps)
+/// timed nothing and traced nothing; the default warm-up is now a tenth of the run.
+#[test]
+fn bench_soak_shorter_than_the_old_warm_up_reports_throughput_and_a_trace() {
+    let (code, out, err) = beltgrasp(&["bench", "soak", "--json", "--steps", "2000", "--envs", "4"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0, "{v}");
+    let trace = v["rss_trace_kib"].as_array().unwrap();
+    assert!(trace.len() >= 10, "{v}");
+    let steps: Vec<u64> = trace.iter().map(|r| r["env_steps"].as_u64().unwrap()).collect();
+    assert!(steps.windows(2).all(|w| w[0] < w[1]), "{steps:?}");
+    assert_eq!((steps[0], steps[steps.len() - 1]), (0, 2000), "{steps:?}");
+    // A warm-up as long as the run leaves nothing to time: refused in the flags' words.
+    let (code, _, err) = beltgrasp(&["bench", "soak", "--json", "--steps", "2000", "--warmup-steps", "2000", "--envs", "4"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--warmup-steps") && err.contains("--steps"), "{err}");
+}
