@@ -292,6 +292,11 @@ pub fn eval_setup(config: &Config, opts: &EvalOptions, pick_place_in_env: bool) 
 /// `config` gives the physics, the assets and the camera; the checkpoint's
 /// own config gives the scene, the env, the grasp cycle and the normalization.
 pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalReport> {
+    evaluate_counting(config, opts, &|| {})
+}
+
+/// `evaluate`, calling `episode_done` after each episode (a caller's progress).
+pub fn evaluate_counting(config: &Config, opts: &EvalOptions, episode_done: &dyn Fn()) -> anyhow::Result<EvalReport> {
     let seed = opts.seed;
     if opts.episodes == 0 {
         return Err(EvalOptionsError::NoEpisodes.into());
@@ -373,6 +378,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
                 break;
             }
         }
+        episode_done();
     }
     let _ = rng.random::<u8>();
     let n = opts.episodes as f64;

@@ -14,7 +14,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use serde::Serialize;
 
-use super::eval::{evaluate, word, EvalOptions, EvalReport, Failure, PerceptionMode};
+use super::eval::{evaluate_counting, word, EvalOptions, EvalReport, Failure, PerceptionMode};
 use crate::config::Config;
 use crate::pipeline::PipelineStats;
 use crate::scene::{Axis, ObjectKind, Range, Vibration, VibrationMode};
@@ -229,7 +229,8 @@ fn eval_options(opts: &ReproduceOptions, row: &Row, mode: PerceptionMode) -> Eva
 }
 
 /// Runs every row (and its oracle twin) on `opts.threads` workers; `progress`
-/// is called after each evaluation with (done, total).
+/// is called with (episodes done, episodes of every evaluation): once before
+/// the first episode, then after each, from the worker that ran it.
 pub fn run_rows(
     config: &Config,
     table: &'static str,
@@ -257,12 +258,13 @@ pub fn run_rows(
     if oracle {
         units.extend((0..rows.len()).map(|i| (i, PerceptionMode::Oracle)));
     }
-    let done = AtomicUsize::new(0);
+    let (done, total) = (AtomicUsize::new(0), units.len() * opts.episodes);
+    progress(0, total);
+    let episode_done = || progress(done.fetch_add(1, Ordering::SeqCst) + 1, total);
     let mut reports: Vec<Option<EvalReport>> = crate::util::try_map(&units, opts.threads, |&(row, mode)| {
-        let r = evaluate(config, &eval_options(opts, &rows[row], mode))
-            .with_context(|| format!("{table} row \"{}\" ({})", rows[row].name, word(&mode)));
-        progress(done.fetch_add(1, Ordering::SeqCst) + 1, units.len());
-        r.map(Some)
+        evaluate_counting(config, &eval_options(opts, &rows[row], mode), &episode_done)
+            .with_context(|| format!("{table} row \"{}\" ({})", rows[row].name, word(&mode)))
+            .map(Some)
     })?;
     let pct = |v: f64| 100.0 * v;
     let n = rows.len();
@@ -472,4 +474,52 @@ fn plot_rows(r: &TableReport, path: &Path) -> Result<(), String> {
         }))
         .map_err(|e| e.to_string())?;
     root.present().map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A two-row table of two episodes per row through the noise model, each
+    /// row with its oracle twin: tiny.
+    fn tiny(out: PathBuf) -> (Vec<Row>, ReproduceOptions) {
+        let rows = table4_rows(&[ObjectKind::Can], &[(0.05, 0.07), (0.18, 0.22)]);
+        let opts = ReproduceOptions {
+            checkpoint: PathBuf::from("models/stage2-camera-ends"),
+            checkpoint_for: Vec::new(),
+            perception: PerceptionMode::Noise,
+            episodes: 2,
+            seed: 3,
+            threads: 2,
+            calibration: PathBuf::from("models/calibration-d435i"),
+            detector: PathBuf::from("models/detector/detector.torchscript"),
+            track: false,
+            latency_s: 0.0,
+            detect_every: 1,
+            actuation_delay_s: None,
+            oracle_beside: true,
+            out,
+            replay_line: |_| String::new(),
+        };
+        (rows, opts)
+    }
+
+    /// Issue 39: the total (every row's episodes) is known from the first call, before any
+    /// episode ends, and the episodes done count up to it.
+    #[test]
+    fn progress_counts_every_rows_episodes_from_the_first_call() {
+        let out = std::env::temp_dir().join(format!("beltgrasp-reproduce-progress-{}", std::process::id()));
+        let (rows, opts) = tiny(out.clone());
+        let calls = std::sync::Mutex::new(Vec::new());
+        let report = run_rows(&Config::embedded(), "table4", rows, &opts, &|done, total| calls.lock().unwrap().push((done, total)))
+            .expect("the table runs");
+        let _ = std::fs::remove_dir_all(&out);
+        let calls = calls.into_inner().unwrap();
+        let total = 2 * report.rows.len() * opts.episodes; // the twins' episodes too
+        assert_eq!(calls.first(), Some(&(0, total)), "{calls:?}");
+        assert!(calls.iter().all(|&(_, t)| t == total), "{calls:?}");
+        let mut done: Vec<usize> = calls.iter().map(|&(d, _)| d).collect();
+        done.sort_unstable();
+        assert_eq!(done, (0..=total).collect::<Vec<_>>(), "{calls:?}");
+    }
 }

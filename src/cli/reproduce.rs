@@ -358,7 +358,8 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         out: a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(table)),
         replay_line: super::eval::command_line,
     };
-    let bar = progress_bar(0, "{bar:40} {pos}/{len} evaluations  {elapsed} (eta {eta})", a.json);
+    // The app gives the episodes in all before the first one runs.
+    let bar = progress_bar(0, "{bar:40} {pos}/{len} episodes  {elapsed} (eta {eta})", a.json);
     let report = run_rows(&cx.config, table, rows, &opts, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
