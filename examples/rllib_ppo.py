@@ -17,6 +17,12 @@ Stage 1 it learned no better: results/README.md). `--init orthogonal` starts
 the networks as SB3 and beltgrasp do (orthogonal weights, the policy's outputs
 near zero) instead of torch's default.
 
+An env runner is a process of its own: one that made the env by its Gymnasium
+id would need the ``module:id`` form,
+``gym.make("beltgrasp:beltgrasp/ConveyorGrasp-v0")``, since the plain id exists
+only once ``import beltgrasp`` has run in that process (``NamespaceNotFound``
+otherwise).
+
 Prints one JSON line: env steps, wall-clock, env steps/s (sampling and
 learning together), the success rate of the last 100 episodes (of each env
 runner, averaged) and the env steps at which it first reached 0.8;

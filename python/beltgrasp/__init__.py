@@ -9,6 +9,13 @@
     envs = gym.make_vec("beltgrasp/ConveyorGrasp-v0", num_envs=8,
                         vectorization_mode="vector_entry_point", threads=2)
 
+The id exists once the package is imported. A process that makes the env by
+its id without importing beltgrasp (a worker process: RLlib's env runners,
+SubprocVecEnv, multiprocessing) gets ``NamespaceNotFound: Namespace beltgrasp
+not found``; Gymnasium's ``module:id`` form imports the package first::
+
+    env = gym.make("beltgrasp:beltgrasp/ConveyorGrasp-v0")
+
 ``config`` is a TOML file's path or a dict with the fields of configs/*.toml
 (for example ``{"scene": {"objects": ["carton"]}}``); a bad field raises
 :class:`ConfigError` naming it. The simulator runs in Rust (Bullet, OSMesa)

@@ -1,4 +1,7 @@
 """The Gymnasium env: checkers, spaces, seeding, errors, rendering."""
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -29,6 +32,30 @@ def test_gymnasium_and_sb3_checkers_pass():
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     sb3_check_env(beltgrasp.ConveyorGraspEnv(SHORT), warn=True)
+
+
+def make_in_a_fresh_process(env_id):
+    """A new interpreter that makes the env by `env_id` without importing beltgrasp first,
+    as a worker process does (RLlib's env runners, SubprocVecEnv, multiprocessing)."""
+    code = (
+        "import gymnasium as gym\n"
+        f"env = gym.make({env_id!r})\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "env.step(env.action_space.sample())\n"
+        "print(env.spec.id, obs.shape[0])\n"
+    )
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+
+
+def test_a_fresh_process_makes_the_env_by_module_and_id():
+    # Gymnasium's "module:id" imports the module first, and importing beltgrasp registers the id.
+    out = make_in_a_fresh_process("beltgrasp:" + beltgrasp.ENV_ID)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [beltgrasp.ENV_ID, "15"]
+    # The plain id names a namespace no import has registered yet in that process.
+    out = make_in_a_fresh_process(beltgrasp.ENV_ID)
+    assert out.returncode != 0
+    assert "NamespaceNotFound: Namespace beltgrasp not found" in out.stderr, out.stderr
 
 
 def test_spaces_are_float32_and_follow_the_layout():
