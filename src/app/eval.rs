@@ -305,6 +305,11 @@ fn perception(
 /// `config` gives the physics, the assets and the camera; the checkpoint's
 /// own config gives the scene, the env, the grasp cycle and the normalization.
 pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalReport> {
+    evaluate_counting(config, opts, &|| {})
+}
+
+/// `evaluate`, calling `episode_done` after each episode (a caller's progress).
+pub fn evaluate_counting(config: &Config, opts: &EvalOptions, episode_done: &dyn Fn()) -> anyhow::Result<EvalReport> {
     let seed = opts.seed;
     if opts.episodes == 0 {
         return Err(EvalOptionsError::NoEpisodes.into());
@@ -320,6 +325,7 @@ pub fn evaluate(config: &Config, opts: &EvalOptions) -> anyhow::Result<EvalRepor
         if let (Some(what), true) = (failure_of(&last.info), tally.failures.len() < NAMED_FAILURES) {
             tally.failures.push(name_failure(&env, &panda, ep, &last, what)?);
         }
+        episode_done();
     }
     let _ = rng.random::<u8>();
     let pipeline = super::camera::stats(env.perception());
