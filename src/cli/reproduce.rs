@@ -13,7 +13,7 @@ use beltgrasp::scene::ObjectKind;
 
 use super::eval::PerceptionArg;
 use super::values::{count, fig15_arm, fig16_arm, number_in, object, object_checkpoint, physics_setting, speed_bins, SpeedBins};
-use super::{print_json, progress_bar, set_lp_threads, Context};
+use super::{print_json, progress_bar, set_lp_threads, torch, Context};
 
 #[derive(Debug, Subcommand)]
 pub enum ReproduceCommand {
@@ -41,83 +41,83 @@ pub enum ReproduceCommand {
 pub struct ExperimentArgs {
     /// Seeds per arm (the global --seed and the ones after it).
     #[arg(long, default_value_t = 3, value_parser = count(1..=100))]
-    seeds: usize,
+    pub(super) seeds: usize,
     /// Env steps per run.
     #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
-    steps: u64,
+    pub(super) steps: u64,
     /// Output folder: runs/ (one resumable run per arm and seed), finished/ (each finished run's
     /// curve and evaluations, all a later report needs: commit it) and <figure>.csv, .json, .md,
     /// .png (default results/<figure>).
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(super) out: Option<PathBuf>,
     /// Held-out episodes each finished run is evaluated on (`eval`, seed 1000003; 0: none).
     #[arg(long, default_value_t = 100, value_parser = count(0..=100_000))]
-    eval_episodes: usize,
+    pub(super) eval_episodes: usize,
     /// Print one JSON line instead of the table.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
     /// Train nothing: report the runs already finished under --out (arms with none are left out;
     /// a finished run not yet evaluated is evaluated).
     #[arg(long)]
-    report_only: bool,
+    pub(super) report_only: bool,
     /// Runs trained side by side, each on the threads its config gives it (`[ppo] threads`,
     /// `[offpolicy] threads`); the runs and their reports are the same as one at a time. On two
     /// cores two one-thread TD3 runs side by side took 25 s where one after the other took 47.
     #[arg(long, default_value_t = 1, value_parser = count(1..=64))]
-    jobs: usize,
+    pub(super) jobs: usize,
 }
 
 #[derive(Debug, Args)]
 pub struct Fig14Args {
     #[command(flatten)]
-    common: ExperimentArgs,
+    pub(super) common: ExperimentArgs,
     /// The learners, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "ppo,sac,td3,ddpg")]
-    algos: Vec<beltgrasp::rl::Algo>,
+    pub(super) algos: Vec<beltgrasp::rl::Algo>,
 }
 
 #[derive(Debug, Args)]
 pub struct Fig15Args {
     #[command(flatten)]
-    common: ExperimentArgs,
+    pub(super) common: ExperimentArgs,
     /// The Stage 1 checkpoint the transfer starts from.
     #[arg(long, default_value = "models/stage1")]
-    init: PathBuf,
+    pub(super) init: PathBuf,
     /// The arms, comma-separated: from-stage1, from-scratch, from-stage1-fresh-stats.
     #[arg(long, value_delimiter = ',', default_value = "from-stage1,from-scratch,from-stage1-fresh-stats", value_parser = fig15_arm)]
-    arms: Vec<Fig15Arm>,
+    pub(super) arms: Vec<Fig15Arm>,
 }
 
 #[derive(Debug, Args)]
 pub struct Fig16Args {
     #[command(flatten)]
-    common: ExperimentArgs,
+    pub(super) common: ExperimentArgs,
     /// The Stage 1 checkpoint of the curriculum arm.
     #[arg(long, default_value = "models/stage1")]
-    init: PathBuf,
+    pub(super) init: PathBuf,
     /// The arms, comma-separated: base, dist, align, t_left, curriculum, tilt.
     #[arg(long, value_delimiter = ',', default_value = "base,dist,align,t_left,curriculum,tilt", value_parser = fig16_arm)]
-    arms: Vec<Fig16Arm>,
+    pub(super) arms: Vec<Fig16Arm>,
 }
 
 #[derive(Debug, Args)]
 pub struct PhysicsArgs {
     #[command(flatten)]
-    common: ExperimentArgs,
+    pub(super) common: ExperimentArgs,
     /// The settings, comma-separated: parity, or parts joined by '-': itN (solver iterations),
     /// dtN (time step 1/N s, the control period kept), resE (residual threshold 1e-E), kp (the
     /// motors' position gains rescaled to keep parity's response per second at another step).
     #[arg(long, value_delimiter = ',', default_value = "parity,it20,it10,it5,dt120,dt120-it10", value_parser = physics_setting)]
-    settings: Vec<PhysicsSetting>,
+    pub(super) settings: Vec<PhysicsSetting>,
     /// After the report, `bench ppo` (16 envs, 2 threads) of every setting, the settings in turn
     /// over this many rounds (run it on an otherwise idle machine, e.g. with --report-only), and
     /// tradeoff.json, .md and .png under --out: each setting's median env steps/s against its
     /// runs' success under parity. 0: no bench.
     #[arg(long, default_value_t = 0, value_parser = count(0..=100))]
-    bench_rounds: usize,
+    pub(super) bench_rounds: usize,
     /// PPO updates per bench (each 2048 env steps by default; the first untimed).
     #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u64).range(2..=100_000))]
-    bench_updates: u64,
+    pub(super) bench_updates: u64,
 }
 
 /// Table 4's default policy: Stage 2 trained through the camera's errors, latency and track, weighted to the carton's slow speeds, then to both ends of the belt's range.
@@ -133,67 +133,67 @@ pub struct CommonArgs {
     /// The policy: a checkpoint folder, a run folder or its checkpoints/ folder (default: each
     /// table's best committed policy, `TABLE4_POLICY` / `TABLE5_POLICY`; their cards say why).
     #[arg(long)]
-    checkpoint: Option<PathBuf>,
+    pub(super) checkpoint: Option<PathBuf>,
     /// Policies of their own for some objects' rows, comma-separated OBJECT=CHECKPOINT (for
     /// example prism=models/stage2-prism; Table 5's default without --checkpoint:
     /// `TABLE5_POLICY_FOR`).
     #[arg(long, value_delimiter = ',', value_parser = object_checkpoint)]
-    checkpoint_for: Vec<(ObjectKind, PathBuf)>,
+    pub(super) checkpoint_for: Vec<(ObjectKind, PathBuf)>,
     /// How the policy sees the object: the full camera pipeline (default), the noise model
     /// fitted by `calibrate`, or the oracle.
     #[arg(long, value_enum, default_value_t = PerceptionArg::Full)]
-    perception: PerceptionArg,
+    pub(super) perception: PerceptionArg,
     /// Episodes per row.
     #[arg(long, default_value_t = 100, value_parser = count(1..=1_000_000))]
-    episodes: usize,
+    pub(super) episodes: usize,
     /// The calibration (with the D435i-like depth noise by default).
     #[arg(long, default_value = "models/calibration-d435i")]
-    calibration: PathBuf,
+    pub(super) calibration: PathBuf,
     #[arg(long, default_value = "models/detector/detector.torchscript")]
-    detector: PathBuf,
+    pub(super) detector: PathBuf,
     /// Show the policy the located points as they are, not the track's prediction.
     #[arg(long)]
-    no_track: bool,
+    pub(super) no_track: bool,
     /// Time from a camera frame to its result reaching the policy (ms; `bench perception`
     /// measured 67 ms per frame on this project's 2-core machine).
     #[arg(long, default_value_t = 67.0, value_parser = number_in(0.0, 1000.0, false, " ms"))]
-    latency_ms: f64,
+    pub(super) latency_ms: f64,
     /// Run the detector on one frame in N while the track holds a fit; the frames between
     /// localize the last box carried along the track's motion (1 with --no-track).
     #[arg(long, default_value_t = 4, value_parser = count(1..=100))]
-    detect_every: usize,
+    pub(super) detect_every: usize,
     /// Time from an action to the motors (ms), in place of the checkpoint's config's.
     #[arg(long, value_parser = number_in(0.0, 500.0, false, " ms"))]
-    actuation_delay_ms: Option<f64>,
+    pub(super) actuation_delay_ms: Option<f64>,
     /// Do not evaluate each row with oracle perception beside.
     #[arg(long)]
-    no_oracle: bool,
+    pub(super) no_oracle: bool,
     /// Worker threads (default: available cores); each runs its own env and pipeline.
     #[arg(long, value_parser = count(1..=256))]
-    threads: Option<usize>,
+    pub(super) threads: Option<usize>,
     /// Output folder for <table>.json, <table>.md and <table>.png (default runs/<table>).
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(super) out: Option<PathBuf>,
     /// Print one JSON line instead of the table.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
 }
 
 #[derive(Debug, Args)]
 pub struct Table4Args {
     #[command(flatten)]
-    common: CommonArgs,
+    pub(super) common: CommonArgs,
     /// Objects (comma-separated).
     #[arg(long, value_delimiter = ',', value_parser = object, default_value = "can,carton")]
-    objects: Vec<ObjectKind>,
+    pub(super) objects: Vec<ObjectKind>,
     /// Speed bins: "paper" (Table 4's eight) or speeds / ranges in m/s, comma-separated.
     #[arg(long, default_value = "paper", value_parser = speed_bins)]
-    speeds: SpeedBins,
+    pub(super) speeds: SpeedBins,
 }
 
 /// Which vibration Table 5's vibration rows apply.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum VibrationArg {
+pub(super) enum VibrationArg {
     /// What the camera sees shakes (the paper's "sinusoidal position error").
     Seen,
     /// The belt itself shakes, and the object with it.
@@ -205,12 +205,12 @@ enum VibrationArg {
 #[derive(Debug, Args)]
 pub struct Table5Args {
     #[command(flatten)]
-    common: CommonArgs,
+    pub(super) common: CommonArgs,
     #[arg(long, value_enum, default_value_t = VibrationArg::Both)]
-    vibration: VibrationArg,
+    pub(super) vibration: VibrationArg,
     /// Only these rows (comma-separated names as the table prints them, e.g. "base,apple").
     #[arg(long, value_delimiter = ',')]
-    rows: Vec<String>,
+    pub(super) rows: Vec<String>,
 }
 
 impl ReproduceCommand {
@@ -223,82 +223,15 @@ impl ReproduceCommand {
     }
 
     /// Through the camera pipeline (the detector), a table needs libtorch; training does.
-    #[cfg_attr(feature = "torch", allow(dead_code))]
     pub fn needs_torch(&self) -> bool {
         self.common().is_none_or(|c| c.perception == PerceptionArg::Full)
     }
 }
 
-/// `reproduce fig14|fig15|fig16`: the experiment's arms over the seeds.
-#[cfg(feature = "torch")]
-fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
-    use beltgrasp::app::arms::{self, Experiment};
-    use beltgrasp::app::learning::{self, ExperimentOptions};
-    let (experiment, a, arms) = match command {
-        ReproduceCommand::Fig14(f) => (Experiment::Fig14, &f.common, arms::fig14_arms(&cx.config, &f.algos)),
-        ReproduceCommand::Fig15(f) => (Experiment::Fig15, &f.common, arms::fig15_arms(&cx.config, &f.init, &f.arms)),
-        ReproduceCommand::Fig16(f) => (Experiment::Fig16, &f.common, arms::fig16_arms(&cx.config, &f.init, &f.arms)),
-        ReproduceCommand::Physics(f) => (Experiment::Physics, &f.common, arms::physics_arms(&cx.config, &f.settings)?),
-        _ => unreachable!("a learning experiment"),
-    };
-    let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
-    let runs = (arms.len() * a.seeds) as u64;
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(experiment.name()));
-    let opts = ExperimentOptions {
-        experiment,
-        arms,
-        seeds,
-        steps: a.steps,
-        out,
-        grid_points: 50,
-        eval_episodes: a.eval_episodes,
-        report_only: a.report_only,
-        jobs: a.jobs,
-    };
-    let bar = progress_bar(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
-    // Each run's env steps so far (the runs in flight report from their own threads).
-    let steps = std::sync::Mutex::new(std::collections::BTreeMap::<String, u64>::new());
-    let report = learning::run(&opts, &|name, _, s| {
-        let mut steps = steps.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        steps.insert(name.to_string(), s.global_step.min(a.steps));
-        bar.set_position(steps.values().sum());
-        bar.set_message(format!("{name}: success {:.2}", s.success_rate));
-    })?;
-    bar.finish();
-    // The physics experiment's trade-off: its settings benched after the report.
-    let tradeoff = match command {
-        ReproduceCommand::Physics(f) if f.bench_rounds > 0 => {
-            let bench = beltgrasp::app::bench::PpoBenchOptions { envs: 16, threads: 2, updates: f.bench_updates, substeps: None };
-            let t = beltgrasp::app::tradeoff::measure(&opts.arms, &report, cx.seed, f.bench_rounds, &bench)?;
-            beltgrasp::app::tradeoff::write(&t, &report.out)?;
-            Some(t)
-        }
-        _ => None,
-    };
-    if a.json {
-        let mut json = serde_json::to_value(&report)?;
-        if let Some(t) = tradeoff {
-            json["tradeoff"] = serde_json::to_value(t)?;
-        }
-        return print_json(&json, true);
-    }
-    print!("{}", learning::markdown(&report));
-    if let Some(t) = &tradeoff {
-        print!("\n{}", beltgrasp::app::tradeoff::markdown(t));
-    }
-    println!("Written: {}", report.out.display());
-    Ok(())
-}
-
 pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
     let (table, rows): (&'static str, Vec<Row>) = match &command {
-        #[cfg(feature = "torch")]
         ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) | ReproduceCommand::Physics(_) => {
-            return experiment(cx, &command)
-        }
-        #[cfg(not(feature = "torch"))]
-        ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) | ReproduceCommand::Physics(_) => {
-            unreachable!("handed to the torch build")
+            return torch::experiment(cx, &command)
         }
         ReproduceCommand::Table4(a) => ("table4", table4_rows(&a.objects, &a.speeds.0)),
         ReproduceCommand::Table5(a) => {
@@ -332,8 +265,7 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         if std::env::var_os("LP_NUM_THREADS").is_none() {
             set_lp_threads(Some(1));
         }
-        #[cfg(feature = "torch")]
-        tch::set_num_threads(1);
+        torch::set_torch_threads(1);
     }
     let default_policy = if table == "table4" { TABLE4_POLICY } else { TABLE5_POLICY };
     let checkpoint_for = if a.checkpoint.is_none() && a.checkpoint_for.is_empty() && table == "table5" {

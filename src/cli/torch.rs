@@ -8,7 +8,13 @@ use beltgrasp::app::train::{train as run_training, TrainOptions};
 use beltgrasp::learn::UpdateStats;
 use beltgrasp::localize::Method;
 
+use std::path::PathBuf;
+
+use beltgrasp::app::bench;
+
+use super::bench::BenchCommand;
 use super::camera::{CalibrateArgs, DetectArgs, MethodArg, TaskArg, TrainDetectorArgs};
+use super::reproduce::ReproduceCommand;
 use super::train::TrainArgs;
 use super::{print_json, progress_bar, Context};
 
@@ -132,10 +138,117 @@ fn calibrate_error_in_flag_words(e: anyhow::Error) -> anyhow::Error {
     }
 }
 
+// ---- bench env, ppo, offpolicy, perception ----
+
+/// The benches of the learner and the camera pipeline (bench.rs runs the others).
+pub fn bench(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
+    let (config, seed) = (&cx.config, cx.seed);
+    match command {
+        BenchCommand::Env(a) => {
+            let opts = bench::EnvBenchOptions { envs: a.vec.envs, threads: a.vec.threads, steps: a.steps, substeps: a.vec.substeps };
+            print_json(&bench::env(config, seed, &opts)?, a.json)
+        }
+        BenchCommand::Ppo(a) => {
+            let opts = bench::PpoBenchOptions { envs: a.vec.envs, threads: a.vec.threads, updates: a.updates, substeps: a.vec.substeps };
+            print_json(&bench::ppo(config, seed, &opts)?, a.json)
+        }
+        BenchCommand::Offpolicy(a) => {
+            let opts = bench::OffPolicyBenchOptions {
+                algos: a.algos,
+                steps: a.steps,
+                warmup: a.warmup,
+                envs: a.envs,
+                threads: a.threads,
+                replay_ratio: a.replay_ratio,
+            };
+            print_json(&bench::offpolicy(config, seed, &opts)?, a.json)
+        }
+        BenchCommand::Perception(a) => {
+            let opts = bench::PerceptionBenchOptions {
+                frames: a.frames,
+                detector: a.detector,
+                calibration: a.calibration,
+                checkpoint: a.checkpoint,
+                torch_threads: a.torch_threads,
+                pipeline_episodes: a.pipeline_episodes,
+                detect_every: a.detect_every,
+            };
+            print_json(&bench::perception(config, seed, &opts)?, a.json)
+        }
+        _ => unreachable!("bench.rs runs the benches that need no libtorch"),
+    }
+}
+
+// ---- reproduce fig14, fig15, fig16, physics ----
+
+/// Sets libtorch's intra-op threads (the detector's, the learner's).
+pub fn set_torch_threads(n: i32) {
+    tch::set_num_threads(n);
+}
+
+/// `reproduce fig14|fig15|fig16`: the experiment's arms over the seeds.
+pub fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
+    use beltgrasp::app::arms::{self, Experiment};
+    use beltgrasp::app::learning::{self, ExperimentOptions};
+    let (experiment, a, arms) = match command {
+        ReproduceCommand::Fig14(f) => (Experiment::Fig14, &f.common, arms::fig14_arms(&cx.config, &f.algos)),
+        ReproduceCommand::Fig15(f) => (Experiment::Fig15, &f.common, arms::fig15_arms(&cx.config, &f.init, &f.arms)),
+        ReproduceCommand::Fig16(f) => (Experiment::Fig16, &f.common, arms::fig16_arms(&cx.config, &f.init, &f.arms)),
+        ReproduceCommand::Physics(f) => (Experiment::Physics, &f.common, arms::physics_arms(&cx.config, &f.settings)?),
+        _ => unreachable!("a learning experiment"),
+    };
+    let seeds: Vec<u64> = (0..a.seeds as u64).map(|k| cx.seed + k).collect();
+    let runs = (arms.len() * a.seeds) as u64;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(experiment.name()));
+    let opts = ExperimentOptions {
+        experiment,
+        arms,
+        seeds,
+        steps: a.steps,
+        out,
+        grid_points: 50,
+        eval_episodes: a.eval_episodes,
+        report_only: a.report_only,
+        jobs: a.jobs,
+    };
+    let bar = progress_bar(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
+    // Each run's env steps so far (the runs in flight report from their own threads).
+    let steps = std::sync::Mutex::new(std::collections::BTreeMap::<String, u64>::new());
+    let report = learning::run(&opts, &|name, _, s| {
+        let mut steps = steps.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        steps.insert(name.to_string(), s.global_step.min(a.steps));
+        bar.set_position(steps.values().sum());
+        bar.set_message(format!("{name}: success {:.2}", s.success_rate));
+    })?;
+    bar.finish();
+    // The physics experiment's trade-off: its settings benched after the report.
+    let tradeoff = match command {
+        ReproduceCommand::Physics(f) if f.bench_rounds > 0 => {
+            let bench = beltgrasp::app::bench::PpoBenchOptions { envs: 16, threads: 2, updates: f.bench_updates, substeps: None };
+            let t = beltgrasp::app::tradeoff::measure(&opts.arms, &report, cx.seed, f.bench_rounds, &bench)?;
+            beltgrasp::app::tradeoff::write(&t, &report.out)?;
+            Some(t)
+        }
+        _ => None,
+    };
+    if a.json {
+        let mut json = serde_json::to_value(&report)?;
+        if let Some(t) = tradeoff {
+            json["tradeoff"] = serde_json::to_value(t)?;
+        }
+        return print_json(&json, true);
+    }
+    print!("{}", learning::markdown(&report));
+    if let Some(t) = &tradeoff {
+        print!("\n{}", beltgrasp::app::tradeoff::markdown(t));
+    }
+    println!("Written: {}", report.out.display());
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::PathBuf;
 
     #[test]
     fn calibration_options_that_cannot_run_are_refused_in_the_flags_words() {

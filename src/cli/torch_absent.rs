@@ -4,7 +4,9 @@
 //! never reached.
 use std::path::PathBuf;
 
+use super::bench::BenchCommand;
 use super::camera::{CalibrateArgs, DetectArgs, TrainDetectorArgs};
+use super::reproduce::ReproduceCommand;
 use super::train::TrainArgs;
 use super::Context;
 
@@ -50,3 +52,14 @@ pub fn train_detector(_: &Context, _: &TrainDetectorArgs) -> anyhow::Result<()> 
 pub fn calibrate(_: &Context, _: &CalibrateArgs) -> anyhow::Result<()> {
     unreachable!("{HANDED_OFF}")
 }
+
+pub fn bench(_: &Context, _: BenchCommand) -> anyhow::Result<()> {
+    unreachable!("{HANDED_OFF}")
+}
+
+pub fn experiment(_: &Context, _: &ReproduceCommand) -> anyhow::Result<()> {
+    unreachable!("{HANDED_OFF}")
+}
+
+/// No libtorch in this build: no threads of its to set.
+pub fn set_torch_threads(_: i32) {}
