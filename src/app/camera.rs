@@ -39,3 +39,9 @@ pub fn stats(perception: &dyn Perception) -> Option<PipelineStats> {
 pub fn last_box(perception: &dyn Perception) -> Option<(Detection, (u32, u32))> {
     perception.as_any().downcast_ref::<CameraPipeline>().and_then(|p| p.last_box())
 }
+
+/// Sets libtorch's intra-op threads (the detector's): one per worker where
+/// several workers share the cores.
+pub fn set_torch_threads(n: i32) {
+    tch::set_num_threads(n);
+}

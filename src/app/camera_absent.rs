@@ -29,3 +29,6 @@ pub fn stats(_: &dyn Perception) -> Option<PipelineStats> {
 pub fn last_box(_: &dyn Perception) -> Option<(Detection, (u32, u32))> {
     None
 }
+
+/// No libtorch in this build: no threads of its to set.
+pub fn set_torch_threads(_: i32) {}

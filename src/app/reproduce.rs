@@ -252,6 +252,10 @@ pub fn run_rows(
     if opts.perception == PerceptionMode::Full && !opts.detector.is_file() {
         anyhow::bail!("the detector {} is not there (train-detector makes one; models/detector/ is committed)", opts.detector.display());
     }
+    if opts.perception == PerceptionMode::Full && opts.threads > 1 {
+        // One torch thread per worker: the workers share the cores.
+        super::camera::set_torch_threads(1);
+    }
     let wall = Instant::now();
     let mut units: Vec<(usize, PerceptionMode)> = (0..rows.len()).map(|i| (i, opts.perception)).collect();
     let oracle = opts.oracle_beside && opts.perception != PerceptionMode::Oracle;

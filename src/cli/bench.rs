@@ -6,7 +6,7 @@ use clap::{Args, Subcommand};
 use beltgrasp::app::{self, bench};
 
 use super::values::count;
-use super::{print_json, set_lp_threads, torch, Context};
+use super::{print_json, set_lp_threads, Context};
 
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
@@ -246,8 +246,8 @@ pub fn run(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
             let panda = app::load_panda(config)?;
             print_json(&bench::memory(&panda, &config.physics, a.worlds, a.steps)?, a.json)
         }
-        command @ (BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Offpolicy(_) | BenchCommand::Perception(_)) => {
-            torch::bench(cx, command)
+        BenchCommand::Env(_) | BenchCommand::Ppo(_) | BenchCommand::Offpolicy(_) | BenchCommand::Perception(_) => {
+            unreachable!("cli/mod.rs hands the benches that need libtorch to torch.rs")
         }
         BenchCommand::Render(a) => {
             set_lp_threads(a.lp_threads);

@@ -117,12 +117,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             print!("{}", cx.config.to_toml());
             Ok(())
         }
+        // What needs libtorch in bench and reproduce runs in torch.rs.
+        Command::Bench(c) if c.needs_torch() => torch::bench(&cx, c),
         Command::Bench(c) => bench::run(&cx, c),
         Command::Demo(a) => demo::run(&cx, &a),
         Command::Eval(a) => eval::run(&cx, a),
         Command::Render(a) => render::run(&cx, &a),
         Command::Record(a) => record::run(&cx, &a),
         Command::GenDataset(a) => dataset::run(&cx, &a),
+        Command::Reproduce(c) if c.is_experiment() => torch::experiment(&cx, &c),
         Command::Reproduce(c) => reproduce::run(&cx, c),
         Command::Train(a) => torch::train(&cx, &a),
         Command::Detect(a) => torch::detect(&a),

@@ -13,7 +13,7 @@ use beltgrasp::scene::ObjectKind;
 
 use super::eval::PerceptionArg;
 use super::values::{count, fig15_arm, fig16_arm, number_in, object, object_checkpoint, physics_setting, speed_bins, SpeedBins};
-use super::{print_json, progress_bar, set_lp_threads, torch, Context};
+use super::{print_json, progress_bar, set_lp_threads, Context};
 
 #[derive(Debug, Subcommand)]
 pub enum ReproduceCommand {
@@ -226,12 +226,17 @@ impl ReproduceCommand {
     pub fn needs_torch(&self) -> bool {
         self.common().is_none_or(|c| c.perception == PerceptionArg::Full)
     }
+
+    /// A learning experiment (fig14, fig15, fig16, physics), not a table.
+    pub fn is_experiment(&self) -> bool {
+        self.common().is_none()
+    }
 }
 
 pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
     let (table, rows): (&'static str, Vec<Row>) = match &command {
         ReproduceCommand::Fig14(_) | ReproduceCommand::Fig15(_) | ReproduceCommand::Fig16(_) | ReproduceCommand::Physics(_) => {
-            return torch::experiment(cx, &command)
+            unreachable!("cli/mod.rs hands the learning experiments to torch.rs")
         }
         ReproduceCommand::Table4(a) => ("table4", table4_rows(&a.objects, &a.speeds.0)),
         ReproduceCommand::Table5(a) => {
@@ -261,11 +266,11 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
     let threads = a.threads.unwrap_or_else(beltgrasp::app::available_threads);
     let perception: PerceptionMode = a.perception.into();
     if perception == PerceptionMode::Full && threads > 1 {
-        // One llvmpipe thread and one torch thread per worker: the workers share the cores.
+        // One llvmpipe thread per worker (and one torch thread, which the
+        // app sets): the workers share the cores.
         if std::env::var_os("LP_NUM_THREADS").is_none() {
             set_lp_threads(Some(1));
         }
-        torch::set_torch_threads(1);
     }
     let default_policy = if table == "table4" { TABLE4_POLICY } else { TABLE5_POLICY };
     let checkpoint_for = if a.checkpoint.is_none() && a.checkpoint_for.is_empty() && table == "table5" {

@@ -181,11 +181,6 @@ pub fn bench(cx: &Context, command: BenchCommand) -> anyhow::Result<()> {
 
 // ---- reproduce fig14, fig15, fig16, physics ----
 
-/// Sets libtorch's intra-op threads (the detector's, the learner's).
-pub fn set_torch_threads(n: i32) {
-    tch::set_num_threads(n);
-}
-
 /// `reproduce fig14|fig15|fig16`: the experiment's arms over the seeds.
 pub fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()> {
     use beltgrasp::app::arms::{self, Experiment};

@@ -60,6 +60,3 @@ pub fn bench(_: &Context, _: BenchCommand) -> anyhow::Result<()> {
 pub fn experiment(_: &Context, _: &ReproduceCommand) -> anyhow::Result<()> {
     unreachable!("{HANDED_OFF}")
 }
-
-/// No libtorch in this build: no threads of its to set.
-pub fn set_torch_threads(_: i32) {}
