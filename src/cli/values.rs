@@ -50,35 +50,48 @@ pub fn object_checkpoint(s: &str) -> Result<(ObjectKind, std::path::PathBuf), St
     Ok((object(k)?, std::path::PathBuf::from(path.trim())))
 }
 
+/// The ends of a range "A-B", every range flag's one syntax (a '-' at the
+/// start of an end is its sign, as in "-20--10"; one after an exponent's 'e'
+/// belongs to the number). `single`: one value "A" is the range A-A.
+/// `comma`: "A,B" too (the form --carton-yaw took before).
+fn range_ends(s: &str, single: bool, comma: bool) -> Option<(f64, f64)> {
+    let t = s.trim();
+    let b = t.as_bytes();
+    let dash = (1..b.len()).find(|&i| b[i] == b'-' && !matches!(b[i - 1], b'e' | b'E' | b'-' | b','));
+    let (lo, hi) = match (dash, comma.then(|| t.split_once(',')).flatten()) {
+        (Some(i), None) => (&t[..i], Some(&t[i + 1..])),
+        (None, Some((a, b))) => (a, Some(b)),
+        (None, None) => (t, None),
+        (Some(_), Some(_)) => return None,
+    };
+    let num = |p: &str| p.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+    match hi {
+        Some(hi) => Some((num(lo)?, num(hi)?)),
+        None if single => num(lo).map(|v| (v, v)),
+        None => None,
+    }
+}
+
 /// A belt speed in m/s, one value ("0.05") or a range ("0.03-0.05"), within
 /// [0, MAX_SPEED_MPS] and low end first.
 pub fn speed(s: &str) -> Result<Range, String> {
-    // A '-' after the first character separates the ends; a leading one is a sign.
-    let t = s.trim();
-    let parts: Vec<&str> = match t.get(1..).and_then(|rest| rest.find('-')) {
-        Some(i) => vec![t[..=i].trim(), t[i + 2..].trim()],
-        None => vec![t],
+    let Some((lo, hi)) = range_ends(s, true, false) else {
+        return Err(format!("{s:?}: expected a speed like 0.05 or a range like 0.03-0.05 (m/s)"));
     };
-    let nums: Result<Vec<f64>, _> = parts.iter().map(|p| p.parse::<f64>()).collect();
-    let range = match (parts.len(), nums) {
-        (1, Ok(v)) => Range::fixed(v[0]),
-        (2, Ok(v)) => Range::new(v[0], v[1]),
-        _ => return Err(format!("{s:?}: expected a speed like 0.05 or a range like 0.03-0.05 (m/s)")),
-    };
-    if !(range.min >= 0.0 && range.max <= MAX_SPEED_MPS) {
+    if !(lo >= 0.0 && hi >= 0.0 && lo <= MAX_SPEED_MPS && hi <= MAX_SPEED_MPS) {
         return Err(format!("{s} m/s is outside [0, {MAX_SPEED_MPS}] m/s"));
     }
-    if range.min > range.max {
-        return Err(format!("{s:?}: the low end {} exceeds the high end {}", range.min, range.max));
+    if lo > hi {
+        return Err(format!("{s:?}: the low end {lo} exceeds the high end {hi}"));
     }
-    Ok(range)
+    Ok(Range::new(lo, hi))
 }
 
 /// Speed bins (min, max) in m/s.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedBins(pub Vec<(f64, f64)>);
 
-/// Speed bins: "paper" (PAPER.md Table 4's eight) or a comma-separated list
+/// Speed bins: "paper" (the paper's Table 4's eight) or a comma-separated list
 /// of speeds / ranges as [`speed`] ("0.03-0.05,0.18-0.22").
 pub fn speed_bins(s: &str) -> Result<SpeedBins, String> {
     if s.trim() == "paper" {
@@ -118,26 +131,19 @@ pub fn vibration(s: &str) -> Result<Vibration, String> {
     Ok(Vibration { axis, amplitude_m, frequency_hz: 2.0, mode })
 }
 
-/// A window of time "a-b" in seconds, 0 <= a < b <= 3600.
+/// A window of time "A-B" in seconds, 0 <= A < B <= 3600.
 pub fn seconds_window(s: &str) -> Result<Range, String> {
-    let (a, b) = s.split_once('-').ok_or_else(|| format!("{s:?}: expected a window like 1.0-1.5 (s)"))?;
-    let (a, b) = (a.trim().parse::<f64>(), b.trim().parse::<f64>());
-    match (a, b) {
-        (Ok(a), Ok(b)) if a >= 0.0 && a < b && b <= 3600.0 => Ok(Range::new(a, b)),
-        _ => Err(format!("{s:?}: expected a window a-b in seconds with 0 <= a < b <= 3600")),
+    match range_ends(s, false, false) {
+        Some((a, b)) if a >= 0.0 && a < b && b <= 3600.0 => Ok(Range::new(a, b)),
+        _ => Err(format!("{s:?}: expected a window A-B in seconds with 0 <= A < B <= 3600, like 1.0-1.5")),
     }
 }
 
-/// An angle range in degrees, "min,max" with min <= max.
+/// An angle range in degrees, "A-B" with A <= B ("A,B", the old form, too).
 pub fn degree_range(s: &str) -> Result<Range, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("{s:?}: expected \"min,max\" in degrees"))?;
-    match v.as_slice() {
-        [lo, hi] if lo.is_finite() && hi.is_finite() && lo <= hi => Ok(Range::new(*lo, *hi)),
-        _ => Err(format!("{s:?}: expected \"min,max\" in degrees with min <= max")),
+    match range_ends(s, false, true) {
+        Some((lo, hi)) if lo <= hi => Ok(Range::new(lo, hi)),
+        _ => Err(format!("{s:?}: expected a range A-B in degrees with A <= B, like 0-20")),
     }
 }
 
@@ -196,6 +202,8 @@ mod tests {
         assert!(speed("0.1--0.2").is_err());
         assert!(speed("2").unwrap_err().contains("[0, 1]"));
         assert!(speed("fast").is_err());
+        assert_eq!(speed("1e-2-2e-2").unwrap(), Range::new(0.01, 0.02));
+        assert!(speed("0.03-").is_err() && speed("0.03-0.05-0.07").is_err());
         assert_eq!(speed_bins("paper").unwrap().0.len(), 8);
         assert_eq!(speed_bins("0.1").unwrap(), SpeedBins(vec![(0.1, 0.1)]));
         assert_eq!(speed_bins("0.03-0.05, 0.18-0.22").unwrap(), SpeedBins(vec![(0.03, 0.05), (0.18, 0.22)]));
@@ -206,7 +214,10 @@ mod tests {
     fn objects_angles_and_numbers_are_checked() {
         assert_eq!(object("carton").unwrap(), ObjectKind::Carton);
         assert!(object("banana").unwrap_err().contains("banana"));
-        assert_eq!(degree_range("0,20").unwrap(), Range::new(0.0, 20.0));
+        assert_eq!(degree_range("0-20").unwrap(), Range::new(0.0, 20.0));
+        assert_eq!(degree_range("0,20").unwrap(), Range::new(0.0, 20.0), "the old form");
+        assert_eq!(degree_range("-20--10").unwrap(), Range::new(-20.0, -10.0));
+        assert_eq!(degree_range("-5-5").unwrap(), Range::new(-5.0, 5.0));
         assert_eq!(seconds_window("1-1.5").unwrap(), Range::new(1.0, 1.5));
         assert!(seconds_window("1.5-1").is_err() && seconds_window("2").is_err());
         let v = vibration("z,0.01,body").unwrap();
