@@ -326,13 +326,17 @@ pub fn markdown(r: &TableReport) -> String {
         "# {} through `{}` perception{}{}\n\n{} episodes per row, seed {}, checkpoint `{}`{}.\n",
         r.table,
         word(&r.perception),
-        match (r.track, r.detect_every) {
-            (false, _) => String::new(),
-            (true, 1) => ", track".into(),
-            (true, n) => format!(", track, detector on one frame in {n}"),
+        // The camera's settings where the camera is in the loop, and no other perception's.
+        match (r.perception == PerceptionMode::Full, r.track, r.detect_every) {
+            (false, _, _) | (true, false, _) => String::new(),
+            (true, true, 1) => ", track".into(),
+            (true, true, n) => format!(", track, detector on one frame in {n}"),
         },
-        if r.latency_ms > 0.0 { format!(", {:.0} ms latency", r.latency_ms) } else { String::new() }
-            + &r.actuation_delay_ms.map(|d| format!(", {d:.0} ms actuation delay")).unwrap_or_default(),
+        if r.perception == PerceptionMode::Full && r.latency_ms > 0.0 {
+            format!(", {:.0} ms latency", r.latency_ms)
+        } else {
+            String::new()
+        } + &r.actuation_delay_ms.map(|d| format!(", {d:.0} ms actuation delay")).unwrap_or_default(),
         r.episodes,
         r.seed,
         r.checkpoint.display(),
@@ -521,5 +525,32 @@ mod tests {
         let mut done: Vec<usize> = calls.iter().map(|&(d, _)| d).collect();
         done.sort_unstable();
         assert_eq!(done, (0..=total).collect::<Vec<_>>(), "{calls:?}");
+    }
+
+    /// The header names the camera's settings only where the camera is in the loop.
+    #[test]
+    fn the_header_names_only_the_settings_the_perception_uses() {
+        let mut r = TableReport {
+            table: "table4",
+            checkpoint: PathBuf::from("models/stage2-camera-ends"),
+            checkpoint_for: Default::default(),
+            perception: PerceptionMode::Full,
+            track: true,
+            latency_ms: 67.0,
+            detect_every: 4,
+            actuation_delay_ms: None,
+            episodes: 2,
+            seed: 0,
+            threads: 1,
+            rows: Vec::new(),
+            out: PathBuf::from("runs/table4"),
+            wall_s: 0.0,
+        };
+        let head = |r: &TableReport| markdown(r).lines().next().unwrap_or_default().to_string();
+        assert_eq!(head(&r), "# table4 through `full` perception, track, detector on one frame in 4, 67 ms latency");
+        r.perception = PerceptionMode::Oracle;
+        assert_eq!(head(&r), "# table4 through `oracle` perception");
+        (r.perception, r.actuation_delay_ms) = (PerceptionMode::Noise, Some(30.0));
+        assert_eq!(head(&r), "# table4 through `noise` perception, 30 ms actuation delay");
     }
 }
