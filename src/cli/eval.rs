@@ -9,8 +9,9 @@ use beltgrasp::app::eval::{evaluate, word, CameraOption, EvalOptions, EvalOption
 use beltgrasp::scene::{ObjectKind, Range, Vibration};
 use beltgrasp::task::{run_plan, TrialPlan};
 
+use super::pipeline::{PipelineArgs, DEFAULT_DETECTOR};
 use super::values::{count, degree_range, number_in, object, seconds_window, speed, speed_bins, vibration, SpeedBins};
-use super::{print_json, progress_bar, Context};
+use super::{print_json, Context};
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -34,8 +35,8 @@ pub struct EvalArgs {
 /// range (`eval` and `record` share them).
 #[derive(Debug, Args)]
 pub(super) struct PolicyArgs {
-    /// Belt speed in m/s, one value or a range "a-b" (default: the checkpoint's config).
-    #[arg(long, value_parser = speed)]
+    /// Belt speed in m/s, one value or a range "A-B" (default: the checkpoint's config).
+    #[arg(long, value_name = "A-B", value_parser = speed)]
     speed: Option<Range>,
     /// Object kind: can, carton, apple, prism or cylinder (default: the checkpoint's config).
     #[arg(long, value_parser = object)]
@@ -48,35 +49,21 @@ pub(super) struct PolicyArgs {
     /// camera -> detector -> localization -> correction pipeline at 20 Hz.
     #[arg(long, value_enum, default_value_t = PerceptionArg::Config)]
     perception: PerceptionArg,
-    /// Calibration folder or file (`calibrate --out`), for --perception noise|full.
-    #[arg(long, default_value = "models/calibration")]
-    calibration: PathBuf,
-    /// Detector for --perception full.
-    #[arg(long, default_value = DEFAULT_DETECTOR)]
-    detector: PathBuf,
+    /// The camera pipeline's settings, shared with `record` and `reproduce`.
+    #[command(flatten)]
+    pipeline: PipelineArgs,
     /// Share of the object hidden from the camera by an occluder (--perception full), e.g. 0.2 or 0.5.
     #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, 0.95, true, ""))]
     occlusion: f64,
-    /// Pass the located points through the track (the belt's line fitted over the last
-    /// second) and show the policy its prediction for each step (--perception full).
-    #[arg(long)]
-    track: bool,
-    /// Time from a camera frame to its result reaching the policy (--perception full), ms.
-    #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, 1000.0, false, " ms"))]
-    latency_ms: f64,
-    /// Hide the object from the camera entirely for this window of each episode, "a-b" in
+    /// Hide the object from the camera entirely for this window of each episode, "A-B" in
     /// seconds (--perception full): what carries it through is the track's prediction.
-    #[arg(long, value_parser = seconds_window)]
+    #[arg(long, value_name = "A-B", value_parser = seconds_window)]
     hidden_s: Option<Range>,
-    /// Run the detector on one frame in N while the track holds a fit (--track); the frames
-    /// between localize the last box carried along the track's motion.
-    #[arg(long, default_value_t = 1, value_parser = count(1..=100))]
-    detect_every: usize,
     /// Time from an action to the motors, ms, in place of the checkpoint's config's
     /// [env] actuation_delay_s (whole physics steps of 1/240 s).
     #[arg(long, value_parser = number_in(0.0, 500.0, false, " ms"))]
     actuation_delay_ms: Option<f64>,
-    /// The localization without the bias regression (PAPER.md Eq. 3) (--perception full).
+    /// The localization without the bias regression (the paper's Eq. 3) (--perception full).
     #[arg(long)]
     raw_localization: bool,
     /// A vibration in place of the checkpoint's config's: "AXIS,AMPLITUDE_M[,observation|body]"
@@ -93,6 +80,8 @@ impl PolicyArgs {
     /// The evaluation these flags describe, checked to fit together (refused
     /// in the flags' words).
     pub(super) fn options(&self, checkpoint: PathBuf, episodes: usize, seed: u64) -> anyhow::Result<EvalOptions> {
+        let full = self.perception == PerceptionArg::Full;
+        let p = if full { self.pipeline.camera() } else { self.pipeline.no_camera() };
         let opts = EvalOptions {
             checkpoint,
             episodes,
@@ -100,16 +89,16 @@ impl PolicyArgs {
             object: self.object,
             stochastic: self.stochastic,
             perception: self.perception.into(),
-            calibration: self.calibration.clone(),
-            detector: self.detector.clone(),
+            calibration: self.pipeline.calibration.clone(),
+            detector: self.pipeline.detector.clone(),
             occlusion: self.occlusion,
-            track: self.track,
-            latency_s: self.latency_ms / 1e3,
+            track: p.track,
+            latency_s: p.latency_s,
             first_episode: self.first_episode,
             vibration: self.vibration,
             raw_localization: self.raw_localization,
             hidden_s: self.hidden_s,
-            detect_every: self.detect_every,
+            detect_every: p.detect_every,
             actuation_delay_s: self.actuation_delay_ms.map(|ms| ms / 1e3),
             seed,
         };
@@ -146,7 +135,7 @@ impl From<PerceptionArg> for PerceptionMode {
 #[derive(Debug, Subcommand)]
 enum EvalCommand {
     /// The scripted approach + grasp-lift-place over objects and the speed
-    /// bins of PAPER.md Table 4.
+    /// bins of the paper's Table 4.
     Scripted(ScriptedArgs),
 }
 
@@ -158,11 +147,12 @@ struct ScriptedArgs {
     /// Trials per object and speed bin.
     #[arg(long, default_value_t = 100, value_parser = count(1..=1_000_000))]
     trials: usize,
-    /// Speed bins: "paper" (Table 4's eight) or one speed or range in m/s.
+    /// Speed bins: "paper" (the paper's Table 4's eight) or speeds / ranges "A-B" in m/s,
+    /// comma-separated.
     #[arg(long, default_value = "paper", value_parser = speed_bins)]
     speeds: SpeedBins,
-    /// Carton yaw range in degrees, "min,max" (PAPER.md study: 0,20).
-    #[arg(long, default_value = "0,20", value_parser = degree_range)]
+    /// Carton yaw range in degrees, "A-B" (the paper's study: 0-20; "A,B" works too).
+    #[arg(long, value_name = "A-B", default_value = "0-20", value_parser = degree_range)]
     carton_yaw: Range,
     /// Worker threads (default: available cores).
     #[arg(long, value_parser = count(1..=256))]
@@ -172,12 +162,10 @@ struct ScriptedArgs {
     json: bool,
 }
 
-/// `--detector`'s default.
-const DEFAULT_DETECTOR: &str = "models/detector/detector.torchscript";
-
 /// The `beltgrasp eval` command line that runs `opts` (what a report gives
 /// to replay a failed episode): the flags in a fixed order, each only where
-/// it differs from what `eval` does without it.
+/// it differs from what `eval` does without it, but for the camera
+/// pipeline's settings, which are spelled every one.
 pub(super) fn command_line(opts: &EvalOptions) -> String {
     use std::fmt::Write as _;
     let mut c = format!("beltgrasp --seed {} eval --checkpoint {}", opts.seed, opts.checkpoint.display());
@@ -202,15 +190,14 @@ pub(super) fn command_line(opts: &EvalOptions) -> String {
         if opts.detector != std::path::Path::new(DEFAULT_DETECTOR) {
             let _ = write!(c, " --detector {}", opts.detector.display());
         }
+        // Every pipeline setting, the defaults' too: the line replays what ran whatever the
+        // defaults become.
         if opts.track {
-            c.push_str(" --track");
-            if opts.detect_every != 1 {
-                let _ = write!(c, " --detect-every {}", opts.detect_every);
-            }
+            let _ = write!(c, " --track --detect-every {}", opts.detect_every);
+        } else {
+            c.push_str(" --no-track");
         }
-        if opts.latency_s > 0.0 {
-            let _ = write!(c, " --latency-ms {}", opts.latency_s * 1e3);
-        }
+        let _ = write!(c, " --latency-ms {}", opts.latency_s * 1e3);
         if let Some(w) = opts.hidden_s {
             let _ = write!(c, " --hidden-s {}-{}", w.min, w.max);
         }
@@ -233,7 +220,9 @@ fn in_flag_words(e: EvalOptionsError) -> anyhow::Error {
     let option = match e {
         EvalOptionsError::NeedsCamera(option) => option,
         EvalOptionsError::CadenceNeedsTrack => {
-            return anyhow::anyhow!("--detect-every needs --track (the frames the detector skips follow the track's motion)")
+            return anyhow::anyhow!(
+                "--detect-every needs the track, which --no-track turns off (the frames the detector skips follow the track's motion)"
+            )
         }
         EvalOptionsError::NoEpisodes => return anyhow::anyhow!("--episodes must be at least 1"),
     };
@@ -262,7 +251,14 @@ pub fn run(cx: &Context, a: EvalArgs) -> anyhow::Result<()> {
         anyhow::bail!("eval needs --checkpoint FILE (or `eval scripted` for the scripted baseline)");
     };
     let opts = a.policy.options(checkpoint, a.episodes, cx.seed)?;
-    print_json(&evaluate(&cx.config, &opts)?, a.json)
+    let report = evaluate(&cx.config, &opts)?;
+    if cx.verbose {
+        for f in &report.failures {
+            let one = EvalOptions { first_episode: f.episode, episodes: 1, ..opts.clone() };
+            eprintln!("episode {} failed: {} at {:.2} s; replay: {}", f.episode, f.what, f.time_s, command_line(&one));
+        }
+    }
+    print_json(&report, a.json)
 }
 
 fn scripted(cx: &Context, a: &ScriptedArgs) -> anyhow::Result<()> {
@@ -281,7 +277,7 @@ fn scripted(cx: &Context, a: &ScriptedArgs) -> anyhow::Result<()> {
         physics: config.physics.clone(),
     };
     let total = (plan.objects.len() * plan.speed_bins.len() * plan.trials_per_cell) as u64;
-    let bar = progress_bar(total, "{bar:40} {pos}/{len} trials  {elapsed} (eta {eta})", a.json);
+    let bar = cx.progress(total, "{bar:40} {pos}/{len} trials  {elapsed} (eta {eta})", a.json);
     let wall = Instant::now();
     let table = run_plan(&panda, &plan, &|| bar.inc(1))?;
     bar.finish();
@@ -319,9 +315,12 @@ fn scripted(cx: &Context, a: &ScriptedArgs) -> anyhow::Result<()> {
 mod tests {
     use super::*;
     use beltgrasp::scene::{Axis, VibrationMode};
+    use clap::Parser;
 
-    /// The replay lines `reproduce` wrote before the CLI spelled them
-    /// (models/stage2-camera/table5-camera-10.json): the same text.
+    /// The replay lines `reproduce` writes (models/stage2-robust/table5-camera-100.json):
+    /// the same text, every pipeline setting spelled (the older lines of
+    /// models/stage2-camera/table5-camera-10.json spell `--detect-every 1` since the
+    /// default became 4).
     #[test]
     fn a_replay_line_spells_the_flags_as_reproduce_always_has() {
         let vibration = Vibration { axis: Axis::X, amplitude_m: 0.02, frequency_hz: 2.0, mode: VibrationMode::Body };
@@ -338,7 +337,7 @@ mod tests {
             track: true,
             latency_s: 67.0 / 1e3,
             hidden_s: None,
-            detect_every: 1,
+            detect_every: 4,
             actuation_delay_s: None,
             seed: 11,
             vibration: Some(vibration),
@@ -346,8 +345,9 @@ mod tests {
             first_episode: 0,
         };
         let head = "beltgrasp --seed 11 eval --checkpoint /work/runs/stage2-camera --object can --speed 0.05-0.07 --first-episode 0 \
-                    --episodes 1 --perception full --calibration models/calibration-d435i --track --latency-ms 67";
+                    --episodes 1 --perception full --calibration models/calibration-d435i --track --detect-every 4 --latency-ms 67";
         assert_eq!(command_line(&opts), format!("{head} --vibration x,0.02,body"));
+        assert_eq!(replayed(&command_line(&opts)), command_line(&opts), "the line runs what it says");
         (opts.vibration, opts.occlusion) = (None, 0.5);
         assert_eq!(command_line(&opts), format!("{head} --occlusion 0.5"));
         (opts.perception, opts.track, opts.latency_s, opts.occlusion) = (PerceptionMode::Oracle, false, 0.0, 0.0);
@@ -360,6 +360,30 @@ mod tests {
         (opts.perception, opts.detector, opts.stochastic) = (PerceptionMode::Full, PathBuf::from("d.torchscript"), true);
         let line = command_line(&opts);
         assert!(line.contains(" --stochastic") && line.contains(" --detector d.torchscript"), "{line}");
+        assert_eq!(replayed(&line), line);
+        // Without the track, and the pipeline's old defaults: spelled, so they replay.
+        (opts.track, opts.detect_every, opts.latency_s) = (false, 1, 0.0);
+        let line = command_line(&opts);
+        assert!(line.contains(" --no-track --latency-ms 0"), "{line}");
+        assert_eq!(replayed(&line), line);
+    }
+
+    /// The options `line` parses to, spelled again.
+    fn replayed(line: &str) -> String {
+        let cli = super::super::Cli::try_parse_from(line.split_whitespace()).expect(line);
+        let super::super::Command::Eval(a) = cli.command else { panic!("{line}: not eval") };
+        command_line(&a.policy.options(a.checkpoint.unwrap(), a.episodes, cli.seed).expect(line))
+    }
+
+    /// A committed replay line that predates the pipeline's shared defaults runs what it ran.
+    #[test]
+    fn the_committed_replay_lines_keep_their_settings() {
+        let line = "beltgrasp --seed 3 eval --checkpoint models/stage2-camera --object can --speed 0.05-0.07 --first-episode 2 \
+                    --episodes 1 --perception full --calibration models/calibration-d435i --track --detect-every 1 --latency-ms 67";
+        assert_eq!(replayed(line), line);
+        let oracle =
+            "beltgrasp --seed 3 eval --checkpoint m --object can --speed 0.05-0.07 --first-episode 2 --episodes 1 --perception oracle";
+        assert_eq!(replayed(oracle), oracle);
     }
 
     #[test]
@@ -367,6 +391,6 @@ mod tests {
         let e = in_flag_words(EvalOptionsError::NeedsCamera(CameraOption::Occlusion)).to_string();
         assert_eq!(e, "--occlusion needs --perception full (the occluder hides the object from the camera)");
         let e = in_flag_words(EvalOptionsError::CadenceNeedsTrack).to_string();
-        assert!(e.starts_with("--detect-every needs --track"), "{e}");
+        assert!(e.starts_with("--detect-every needs the track"), "{e}");
     }
 }

@@ -17,9 +17,10 @@ pub struct RecordArgs {
     /// The video: FILE.gif (the image crate's encoder) or FILE.mp4 (ffmpeg).
     #[arg(long, value_parser = video_path)]
     out: PathBuf,
-    /// Frame size in pixels (the configured camera, scaled).
+    /// Frame width in pixels (the configured camera, scaled).
     #[arg(long, default_value_t = 640, value_parser = count(16..=4096))]
     width: usize,
+    /// Frame height in pixels.
     #[arg(long, default_value_t = 480, value_parser = count(16..=4096))]
     height: usize,
     /// Frames per second of simulated time.

@@ -12,22 +12,23 @@ use beltgrasp::app::reproduce::{markdown, run_rows, table4_rows, table5_rows, Re
 use beltgrasp::scene::ObjectKind;
 
 use super::eval::PerceptionArg;
+use super::pipeline::PipelineArgs;
 use super::values::{count, fig15_arm, fig16_arm, number_in, object, object_checkpoint, physics_setting, speed_bins, SpeedBins};
-use super::{print_json, progress_bar, set_lp_threads, torch, Context};
+use super::{print_json, set_lp_threads, torch, Context};
 
 #[derive(Debug, Subcommand)]
 pub enum ReproduceCommand {
-    /// PAPER.md Table 4: success per object and belt-speed bin.
+    /// The paper's Table 4: success per object and belt-speed bin.
     Table4(Table4Args),
-    /// PAPER.md Table 5: the robustness rows (vibration, occlusion, compensation removed,
+    /// The paper's Table 5: the robustness rows (vibration, occlusion, compensation removed,
     /// other objects), soda can at 0.05-0.07 m/s unless the row says otherwise.
     Table5(Table5Args),
-    /// PAPER.md Fig. 14 and Table A1: PPO, SAC, TD3 and DDPG on Stage 1 over several seeds,
+    /// The paper's Fig. 14 and Table A1: PPO, SAC, TD3 and DDPG on Stage 1 over several seeds,
     /// success against env steps and wall-clock (mean, 95 % bootstrap CI), their times beside the paper's.
     Fig14(Fig14Args),
-    /// PAPER.md Fig. 15: Stage 2 learning from the Stage 1 checkpoint against from scratch, over seeds.
+    /// The paper's Fig. 15: Stage 2 learning from the Stage 1 checkpoint against from scratch, over seeds.
     Fig15(Fig15Args),
-    /// PAPER.md Fig. 16: the reward terms and the curriculum added one by one on the carton at
+    /// The paper's Fig. 16: the reward terms and the curriculum added one by one on the carton at
     /// 0.05-0.07 m/s (and the tilt term beside them), over seeds, each run evaluated at its end.
     Fig16(Fig16Args),
     /// Training under cheaper physics (fewer solver iterations, longer time steps) on the config's
@@ -131,12 +132,12 @@ const TABLE5_POLICY_FOR: &[(ObjectKind, &str)] = &[(ObjectKind::Prism, "models/s
 #[derive(Debug, Args)]
 pub struct CommonArgs {
     /// The policy: a checkpoint folder, a run folder or its checkpoints/ folder (default: each
-    /// table's best committed policy, `TABLE4_POLICY` / `TABLE5_POLICY`; their cards say why).
+    /// table's best committed policy, models/stage2-camera-ends / models/stage2-robust; their
+    /// cards say why).
     #[arg(long)]
     pub(super) checkpoint: Option<PathBuf>,
     /// Policies of their own for some objects' rows, comma-separated OBJECT=CHECKPOINT (for
-    /// example prism=models/stage2-prism; Table 5's default without --checkpoint:
-    /// `TABLE5_POLICY_FOR`).
+    /// example prism=models/stage2-prism, Table 5's default without --checkpoint).
     #[arg(long, value_delimiter = ',', value_parser = object_checkpoint)]
     pub(super) checkpoint_for: Vec<(ObjectKind, PathBuf)>,
     /// How the policy sees the object: the full camera pipeline (default), the noise model
@@ -146,22 +147,9 @@ pub struct CommonArgs {
     /// Episodes per row.
     #[arg(long, default_value_t = 100, value_parser = count(1..=1_000_000))]
     pub(super) episodes: usize,
-    /// The calibration (with the D435i-like depth noise by default).
-    #[arg(long, default_value = "models/calibration-d435i")]
-    pub(super) calibration: PathBuf,
-    #[arg(long, default_value = "models/detector/detector.torchscript")]
-    pub(super) detector: PathBuf,
-    /// Show the policy the located points as they are, not the track's prediction.
-    #[arg(long)]
-    pub(super) no_track: bool,
-    /// Time from a camera frame to its result reaching the policy (ms; `bench perception`
-    /// measured 67 ms per frame on this project's 2-core machine).
-    #[arg(long, default_value_t = 67.0, value_parser = number_in(0.0, 1000.0, false, " ms"))]
-    pub(super) latency_ms: f64,
-    /// Run the detector on one frame in N while the track holds a fit; the frames between
-    /// localize the last box carried along the track's motion (1 with --no-track).
-    #[arg(long, default_value_t = 4, value_parser = count(1..=100))]
-    pub(super) detect_every: usize,
+    /// The camera pipeline's settings, shared with `eval` and `record`.
+    #[command(flatten)]
+    pub(super) pipeline: PipelineArgs,
     /// Time from an action to the motors (ms), in place of the checkpoint's config's.
     #[arg(long, value_parser = number_in(0.0, 500.0, false, " ms"))]
     pub(super) actuation_delay_ms: Option<f64>,
@@ -186,7 +174,8 @@ pub struct Table4Args {
     /// Objects (comma-separated).
     #[arg(long, value_delimiter = ',', value_parser = object, default_value = "can,carton")]
     pub(super) objects: Vec<ObjectKind>,
-    /// Speed bins: "paper" (Table 4's eight) or speeds / ranges in m/s, comma-separated.
+    /// Speed bins: "paper" (the paper's Table 4's eight) or speeds / ranges "A-B" in m/s,
+    /// comma-separated.
     #[arg(long, default_value = "paper", value_parser = speed_bins)]
     pub(super) speeds: SpeedBins,
 }
@@ -206,6 +195,7 @@ pub(super) enum VibrationArg {
 pub struct Table5Args {
     #[command(flatten)]
     pub(super) common: CommonArgs,
+    /// Which vibration the vibration rows apply: what the camera sees, the belt, or both rows.
     #[arg(long, value_enum, default_value_t = VibrationArg::Both)]
     pub(super) vibration: VibrationArg,
     /// Only these rows (comma-separated names as the table prints them, e.g. "base,apple").
@@ -267,6 +257,7 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         }
         torch::set_torch_threads(1);
     }
+    let camera = a.pipeline.camera();
     let default_policy = if table == "table4" { TABLE4_POLICY } else { TABLE5_POLICY };
     let checkpoint_for = if a.checkpoint.is_none() && a.checkpoint_for.is_empty() && table == "table5" {
         TABLE5_POLICY_FOR.iter().map(|&(k, c)| (k, PathBuf::from(c))).collect()
@@ -280,18 +271,18 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         episodes: a.episodes,
         seed: cx.seed,
         threads,
-        calibration: a.calibration.clone(),
-        detector: a.detector.clone(),
-        track: !a.no_track,
-        latency_s: a.latency_ms / 1e3,
-        detect_every: if a.no_track { 1 } else { a.detect_every },
+        calibration: a.pipeline.calibration.clone(),
+        detector: a.pipeline.detector.clone(),
+        track: camera.track,
+        latency_s: camera.latency_s,
+        detect_every: if camera.track { camera.detect_every } else { 1 },
         actuation_delay_s: a.actuation_delay_ms.map(|ms| ms / 1e3),
         oracle_beside: !a.no_oracle,
         out: a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(table)),
         replay_line: super::eval::command_line,
     };
     // The app gives the episodes in all before the first one runs.
-    let bar = progress_bar(0, "{bar:40} {pos}/{len} episodes  {elapsed} (eta {eta})", a.json);
+    let bar = cx.progress(0, "{bar:40} {pos}/{len} episodes  {elapsed} (eta {eta})", a.json);
     let report = run_rows(&cx.config, table, rows, &opts, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
@@ -301,6 +292,6 @@ pub fn run(cx: &Context, command: ReproduceCommand) -> anyhow::Result<()> {
         return print_json(&report, true);
     }
     print!("{}", markdown(&report));
-    println!("Written: {}", report.out.display());
+    cx.info(format_args!("Written: {}", report.out.display()));
     Ok(())
 }

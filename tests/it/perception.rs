@@ -98,7 +98,7 @@ fn lines(text: &str) -> Vec<Line> {
 fn rust_detections_match_ultralytics_predict() {
     let imgs = rendered_images("parity", 8);
     let paths: Vec<&str> = imgs.iter().map(|p| p.to_str().unwrap()).collect();
-    let mut args = vec!["detect", "--model", MODEL];
+    let mut args = vec!["detect", "--detector", MODEL];
     args.extend(&paths);
     let (code, out, err) = beltgrasp(&args);
     assert_eq!(code, 0, "{err}");
@@ -164,7 +164,7 @@ fn bad_detector_files_get_one_clear_error() {
     for (path, needle) in [(&missing, "no such file"), (&text, "not a TorchScript archive"), (&three, "expected 5 classes")] {
         let err = Detector::load(path, &DETECTOR_LABELS).err().unwrap_or_else(|| panic!("{} loaded", path.display())).to_string();
         assert!(err.contains(&path.display().to_string()) && err.contains(needle), "{err}");
-        let (code, _, stderr) = beltgrasp(&["detect", "--model", path.to_str().unwrap(), "Cargo.toml"]);
+        let (code, _, stderr) = beltgrasp(&["detect", "--detector", path.to_str().unwrap(), "Cargo.toml"]);
         assert_ne!(code, 0);
         assert!(stderr.contains(needle), "{stderr}");
     }
@@ -272,11 +272,11 @@ fn the_track_keeps_the_d435i_drift_of_an_occluded_approach_from_the_policy() {
     // prediction keeps the policy's error well under the located one, and the
     // policy reaches the zone without touching the can either way.
     let eval = |extra: &[&str]| stage1_camera_eval(&[&["--calibration", "models/calibration-d435i"], extra].concat());
-    let tracked = eval(&["--track"]);
+    let tracked = eval(&["--track", "--detect-every", "1", "--latency-ms", "0"]);
     let p = &tracked["pipeline"];
     assert!(p["max_error_m"].as_f64().unwrap() < 0.6 * p["located_max_error_m"].as_f64().unwrap(), "{p}");
     assert_eq!(tracked["success_rate"], 1.0, "{tracked}");
-    let raw = eval(&[]);
+    let raw = eval(&["--no-track", "--latency-ms", "0"]);
     let p = &raw["pipeline"];
     assert_eq!(p["refused_by_track"], 0, "{p}");
     assert!(p["located_max_error_m"].as_f64().unwrap() < 0.012, "{p}");
@@ -288,7 +288,17 @@ fn the_track_carries_a_fully_hidden_object_to_the_grasp() {
     // models/stage1-camera reaches the zone at about 1.5 s (0.05 m/s): the camera
     // sees nothing for the half second before, and 67 ms late all along. The track's
     // prediction brings the gripper to the can all the same.
-    let r = stage1_camera_eval(&["--track", "--latency-ms", "67", "--hidden-s", "0.95-1.45"]);
+    let r = stage1_camera_eval(&[
+        "--calibration",
+        "models/calibration",
+        "--track",
+        "--detect-every",
+        "1",
+        "--latency-ms",
+        "67",
+        "--hidden-s",
+        "0.95-1.45",
+    ]);
     assert_eq!(r["success_rate"], 1.0, "{r}");
     let t = r["mean_time_to_reach_s"].as_f64().unwrap();
     assert!(t > 1.45 && t < 1.7, "the zone is reached after the hidden half second: {t} s");
@@ -302,7 +312,9 @@ fn the_detector_skips_frames_the_track_carries_without_losing_accuracy() {
     // D435i-like depth, the detector on one frame in four: the frames between
     // localize the last box carried along the track, and the located points
     // stay as accurate as with the detector on every frame.
-    let eval = |every: &str| stage1_camera_eval(&["--calibration", "models/calibration-d435i", "--track", "--detect-every", every]);
+    let eval = |every: &str| {
+        stage1_camera_eval(&["--calibration", "models/calibration-d435i", "--track", "--detect-every", every, "--latency-ms", "0"])
+    };
     let (all, skip) = (eval("1"), eval("4"));
     let (pa, ps) = (&all["pipeline"], &skip["pipeline"]);
     assert_eq!(pa["detector_frames"], pa["frames"], "{pa}");
@@ -313,9 +325,10 @@ fn the_detector_skips_frames_the_track_carries_without_losing_accuracy() {
     let (ea, es) = (pa["located_mean_error_m"].as_f64().unwrap(), ps["located_mean_error_m"].as_f64().unwrap());
     assert!(es < 1.25 * ea + 2e-4, "located mean error {es} m skipping, {ea} m not");
     // Without the track nothing carries the box.
-    let (code, _, err) = beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--perception", "full", "--detect-every", "4"]);
+    let (code, _, err) =
+        beltgrasp(&["eval", "--checkpoint", "models/stage1-camera", "--perception", "full", "--no-track", "--detect-every", "4"]);
     assert_ne!(code, 0);
-    assert!(err.contains("--detect-every needs --track"), "{err}");
+    assert!(err.contains("--detect-every needs the track"), "{err}");
 }
 
 #[test]
