@@ -5,6 +5,7 @@ use clap::{Args, Subcommand};
 
 use beltgrasp::app::{self, bench};
 
+use super::pipeline::DEFAULT_DETECTOR;
 use super::values::count;
 use super::{print_json, set_lp_threads, torch, Context};
 
@@ -18,7 +19,7 @@ pub enum BenchCommand {
     Env(EnvBenchArgs),
     /// Training throughput: env steps per second including PPO updates.
     Ppo(PpoBenchArgs),
-    /// SAC's, TD3's and DDPG's training throughput once they learn (env and gradient steps per second)
+    /// SAC's, TD3's and DDPG's training throughput once they learn (env and gradient steps per second).
     Offpolicy(OffPolicyBenchArgs),
     /// Milliseconds per camera frame of the reference scene (RGB + depth +
     /// segmentation read back).
@@ -40,6 +41,7 @@ pub enum BenchCommand {
 
 #[derive(Debug, Args)]
 pub struct StartupArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     /// Runs of each binary.
@@ -58,6 +60,7 @@ pub struct StartupArgs {
 
 #[derive(Debug, Args)]
 pub struct SoakArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     /// Env steps in all.
@@ -66,6 +69,7 @@ pub struct SoakArgs {
     /// Env steps before the first memory reading and the timing, fewer than --steps (default: a tenth of them).
     #[arg(long)]
     pub(super) warmup_steps: Option<u64>,
+    /// Envs stepped at once.
     #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
     pub(super) envs: usize,
     /// Worker threads (default: available cores).
@@ -97,6 +101,7 @@ pub struct PhysicsArgs {
 
 #[derive(Debug, Args)]
 pub struct MemoryArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     /// Worlds to create and drop.
@@ -110,8 +115,10 @@ pub struct MemoryArgs {
 /// The vectorized env `bench env` and `bench ppo` step.
 #[derive(Debug, Args)]
 pub struct VecEnvArgs {
+    /// Envs in the vectorized env.
     #[arg(long, default_value_t = 16, value_parser = count(1..=1024))]
     pub(super) envs: usize,
+    /// Worker threads stepping them.
     #[arg(long, default_value_t = 2, value_parser = count(1..=256))]
     pub(super) threads: usize,
     /// Physics steps per action (default: the config's env.substeps).
@@ -121,6 +128,7 @@ pub struct VecEnvArgs {
 
 #[derive(Debug, Args)]
 pub struct EnvBenchArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     #[command(flatten)]
@@ -132,6 +140,7 @@ pub struct EnvBenchArgs {
 
 #[derive(Debug, Args)]
 pub struct PpoBenchArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     #[command(flatten)]
@@ -143,6 +152,7 @@ pub struct PpoBenchArgs {
 
 #[derive(Debug, Args)]
 pub struct OffPolicyBenchArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     /// The learners, comma-separated.
@@ -154,6 +164,7 @@ pub struct OffPolicyBenchArgs {
     /// Random env steps before learning starts (untimed).
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     pub(super) warmup: u64,
+    /// Envs stepped side by side.
     #[arg(long, default_value_t = 1, value_parser = count(1..=1024))]
     pub(super) envs: usize,
     /// Env worker threads and torch's intra-op threads.
@@ -187,6 +198,7 @@ pub struct RenderBenchArgs {
 
 #[derive(Debug, Args)]
 pub struct DatasetBenchArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     /// Source images (default 190: the paper's 570-image dataset).
@@ -196,14 +208,17 @@ pub struct DatasetBenchArgs {
 
 #[derive(Debug, Args)]
 pub struct PerceptionBenchArgs {
+    /// Print one JSON line (the default output is JSON too, pretty-printed).
     #[arg(long)]
     pub(super) json: bool,
     /// Frames measured (after 5 warm-up frames).
     #[arg(long, default_value_t = 60, value_parser = count(1..=100_000))]
     pub(super) frames: usize,
-    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    /// The detector timed (a YOLOv8n-OBB TorchScript export).
+    #[arg(long, value_name = "PATH", default_value = DEFAULT_DETECTOR)]
     pub(super) detector: PathBuf,
-    #[arg(long, default_value = "models/calibration")]
+    /// The calibration the localization uses (`calibrate --out`).
+    #[arg(long, value_name = "PATH", default_value = "models/calibration")]
     pub(super) calibration: PathBuf,
     /// The policy whose decision is timed.
     #[arg(long, default_value = "models/stage1")]
@@ -216,6 +231,7 @@ pub struct PerceptionBenchArgs {
     /// one in `--detect-every`, interleaved, and report its amortized per-frame cost.
     #[arg(long, default_value_t = 0, value_parser = count(0..=1000))]
     pub(super) pipeline_episodes: usize,
+    /// With --pipeline-episodes: the detector on one frame in N beside every frame.
     #[arg(long, default_value_t = 4, value_parser = count(1..=100))]
     pub(super) detect_every: usize,
 }

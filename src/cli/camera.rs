@@ -5,19 +5,25 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
+use super::pipeline::DEFAULT_DETECTOR;
 use super::values::{count, image_size, number_in};
 
 #[derive(Debug, Args)]
 pub struct DetectArgs {
-    /// Ultralytics YOLOv8n-OBB TorchScript export.
-    #[arg(long, default_value = "models/detector/detector.torchscript")]
-    pub(super) model: PathBuf,
+    /// The detector: an Ultralytics YOLOv8n-OBB TorchScript export (`--model`, its old name,
+    /// still works).
+    #[arg(long, alias = "model", value_name = "PATH", default_value = DEFAULT_DETECTOR)]
+    pub(super) detector: PathBuf,
     /// Confidence threshold (Ultralytics' predict default 0.25).
     #[arg(long, default_value_t = beltgrasp::detect::DEFAULT_CONF, value_parser = unit_f32(true))]
     pub(super) conf: f32,
     /// NMS ProbIoU threshold (Ultralytics' predict default 0.7).
     #[arg(long, default_value_t = beltgrasp::detect::DEFAULT_IOU, value_parser = unit_f32(false))]
     pub(super) iou: f32,
+    /// One JSON document on stdout, the list of every image's detections, in place of one
+    /// JSON line per image (JSON Lines).
+    #[arg(long)]
+    pub(super) json: bool,
     /// PNG or JPEG images.
     #[arg(required = true)]
     pub(super) images: Vec<PathBuf>,
@@ -46,13 +52,16 @@ pub struct TrainDetectorArgs {
     /// Output folder: Ultralytics' run, detector.torchscript, metrics.json.
     #[arg(long, default_value = "runs/detector")]
     pub(super) out: PathBuf,
+    /// The detector to train: oriented boxes (the reference system's) or axis-aligned ones.
     #[arg(long, value_enum, default_value_t = TaskArg::Obb)]
     pub(super) task: TaskArg,
     /// Input size in px, a multiple of the model's stride 32.
     #[arg(long, default_value_t = 416, value_parser = image_size)]
     pub(super) imgsz: u32,
+    /// Training epochs.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub(super) epochs: u32,
+    /// Images per training batch.
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub(super) batch: u32,
     /// Torch threads for training.
@@ -68,7 +77,7 @@ pub struct TrainDetectorArgs {
 pub(super) enum MethodArg {
     /// A surface fit on the depth point cloud.
     SurfaceFit,
-    /// The box's median depth (PAPER.md Eq. 1-2).
+    /// The box's median depth (the paper's Eq. 1-2).
     BoxMedian,
 }
 
@@ -78,12 +87,12 @@ pub struct CalibrateArgs {
     #[arg(long, default_value = "runs/calibration")]
     pub(super) out: PathBuf,
     /// The detector the localization study runs.
-    #[arg(long, default_value = "models/detector/detector.torchscript")]
+    #[arg(long, value_name = "PATH", default_value = DEFAULT_DETECTOR)]
     pub(super) detector: PathBuf,
-    /// Grasp instances of the localization study (PAPER.md: 200).
+    /// Grasp instances of the localization study (the paper: 200).
     #[arg(long, default_value_t = 200, value_parser = count(8..=1_000_000))]
     pub(super) instances: usize,
-    /// Instances that fit the regression; the rest validate it (PAPER.md: 100).
+    /// Instances that fit the regression; the rest validate it (the paper: 100).
     #[arg(long, default_value_t = 100, value_parser = count(4..=1_000_000))]
     pub(super) fit: usize,
     /// Marker poses for the hand-eye calibration.

@@ -6,11 +6,11 @@ use clap::Args;
 use beltgrasp::app::gen_dataset::{generate, GenOptions};
 
 use super::values::count;
-use super::{print_json, progress_bar, Context};
+use super::{print_json, Context};
 
 #[derive(Debug, Args)]
 pub struct GenDatasetArgs {
-    /// Source images to render (PAPER.md: 190 -> 570 with 2 augmented copies each).
+    /// Source images to render (the paper: 190 -> 570 with 2 augmented copies each).
     #[arg(long, default_value_t = 190, value_parser = count(1..=1_000_000))]
     sources: usize,
     /// Output folder (staged beside it as .<name>.tmp-<pid> and renamed into place).
@@ -26,7 +26,7 @@ pub struct GenDatasetArgs {
 
 pub fn run(cx: &Context, a: &GenDatasetArgs) -> anyhow::Result<()> {
     let panda = beltgrasp::app::load_panda(&cx.config)?;
-    let bar = progress_bar(a.sources as u64, "{bar:40} {pos}/{len} sources  {elapsed} (eta {eta})", false);
+    let bar = cx.progress(a.sources as u64, "{bar:40} {pos}/{len} sources  {elapsed} (eta {eta})", false);
     let on_source = || bar.inc(1);
     let opts =
         GenOptions { sources: a.sources, out: &a.out, overwrite: a.overwrite, preview: a.preview, seed: cx.seed, on_source: &on_source };

@@ -9,7 +9,7 @@
 //! without loading libtorch (tools/install.sh installs the pair).
 use std::path::PathBuf;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 use beltgrasp::config::Config;
 
@@ -17,6 +17,7 @@ mod bench;
 mod dataset;
 mod demo;
 mod eval;
+mod pipeline;
 // Without torch these commands' flags are parsed and checked, then the
 // command line goes to the torch build: their handlers are not built.
 #[cfg_attr(not(feature = "torch"), allow(dead_code))]
@@ -32,8 +33,25 @@ mod values;
 #[cfg_attr(not(feature = "torch"), path = "torch_absent.rs")]
 mod torch;
 
+/// The top-level help's examples.
+const EXAMPLES: &str = "\
+Examples:
+  beltgrasp demo --object can --speed 0.05
+  beltgrasp eval --checkpoint models/stage1 --episodes 20 --json
+  beltgrasp eval --checkpoint models/stage2-camera-ends --object carton --speed 0.18-0.22 --perception full
+  beltgrasp --config configs/stage1.toml train --name stage1
+  beltgrasp reproduce table4 --episodes 10
+  beltgrasp completions bash > ~/.local/share/bash-completion/completions/beltgrasp
+
+Ranges are A-B everywhere (--speed 0.03-0.05, --hidden-s 1.0-1.5); --json prints one JSON document on stdout.";
+
 #[derive(Debug, Parser)]
-#[command(name = "beltgrasp", version, about = "Vision-based grasping of moving objects on a conveyor: simulator and trainer")]
+#[command(
+    name = "beltgrasp",
+    version,
+    about = "Vision-based grasping of moving objects on a conveyor: simulator and trainer",
+    after_help = EXAMPLES
+)]
 pub struct Cli {
     /// TOML configuration (any subset of configs/default.toml; defaults embedded).
     #[arg(long, global = true)]
@@ -41,6 +59,13 @@ pub struct Cli {
     /// Seed of every random choice.
     #[arg(long, global = true, default_value_t = 0)]
     pub seed: u64,
+    /// No progress bars or info lines: only the command's output (and errors).
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// More detail on stderr where a command has it: train's line per update, eval's failed
+    /// episodes with the command line that replays each.
+    #[arg(short, long, global = true)]
+    pub verbose: bool,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -67,15 +92,26 @@ pub enum Command {
     /// Render conveyor scenes and export the augmented YOLO-OBB dataset
     /// (Ultralytics layout, plus a detect tree).
     GenDataset(dataset::GenDatasetArgs),
-    /// Run the YOLOv8n-OBB detector (TorchScript) on images; one JSON line per image.
+    /// Run the YOLOv8n-OBB detector (TorchScript) on images: one JSON line per image
+    /// (JSON Lines), or with --json one JSON list.
     Detect(camera::DetectArgs),
     /// Train the detector with Ultralytics on a gen-dataset output and export TorchScript.
     TrainDetector(camera::TrainDetectorArgs),
-    /// Hand-eye calibration and the localization bias regression (PAPER.md Table 1, Figures 4-5).
+    /// Hand-eye calibration and the localization bias regression (the paper's Table 1, Figures 4-5).
     Calibrate(camera::CalibrateArgs),
-    /// PAPER.md's evaluation tables (4 and 5) through the camera pipeline, beside the paper's.
+    /// The paper's evaluation tables (4 and 5) through the camera pipeline, beside the paper's
+    /// figures, and its learning experiments.
     #[command(subcommand)]
     Reproduce(reproduce::ReproduceCommand),
+    /// A shell completion script on stdout: bash, zsh, fish, elvish or powershell.
+    Completions(CompletionsArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct CompletionsArgs {
+    /// The shell to complete for.
+    #[arg(value_enum)]
+    shell: clap_complete::Shell,
 }
 
 impl Command {
@@ -88,7 +124,7 @@ impl Command {
             Command::Eval(a) => a.needs_torch(),
             Command::Reproduce(r) => r.needs_torch(),
             Command::Record(a) => a.needs_torch(),
-            Command::Config | Command::Demo(_) | Command::Render(_) | Command::GenDataset(_) => false,
+            Command::Config | Command::Demo(_) | Command::Render(_) | Command::GenDataset(_) | Command::Completions(_) => false,
         }
     }
 }
@@ -100,6 +136,26 @@ pub struct Context {
     #[cfg_attr(not(feature = "torch"), allow(dead_code))]
     pub config_path: Option<PathBuf>,
     pub seed: u64,
+    /// `--quiet`: no progress bars or info lines.
+    pub quiet: bool,
+    /// `--verbose`: more detail on stderr.
+    #[cfg_attr(not(feature = "torch"), allow(dead_code))]
+    pub verbose: bool,
+}
+
+impl Context {
+    /// A progress bar for this command: none under --quiet, none drawn under --json
+    /// (its plain lines still go to stderr off a terminal).
+    pub fn progress(&self, len: u64, template: &str, json: bool) -> Progress {
+        progress_bar(len, template, json, self.quiet)
+    }
+
+    /// An info line on stderr, unless --quiet.
+    pub fn info(&self, line: std::fmt::Arguments) {
+        if !self.quiet {
+            eprintln!("{line}");
+        }
+    }
 }
 
 /// Runs the parsed command.
@@ -111,10 +167,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(p) => Config::load(p)?,
         None => Config::embedded(),
     };
-    let cx = Context { config, config_path: cli.config, seed: cli.seed };
+    let cx = Context { config, config_path: cli.config, seed: cli.seed, quiet: cli.quiet, verbose: cli.verbose };
     match cli.command {
         Command::Config => {
             print!("{}", cx.config.to_toml());
+            Ok(())
+        }
+        Command::Completions(a) => {
+            clap_complete::generate(a.shell, &mut Cli::command(), "beltgrasp", &mut std::io::stdout());
             Ok(())
         }
         Command::Bench(c) => bench::run(&cx, c),
@@ -155,6 +215,7 @@ const PLAIN_PROGRESS_S: f64 = 10.0;
 /// Off a terminal (a log file, a pipe), where indicatif draws nothing, a
 /// line with the same figures goes to stderr every `PLAIN_PROGRESS_S`
 /// seconds and once more at `finish`, with or without JSON on stdout.
+/// `quiet` (--quiet): neither.
 pub struct Progress {
     bar: indicatif::ProgressBar,
     plain: Option<std::thread::JoinHandle<()>>,
@@ -177,12 +238,14 @@ impl Progress {
     }
 }
 
-pub fn progress_bar(len: u64, template: &str, hidden: bool) -> Progress {
+fn progress_bar(len: u64, template: &str, hidden: bool, quiet: bool) -> Progress {
     use std::io::IsTerminal;
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(indicatif::ProgressStyle::with_template(template).expect("a valid progress template"));
     let mut plain = None;
-    if !std::io::stderr().is_terminal() {
+    if quiet {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    } else if !std::io::stderr().is_terminal() {
         // Plain lines on stderr for a log, --json or not (stdout keeps its one JSON line).
         let every = std::env::var("BELTGRASP_PROGRESS_S").ok().and_then(|v| v.parse::<f64>().ok()).filter(|s| *s > 0.0);
         let watched = bar.downgrade();
@@ -249,6 +312,7 @@ mod tests {
             "bench startup",
             "reproduce table4 --perception oracle",
             "reproduce table5 --perception noise",
+            "completions bash",
         ] {
             assert!(!needs_torch(line), "{line}");
         }
@@ -266,5 +330,45 @@ mod tests {
         ] {
             assert!(needs_torch(line), "{line}");
         }
+    }
+
+    /// Every flag and argument of every command says what it is, in words a user reads:
+    /// no source file, no PAPER.md (the repository has none).
+    #[test]
+    fn every_flag_has_help_and_no_help_names_a_source_file() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            let own = |t: Option<&clap::builder::StyledStr>| t.map(|t| t.to_string()).unwrap_or_default();
+            let about = own(cmd.get_about()) + &own(cmd.get_long_about());
+            assert!(!about.contains("src/") && !about.contains("PAPER.md"), "{path}: {about}");
+            for arg in cmd.get_arguments().filter(|a| !a.is_hide_set()) {
+                let help = own(arg.get_help()) + &own(arg.get_long_help());
+                if help.trim().is_empty() && !matches!(arg.get_id().as_str(), "help" | "version") {
+                    missing.push(format!("{path} {}", arg.get_id()));
+                }
+                assert!(!help.contains("src/") && !help.contains("PAPER.md"), "{path} {}: {help}", arg.get_id());
+            }
+            for sub in cmd.get_subcommands() {
+                walk(sub, &format!("{path} {}", sub.get_name()), missing);
+            }
+        }
+        let mut missing = Vec::new();
+        walk(&Cli::command(), "beltgrasp", &mut missing);
+        assert!(missing.is_empty(), "flags without help: {missing:?}");
+    }
+
+    #[test]
+    fn the_pipeline_defaults_help_states_are_the_ones_in_force() {
+        let help = Cli::command().find_subcommand_mut("eval").expect("eval").render_long_help().to_string();
+        assert!(help.contains(&format!("[default: {}", pipeline::DEFAULT_LATENCY_MS)), "{help}");
+        assert!(help.contains(&format!("[default: {};", pipeline::DEFAULT_DETECT_EVERY)), "{help}");
+        assert!(help.contains(pipeline::DEFAULT_CALIBRATION), "{help}");
+    }
+
+    #[test]
+    fn quiet_and_verbose_are_global_and_exclude_each_other() {
+        let cli = Cli::try_parse_from(["beltgrasp", "eval", "scripted", "-q"]).expect("-q after the command");
+        assert!(cli.quiet && !cli.verbose);
+        assert!(Cli::try_parse_from(["beltgrasp", "-v", "config"]).expect("-v").verbose);
+        assert!(Cli::try_parse_from(["beltgrasp", "-q", "-v", "config"]).is_err());
     }
 }

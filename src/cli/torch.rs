@@ -16,7 +16,7 @@ use super::bench::BenchCommand;
 use super::camera::{CalibrateArgs, DetectArgs, MethodArg, TaskArg, TrainDetectorArgs};
 use super::reproduce::ReproduceCommand;
 use super::train::TrainArgs;
-use super::{print_json, progress_bar, Context};
+use super::{print_json, Context};
 
 /// This is the torch build: every command runs here.
 pub fn hand_off() -> anyhow::Result<()> {
@@ -63,7 +63,7 @@ pub fn train(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
     let mut config = cx.config.clone();
     config.algo = a.algo.unwrap_or(config.algo);
     let total = a.total_steps.unwrap_or(beltgrasp::app::train::total_steps(&config));
-    let bar = progress_bar(total, "{bar:32} {pos:>9}/{len} steps  {msg}  {elapsed} (eta {eta})", false);
+    let bar = cx.progress(total, "{bar:32} {pos:>9}/{len} steps  {msg}  {elapsed} (eta {eta})", false);
     let mut smoothed: Option<f64> = None;
     let mut on_update = |s: &UpdateStats| {
         bar.set_position(s.global_step.min(total));
@@ -71,6 +71,26 @@ pub fn train(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
             smoothed = Some(smoothed.map_or(s.success_rate, |m| 0.8 * m + 0.2 * s.success_rate));
         }
         bar.set_message(format!("{:>6.0} steps/s  success {:>5.1}%", s.sps, 100.0 * smoothed.unwrap_or(0.0)));
+        if cx.verbose {
+            bar.suspend(|| {
+                eprintln!(
+                    "update {}/{}: {} steps, {:.0} steps/s, success {:.3}, collisions {:.3}, return {:.2}, {} episodes, \
+                     value loss {:.4}, policy loss {:.4}, entropy {:.3}, kl {:.4}",
+                    s.update,
+                    s.num_updates,
+                    s.global_step,
+                    s.sps,
+                    s.success_rate,
+                    s.collision_rate,
+                    s.episodic_return,
+                    s.episodes,
+                    s.value_loss,
+                    s.policy_loss,
+                    s.entropy,
+                    s.approx_kl
+                )
+            });
+        }
     };
     let report = run_training(&cx.config, &opts, &mut on_update).map_err(train_error_in_flag_words)?;
     bar.finish();
@@ -80,7 +100,12 @@ pub fn train(cx: &Context, a: &TrainArgs) -> anyhow::Result<()> {
 // ---- detect, train-detector, calibrate ----
 
 pub fn detect(a: &DetectArgs) -> anyhow::Result<()> {
-    detect_images(&a.model, a.conf, a.iou, &a.images, |line| println!("{line}"))
+    if a.json {
+        let mut images = Vec::new();
+        detect_images(&a.detector, a.conf, a.iou, &a.images, |line| images.push(line))?;
+        return print_json(&images, true);
+    }
+    detect_images(&a.detector, a.conf, a.iou, &a.images, |line| println!("{line}"))
 }
 
 pub fn train_detector(cx: &Context, a: &TrainDetectorArgs) -> anyhow::Result<()> {
@@ -104,7 +129,7 @@ pub fn train_detector(cx: &Context, a: &TrainDetectorArgs) -> anyhow::Result<()>
 pub fn calibrate(cx: &Context, a: &CalibrateArgs) -> anyhow::Result<()> {
     let panda = beltgrasp::app::load_panda(&cx.config)?;
     let frames = (a.instances + a.yaw_instances) as u64;
-    let bar = progress_bar(frames, "{bar:40} {pos}/{len} study frames  {elapsed} (eta {eta})", a.json);
+    let bar = cx.progress(frames, "{bar:40} {pos}/{len} study frames  {elapsed} (eta {eta})", a.json);
     let on_frame = || bar.inc(1);
     let opts = CalibrateOptions {
         out: &a.out,
@@ -211,7 +236,7 @@ pub fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()
         report_only: a.report_only,
         jobs: a.jobs,
     };
-    let bar = progress_bar(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
+    let bar = cx.progress(runs * a.steps, "{bar:40} {pos}/{len} env steps  {msg}  {elapsed} (eta {eta})", a.json);
     // Each run's env steps so far (the runs in flight report from their own threads).
     let steps = std::sync::Mutex::new(std::collections::BTreeMap::<String, u64>::new());
     let report = learning::run(&opts, &|name, _, s| {
@@ -242,7 +267,7 @@ pub fn experiment(cx: &Context, command: &ReproduceCommand) -> anyhow::Result<()
     if let Some(t) = &tradeoff {
         print!("\n{}", beltgrasp::app::tradeoff::markdown(t));
     }
-    println!("Written: {}", report.out.display());
+    cx.info(format_args!("Written: {}", report.out.display()));
     Ok(())
 }
 

@@ -11,6 +11,7 @@ pub struct TrainArgs {
     /// Run name: outputs go to <runs-dir>/<name>/ (default: stage name from the config file, else "default").
     #[arg(long)]
     pub(super) name: Option<String>,
+    /// The folder the runs go in.
     #[arg(long, default_value = "runs")]
     pub(super) runs_dir: PathBuf,
     /// Continue the run from its latest checkpoint.
@@ -40,7 +41,7 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0.0, requires = "noise_model", value_parser = number_in(0.0, 1000.0, false, " ms"))]
     pub(super) latency_ms: f64,
     /// With --noise-model: the frames pass through the camera pipeline's track and the
-    /// policy sees its prediction for each step (as `eval --perception full --track`).
+    /// policy sees its prediction for each step (as `eval --perception full` does by default).
     #[arg(long, requires = "noise_model")]
     pub(super) track: bool,
 }
