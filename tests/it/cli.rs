@@ -207,3 +207,85 @@ fn bench_soak_shorter_than_the_old_warm_up_reports_throughput_and_a_trace() {
     assert_ne!(code, 0);
     assert!(err.contains("--warmup-steps") && err.contains("--steps"), "{err}");
 }
+
+/// stdout as exactly one JSON document (serde_json refuses anything after it).
+fn one_json_document(args: &[&str]) -> serde_json::Value {
+    let (code, out, err) = beltgrasp(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{args:?}: stdout is not one JSON document ({e}): {out}"))
+}
+
+/// `--json` means one JSON document on stdout and nothing else, on every
+/// command that has it (the fast ones here; the progress and info lines go to stderr).
+#[test]
+fn every_json_flag_prints_one_json_document_and_nothing_else() {
+    let dir = std::env::temp_dir().join(format!("beltgrasp-json-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let (t4, gif, frame) = (path("t4"), path("e.gif"), path("frame"));
+    let lines: Vec<Vec<&str>> = vec![
+        vec!["demo", "--object", "can", "--speed", "0.05", "--seed", "1", "--json"],
+        vec!["eval", "--checkpoint", "models/stage1", "--episodes", "1", "--json"],
+        vec!["eval", "scripted", "--objects", "can", "--trials", "1", "--speeds", "0.05", "--json"],
+        vec!["record", "--checkpoint", "models/stage1", "--out", &gif, "--width", "64", "--height", "48", "--fps", "5", "--json"],
+        vec!["reproduce", "table4", "--perception", "oracle", "--episodes", "1", "--objects", "can", "--speeds", "0.05-0.07"],
+        vec!["bench", "physics", "--json", "--runs", "1", "--steps", "50", "--warmup", "5"],
+        vec!["bench", "memory", "--json", "--worlds", "5", "--steps", "50"],
+        vec!["bench", "render", "--json", "--frames", "1", "--warmup", "0"],
+        vec!["bench", "soak", "--json", "--steps", "400", "--envs", "2"],
+        vec!["bench", "startup", "--json", "--runs", "1"],
+        vec!["bench", "env", "--json", "--envs", "2", "--steps", "5"],
+    ];
+    for mut args in lines {
+        if args[0] == "reproduce" {
+            args.extend(["--checkpoint", "models/stage1", "--no-oracle", "--out", &t4, "--json"]);
+        }
+        one_json_document(&args);
+        // --quiet changes nothing on stdout.
+        one_json_document(&[&["-q"], args.as_slice()].concat());
+    }
+    // detect: one JSON line per image (JSON Lines), or with --json one list.
+    let (code, _, err) = beltgrasp(&["render", "--out", &frame]);
+    assert_eq!(code, 0, "{err}");
+    let image = format!("{frame}/rgb.png");
+    let list = one_json_document(&["detect", "--json", &image, &image]);
+    assert_eq!(list.as_array().map(Vec::len), Some(2), "{list}");
+    let (code, out, err) = beltgrasp(&["detect", "--model", "models/detector/detector.torchscript", &image, &image]);
+    assert_eq!(code, 0, "the old --model still works: {err}");
+    assert_eq!(out.lines().count(), 2, "{out}");
+    assert!(out.lines().all(|l| serde_json::from_str::<serde_json::Value>(l).is_ok()), "{out}");
+    // demo's phases go to stderr beside the report.
+    let (_, _, err) = beltgrasp(&["demo", "--object", "can", "--speed", "0.05", "--seed", "1", "--json"]);
+    assert!(err.contains("grasp") && err.trim().lines().last() == Some("placed"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn completions_print_a_script_that_knows_the_subcommands() {
+    let (code, out, err) = beltgrasp(&["completions", "bash"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("_beltgrasp") && out.contains("reproduce") && out.contains("gen-dataset"), "{out}");
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        let (code, out, err) = beltgrasp(&["completions", shell]);
+        assert_eq!(code, 0, "{shell}: {err}");
+        assert!(out.contains("calibrate"), "{shell}: {out}");
+    }
+    let (code, _, err) = beltgrasp(&["completions", "tcsh"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("tcsh"), "{err}");
+}
+
+#[test]
+fn the_help_has_examples_the_pipeline_defaults_and_no_source_paths() {
+    let (code, out, _) = beltgrasp(&["--help"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("Examples:") && out.contains("beltgrasp eval --checkpoint"), "{out}");
+    assert!(out.contains("--quiet") && out.contains("--verbose"), "{out}");
+    // The pipeline's defaults are said where eval's flags are, and no help names a source file.
+    let (_, eval, _) = beltgrasp(&["eval", "--help"]);
+    assert!(eval.contains("[default: 67") && eval.contains("[default: 4") && eval.contains("models/calibration-d435i"), "{eval}");
+    for cmd in [&["eval"][..], &["reproduce", "table4"], &["calibrate"], &["gen-dataset"], &["bench", "perception"], &["train"]] {
+        let (_, help, _) = beltgrasp(&[cmd, &["--help"]].concat());
+        assert!(!help.contains("src/") && !help.contains("PAPER.md"), "{cmd:?}: {help}");
+    }
+}
