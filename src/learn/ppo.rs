@@ -84,7 +84,7 @@ pub fn train(setup: TrainSetup<'_>) -> Result<TrainSummary, TrainError> {
 
         // LOG
         let row = Row { update: update + 1, num_updates, global_step, wall_s: start.wall_s + wall.elapsed().as_secs_f64() };
-        let stats = update_stats(row, &collected, &sums, update_s, explained_variance);
+        let stats = update_stats(row, rollout.rows(), &collected, &sums, update_s, explained_variance);
         run::log_row(&mut logger, &run_dir, &stats)?;
         on_update(&stats);
 
@@ -160,7 +160,6 @@ fn collect(
     let mut last = vec.obs.clone();
     norm.normalize_obs(&mut last);
     c.last_values = policy.value(&last);
-    c.rows = r.rows();
     c.total_s = start.elapsed().as_secs_f64();
     Ok(c)
 }
@@ -294,16 +293,15 @@ fn variance(v: &[f32]) -> f64 {
     v.iter().map(|x| (f64::from(*x) - mean).powi(2)).sum::<f64>() / n
 }
 
-/// LOG: the update's row of metrics.
-fn update_stats(row: Row, c: &Collected, sums: &Sums, update_s: f64, explained_variance: f64) -> UpdateStats {
+/// LOG: the update's row of metrics (`rows`: the transitions collected).
+fn update_stats(row: Row, rows: usize, c: &Collected, sums: &Sums, update_s: f64, explained_variance: f64) -> UpdateStats {
     let ended = &c.ended;
     let batches = sums.minibatches as f64;
-    let rows = c.rows as f64;
     UpdateStats {
         update: row.update,
         num_updates: row.num_updates,
         global_step: row.global_step,
-        sps: rows / (c.total_s + update_s),
+        sps: rows as f64 / (c.total_s + update_s),
         success_rate: ended.per_episode(ended.successes as f64),
         collision_rate: ended.per_episode(ended.collisions as f64),
         episodic_return: ended.per_episode(ended.return_sum),

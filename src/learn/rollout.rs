@@ -167,8 +167,6 @@ impl Ended {
 /// What a collection saw and how long it took.
 #[derive(Debug, Clone, Default)]
 pub struct Collected {
-    /// Transitions collected (steps x envs).
-    pub rows: usize,
     pub ended: Ended,
     /// The values of the observations after the last step (GAE's bootstrap).
     pub last_values: Vec<f32>,
